@@ -1,0 +1,112 @@
+//! The command line, as clap structs: what each command and flag means, with examples in
+//! `--help`. Parsing only; [`crate::runtime`] acts on it.
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand};
+
+const EXAMPLES: &str = "\
+Examples:
+  # Review a capture: run the pipeline, then open the review TUI
+  sumie painting.mp4 painting-scan.png
+
+  # Batch: accept the pipeline's proposals and export, no TUI
+  sumie --auto painting.mp4 painting-scan.png --out painting.sumie
+
+  # Make a synthetic capture with ground truth, then score a session against it
+  sumie synth --preset orchid --seed 1 /tmp/orchid
+  sumie --auto /tmp/orchid/capture.mp4 /tmp/orchid/scan.png --out /tmp/orchid.sumie
+  sumie score /tmp/orchid.sumie /tmp/orchid";
+
+/// Turn a sumi-e ink painting into a 2.5D plant that moves in the wind.
+///
+/// sumie reads a video of the artist painting and a scan of the finished painting. It finds each
+/// brush-stroke element (leaf, petal, stalk segment), the order they were painted in, and their
+/// pixels in the scan, then writes a session folder: element images, elements.json and a
+/// Blender scene.
+#[derive(Debug, Parser)]
+#[command(name = "sumie", version, after_help = EXAMPLES, args_conflicts_with_subcommands = true)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+
+    /// The video of the painting being made (any format OpenCV reads: .mp4, .avi, .mkv, …).
+    #[arg(value_name = "VIDEO")]
+    pub video: Option<PathBuf>,
+
+    /// The scan of the finished painting (.png, .jpg, .tif).
+    #[arg(value_name = "SCAN")]
+    pub scan: Option<PathBuf>,
+
+    /// The session folder to write [default: <video-stem>.sumie next to the video].
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+
+    /// Accept the pipeline's proposals and export without opening the review TUI.
+    #[arg(long)]
+    pub auto: bool,
+
+    /// Never propose merging two consecutive strokes into one element (two-stroke leaves).
+    #[arg(long)]
+    pub no_merge: bool,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Make a synthetic capture (video, scan and exact ground truth) for testing.
+    ///
+    /// OUTDIR gets capture.mp4 (640×480, lossy), scan.png, truth.json and truth/element_NNN.png
+    /// (one mask per element at scan resolution). The same preset and seed always give the same
+    /// files.
+    #[command(
+        after_help = "Examples:\n  sumie synth --list\n  sumie synth --preset bamboo --seed 3 /tmp/bamboo"
+    )]
+    Synth(SynthArgs),
+
+    /// Score a session folder against a synthetic capture's truth; prints JSON.
+    ///
+    /// Figures: element recall and precision (one-to-one matching on mask IoU, a match needs
+    /// IoU ≥ 0.5), mean IoU over truth elements, painting-order accuracy, keyframe-in-window
+    /// rate, and the median registration error in video pixels. A missing or malformed session
+    /// scores zero and says why.
+    #[command(after_help = "Example:\n  sumie score /tmp/orchid.sumie /tmp/orchid")]
+    Score(ScoreArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct SynthArgs {
+    /// The scenario to paint (see --list).
+    #[arg(long, required_unless_present = "list")]
+    pub preset: Option<String>,
+
+    /// Seeds every random choice; the same seed gives the same capture, bit for bit.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+
+    /// List the presets and what each exercises.
+    #[arg(long)]
+    pub list: bool,
+
+    /// How to store the scan: png (lossless) or jpg (small, for committed fixtures).
+    #[arg(long, value_enum, default_value_t = crate::synth::ScanFormat::Png)]
+    pub scan_format: crate::synth::ScanFormat,
+
+    /// Also write a contact sheet (frames + scan) to this PNG file.
+    #[arg(long, value_name = "FILE")]
+    pub contact_sheet: Option<PathBuf>,
+
+    /// Where to write the capture (created if missing).
+    #[arg(value_name = "OUTDIR", required_unless_present = "list")]
+    pub out: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+pub struct ScoreArgs {
+    /// The session folder to score (holds elements.json, elements/, registration.json).
+    #[arg(value_name = "SESSION_DIR")]
+    pub session: PathBuf,
+
+    /// The synthetic capture folder (holds truth.json and truth/).
+    #[arg(value_name = "TRUTH_DIR")]
+    pub truth: PathBuf,
+}

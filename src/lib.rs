@@ -1,0 +1,12 @@
+//! sumie turns a sumi-e painting (a video of it being painted and a scan) into a 2.5D plant.
+//!
+//! - [`scene`]: the session folder's types, shared by every layer.
+//! - [`synth`]: synthetic captures with exact ground truth ([`synth::truth`]).
+//! - [`score`]: compares a session folder against a synthetic capture's truth.
+//! - [`cli`] parses the command line; [`runtime`] is the imperative shell that carries it out.
+
+pub mod cli;
+pub mod runtime;
+pub mod scene;
+pub mod score;
+pub mod synth;

@@ -1,0 +1,180 @@
+//! Domain types shared by the pipeline, the review TUI and the exporters: the session folder's
+//! files as `../DESIGN.md` fixes them. No OpenCV here, so every layer can depend on it.
+
+use serde::{Deserialize, Serialize};
+
+/// A 3×3 matrix, row-major, as the JSON files store it.
+pub type Mat3 = [[f64; 3]; 3];
+
+/// The identity homography.
+pub const IDENTITY: Mat3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+
+/// A point in some image's pixel coordinates (origin top-left, integer = pixel centre).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Point {
+    pub x: f64,
+    pub y: f64,
+}
+
+/// A box in whole pixels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct BoxPx {
+    pub x: u32,
+    pub y: u32,
+    pub width: u32,
+    pub height: u32,
+}
+
+/// A box normalised to [0, 1] of the image it lies in.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BoxNorm {
+    pub x: f64,
+    pub y: f64,
+    pub width: f64,
+    pub height: f64,
+}
+
+impl BoxPx {
+    /// This box as a fraction of a `width`×`height` image.
+    #[must_use]
+    pub fn normalised(&self, width: u32, height: u32) -> BoxNorm {
+        BoxNorm {
+            x: f64::from(self.x) / f64::from(width),
+            y: f64::from(self.y) / f64::from(height),
+            width: f64::from(self.width) / f64::from(width),
+            height: f64::from(self.height) / f64::from(height),
+        }
+    }
+}
+
+/// `elements.json`'s `scan` block.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ScanRef {
+    pub file: String,
+    pub width: u32,
+    pub height: u32,
+}
+
+/// One element of `elements.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ElementEntry {
+    pub id: u32,
+    /// Path of the RGBA crop, relative to the session folder.
+    pub image: String,
+    /// Painting order, from 0.
+    pub order: u32,
+    /// Video frame index of the element's keyframe.
+    pub keyframe: u64,
+    /// How many brush strokes the element merges.
+    pub strokes: u32,
+    pub bbox_px: BoxPx,
+    pub bbox: BoxNorm,
+}
+
+/// `elements.json`: the configuration the paper writes (section 3.5).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ElementsFile {
+    pub format: String,
+    pub version: u32,
+    pub scan: ScanRef,
+    /// The plant's root, normalised to the scan.
+    pub anchor: Point,
+    pub elements: Vec<ElementEntry>,
+}
+
+impl ElementsFile {
+    pub const FORMAT: &'static str = "sumie-elements";
+    pub const VERSION: u32 = 1;
+}
+
+/// One stretch of video with a single camera-to-paper homography.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RegistrationSegment {
+    pub first_frame: u64,
+    pub last_frame: u64,
+    /// Maps video pixels to scan pixels.
+    pub frame_to_scan: Mat3,
+}
+
+/// `registration.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RegistrationFile {
+    pub segments: Vec<RegistrationSegment>,
+}
+
+impl RegistrationFile {
+    /// The segment that holds `frame`, if any.
+    #[must_use]
+    pub fn segment_at(&self, frame: u64) -> Option<&RegistrationSegment> {
+        self.segments
+            .iter()
+            .find(|s| (s.first_frame..=s.last_frame).contains(&frame))
+    }
+}
+
+/// Applies a homography to a point.
+#[must_use]
+pub fn apply(h: &Mat3, p: Point) -> Point {
+    let w = h[2][0] * p.x + h[2][1] * p.y + h[2][2];
+    Point {
+        x: (h[0][0] * p.x + h[0][1] * p.y + h[0][2]) / w,
+        y: (h[1][0] * p.x + h[1][1] * p.y + h[1][2]) / w,
+    }
+}
+
+/// `a · b`.
+#[must_use]
+pub fn mul(a: &Mat3, b: &Mat3) -> Mat3 {
+    let mut m = [[0.0; 3]; 3];
+    for (i, row) in m.iter_mut().enumerate() {
+        for (j, v) in row.iter_mut().enumerate() {
+            *v = (0..3).map(|k| a[i][k] * b[k][j]).sum();
+        }
+    }
+    m
+}
+
+/// The inverse of `m`, or `None` when it is singular.
+#[must_use]
+pub fn invert(m: &Mat3) -> Option<Mat3> {
+    let [[a, b, c], [d, e, f], [g, h, i]] = *m;
+    let co = [
+        [e * i - f * h, c * h - b * i, b * f - c * e],
+        [f * g - d * i, a * i - c * g, c * d - a * f],
+        [d * h - e * g, b * g - a * h, a * e - b * d],
+    ];
+    let det = a * co[0][0] + b * co[1][0] + c * co[2][0];
+    if det.abs() < 1e-12 || !det.is_finite() {
+        return None;
+    }
+    Some(co.map(|row| row.map(|v| v / det)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn inverse_undoes_a_homography() {
+        let h = [[1.2, 0.1, 5.0], [-0.05, 0.9, 7.0], [0.0003, -0.0002, 1.0]];
+        let inv = invert(&h).unwrap();
+        let p = Point { x: 123.0, y: 45.0 };
+        let q = apply(&inv, apply(&h, p));
+        assert!(
+            (q.x - p.x).abs() < 1e-9 && (q.y - p.y).abs() < 1e-9,
+            "{q:?}"
+        );
+        let id = mul(&h, &inv);
+        for (i, row) in id.iter().enumerate() {
+            for (j, v) in row.iter().enumerate() {
+                let want = if i == j { 1.0 } else { 0.0 };
+                assert!((v - want).abs() < 1e-9, "{id:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn singular_matrix_has_no_inverse() {
+        assert!(invert(&[[1.0, 2.0, 3.0], [2.0, 4.0, 6.0], [0.0, 0.0, 1.0]]).is_none());
+    }
+}

@@ -1,0 +1,344 @@
+//! Synthetic captures with exact ground truth: `sumie synth`. A preset's [`preset::Plan`] is
+//! laid out in time ([`timeline`]), its strokes are rasterised once per resolution
+//! ([`stroke`]), and the video ([`video`]) and scan ([`scan`]) are rendered from the same
+//! rasters, so `truth.json` knows every pixel's element and every element's frames.
+
+pub mod contact;
+mod cv;
+pub mod preset;
+pub mod scan;
+pub mod stroke;
+pub mod timeline;
+pub mod truth;
+pub mod video;
+
+use std::path::{Path, PathBuf};
+
+use crate::scene::{Point, apply, invert, mul};
+use preset::{PAPER_MM, Plan};
+use stroke::StrokeRaster;
+use timeline::Timeline;
+use truth::{
+    FrameRange, Margins, Truth, TruthElement, TruthPaper, TruthScan, TruthSegment, TruthVideo,
+};
+
+/// The video file a capture holds.
+pub const VIDEO_FILE: &str = "capture.mp4";
+/// How the scan is stored.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum ScanFormat {
+    /// Lossless PNG, `scan.png`.
+    #[default]
+    Png,
+    /// JPEG at quality 92, `scan.jpg`: a tenth of the size, for committed fixtures.
+    Jpg,
+}
+
+impl ScanFormat {
+    #[must_use]
+    pub fn file_name(self) -> &'static str {
+        match self {
+            Self::Png => "scan.png",
+            Self::Jpg => "scan.jpg",
+        }
+    }
+}
+/// The truth file a capture holds.
+pub const TRUTH_FILE: &str = "truth.json";
+
+/// Why a capture could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum SynthError {
+    #[error("unknown preset `{0}` (run `sumie synth --list` to see them)")]
+    UnknownPreset(String),
+    #[error("cannot write {path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("OpenCV failed while rendering {what}: {source}")]
+    Render {
+        what: &'static str,
+        source: opencv::Error,
+    },
+    #[error("OpenCV could not write {0}")]
+    Write(PathBuf),
+}
+
+/// Long-running steps report `(step, done, total)` through this.
+pub type Progress<'a> = &'a mut dyn FnMut(&'static str, u64, u64);
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> SynthError + '_ {
+    move |source| SynthError::Io {
+        path: path.to_owned(),
+        source,
+    }
+}
+
+fn render(what: &'static str) -> impl FnOnce(opencv::Error) -> SynthError {
+    move |source| SynthError::Render { what, source }
+}
+
+/// The first frame whose time `f / fps` is at or after `t` seconds.
+#[must_use]
+pub fn frame_at_or_after(t: f64, fps: f64) -> u64 {
+    let mut f = (t * fps).ceil().max(0.0) as u64;
+    while f > 0 && (f - 1) as f64 / fps >= t {
+        f -= 1;
+    }
+    while (f as f64 / fps) < t {
+        f += 1;
+    }
+    f
+}
+
+/// Writes the capture for `preset` and `seed` into `out` and returns its truth.
+pub fn synthesize(
+    preset: &str,
+    seed: u64,
+    out: &Path,
+    progress: Progress,
+) -> Result<Truth, SynthError> {
+    synthesize_as(preset, seed, ScanFormat::Png, out, progress)
+}
+
+/// [`synthesize`] with the scan stored as `format`.
+pub fn synthesize_as(
+    preset: &str,
+    seed: u64,
+    format: ScanFormat,
+    out: &Path,
+    progress: Progress,
+) -> Result<Truth, SynthError> {
+    let plan =
+        preset::plan(preset, seed).ok_or_else(|| SynthError::UnknownPreset(preset.to_owned()))?;
+    let timeline = Timeline::new(&plan);
+    std::fs::create_dir_all(out.join("truth")).map_err(io(out))?;
+
+    let strokes: Vec<&stroke::Stroke> = plan.elements.iter().flat_map(|e| &e.strokes).collect();
+    let (vw, vh) = (
+        (PAPER_MM.0 * video::VIDEO_PX_PER_MM).round() as usize,
+        (PAPER_MM.1 * video::VIDEO_PX_PER_MM).round() as usize,
+    );
+    let (sw, sh) = scan::canvas_size(&plan);
+    let (video_rasters, scan_rasters): (Vec<StrokeRaster>, Vec<StrokeRaster>) =
+        std::thread::scope(|s| {
+            let v = s.spawn(|| {
+                strokes
+                    .iter()
+                    .map(|st| st.rasterise(video::VIDEO_PX_PER_MM, vw, vh))
+                    .collect()
+            });
+            let sc = strokes
+                .iter()
+                .map(|st| st.rasterise(plan.scan.px_per_mm, sw, sh))
+                .collect();
+            (v.join().expect("rasterising does not panic"), sc)
+        });
+
+    let scan_thread = std::thread::scope(|s| {
+        let handle = s.spawn(|| {
+            scan::render(
+                &plan,
+                &scan_rasters,
+                &timeline.stroke_element,
+                plan.elements.len(),
+            )
+        });
+        let video_path = out.join(VIDEO_FILE);
+        let mut report = |d, t| progress("video", d, t);
+        let used = video::render(&plan, &timeline, &video_rasters, &video_path, &mut report);
+        (used, handle.join().expect("scan rendering does not panic"))
+    });
+    let used = scan_thread.0.map_err(render("the video"))?;
+    let sr = scan_thread.1.map_err(render("the scan"))?;
+
+    let scan_path = out.join(format.file_name());
+    if !cv::write_image(&scan_path, &sr.image).map_err(render("the scan"))? {
+        return Err(SynthError::Write(scan_path));
+    }
+    for (e, m) in sr.masks.iter().enumerate() {
+        let p = out.join(mask_name(e));
+        let img = image::GrayImage::from_raw(plan.scan.width, plan.scan.height, m.pixels.clone())
+            .expect("mask buffer matches the scan size");
+        img.save(&p).map_err(|e| SynthError::Io {
+            path: p.clone(),
+            source: std::io::Error::other(e),
+        })?;
+        progress("masks", e as u64 + 1, sr.masks.len() as u64);
+    }
+
+    let truth = build_truth(&plan, &timeline, &video_rasters, &used, &sr, format)
+        .map_err(render("the truth"))?;
+    let path = out.join(TRUTH_FILE);
+    let json = serde_json::to_string_pretty(&truth).expect("truth serialises");
+    std::fs::write(&path, json + "\n").map_err(io(&path))?;
+    Ok(truth)
+}
+
+/// Frames worth looking at: the empty sheet, a few elements mid-stroke and complete, the end.
+#[must_use]
+pub fn contact_frames(truth: &Truth) -> Vec<u64> {
+    let n = truth.elements.len();
+    let mut frames = vec![0];
+    let picks = n.min(5);
+    for i in 0..picks {
+        let e = &truth.elements[i * n.saturating_sub(1) / picks.saturating_sub(1).max(1)];
+        frames.push(u64::midpoint(e.painted.first, e.painted.last));
+        frames.push(u64::midpoint(
+            e.keyframe_window.first,
+            e.keyframe_window.last,
+        ));
+    }
+    frames.push(truth.video.frames.saturating_sub(1));
+    frames.sort_unstable();
+    frames.dedup();
+    frames
+}
+
+/// Writes a contact sheet of a capture folder written by [`synthesize`].
+pub fn write_contact_sheet(dir: &Path, truth: &Truth, out: &Path) -> Result<(), SynthError> {
+    contact::write(
+        &dir.join(&truth.video.file),
+        &dir.join(&truth.scan.file),
+        &contact_frames(truth),
+        4,
+        out,
+    )
+    .map_err(render("the contact sheet"))
+}
+
+fn mask_name(e: usize) -> String {
+    format!("truth/element_{e:03}.png")
+}
+
+fn build_truth(
+    plan: &Plan,
+    timeline: &Timeline,
+    video_rasters: &[StrokeRaster],
+    used_poses: &[usize],
+    sr: &scan::ScanRender,
+    format: ScanFormat,
+) -> opencv::Result<Truth> {
+    let fps = plan.fps;
+    let frames = used_poses.len() as u64;
+    // When each element's ink first and last appears in the video.
+    let mut ink_times = vec![(f64::MAX, f64::MIN); plan.elements.len()];
+    for ((r, &(t0, t1)), &e) in video_rasters
+        .iter()
+        .zip(&timeline.stroke_times)
+        .zip(&timeline.stroke_element)
+    {
+        for (_, _, _, a) in r.inked(0.01) {
+            let t = t0 + f64::from(a) * (t1 - t0);
+            ink_times[e].0 = ink_times[e].0.min(t);
+            ink_times[e].1 = ink_times[e].1.max(t);
+        }
+    }
+    let first: Vec<u64> = ink_times
+        .iter()
+        .map(|t| frame_at_or_after(t.0, fps))
+        .collect();
+    let done: Vec<u64> = ink_times
+        .iter()
+        .map(|t| frame_at_or_after(t.1, fps))
+        .collect();
+    let elements = plan
+        .elements
+        .iter()
+        .enumerate()
+        .map(|(e, el)| TruthElement {
+            id: e as u32,
+            kind: el.kind.to_owned(),
+            order: e as u32,
+            strokes: el.strokes.len() as u32,
+            pale: el.pale,
+            painted: FrameRange {
+                first: first[e],
+                last: done[e],
+            },
+            keyframe_window: FrameRange {
+                first: done[e],
+                last: first.get(e + 1).map_or(frames - 1, |n| n - 1),
+            },
+            mask: mask_name(e),
+            bbox_px: sr.masks[e].bbox,
+        })
+        .collect();
+
+    let scan_to_paper = invert(&sr.paper_to_scan).expect("the scan mapping is a similarity");
+    let mut segments: Vec<TruthSegment> = Vec::new();
+    for (f, &p) in used_poses.iter().enumerate() {
+        match segments.last_mut() {
+            Some(s) if used_poses[s.first_frame as usize] == p => s.last_frame = f as u64,
+            _ => {
+                let corners = plan.poses[p].corners;
+                let m2f = video::mm_to_frame(corners)?;
+                segments.push(TruthSegment {
+                    first_frame: f as u64,
+                    last_frame: f as u64,
+                    scan_to_frame: mul(&m2f, &scan_to_paper),
+                    corners_frame: corners.map(|(x, y)| Point { x, y }),
+                });
+            }
+        }
+    }
+    let (sw, sh) = (f64::from(plan.scan.width), f64::from(plan.scan.height));
+    let xs = sr.corners.map(|p| p.x);
+    let ys = sr.corners.map(|p| p.y);
+    let min = |v: [f64; 4]| v.iter().copied().fold(f64::MAX, f64::min);
+    let max = |v: [f64; 4]| v.iter().copied().fold(f64::MIN, f64::max);
+    Ok(Truth {
+        format: Truth::FORMAT.to_owned(),
+        version: Truth::VERSION,
+        preset: plan.preset.to_owned(),
+        seed: plan.seed,
+        video: TruthVideo {
+            file: VIDEO_FILE.to_owned(),
+            width: video::WIDTH as u32,
+            height: video::HEIGHT as u32,
+            fps,
+            frames,
+        },
+        scan: TruthScan {
+            file: format.file_name().to_owned(),
+            width: plan.scan.width,
+            height: plan.scan.height,
+        },
+        paper: TruthPaper {
+            width_mm: PAPER_MM.0,
+            height_mm: PAPER_MM.1,
+            paper_to_scan: sr.paper_to_scan,
+            corners_scan: sr.corners,
+            margins: Margins {
+                left: min(xs) + 0.5,
+                top: min(ys) + 0.5,
+                right: sw - 0.5 - max(xs),
+                bottom: sh - 0.5 - max(ys),
+            },
+            skew_deg: plan.scan.skew_deg,
+        },
+        segments,
+        anchor: apply(
+            &sr.paper_to_scan,
+            Point {
+                x: plan.anchor.x,
+                y: plan.anchor.y,
+            },
+        ),
+        elements,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frame_at_or_after_is_exact_at_frame_boundaries() {
+        assert_eq!(frame_at_or_after(0.0, 30.0), 0);
+        assert_eq!(frame_at_or_after(1.0, 30.0), 30);
+        assert_eq!(frame_at_or_after(1.0001, 30.0), 31);
+        assert_eq!(frame_at_or_after(29.0 / 30.0, 30.0), 29);
+    }
+}

@@ -1,0 +1,592 @@
+//! Presets: named scenarios turned into a [`Plan`] — what is painted, in which order, by which
+//! hand, under which light, seen by which camera, and scanned how. A plan is plain data drawn
+//! from a seeded RNG, so the same preset and seed always give the same capture.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::stroke::{Mm, Profile, Stroke};
+
+/// Paper size in millimetres (portrait).
+pub const PAPER_MM: (f64, f64) = (300.0, 400.0);
+
+/// A named scenario and what it exercises.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PresetInfo {
+    pub name: &'static str,
+    pub about: &'static str,
+}
+
+/// Every preset `sumie synth` knows.
+pub const PRESETS: &[PresetInfo] = &[
+    PresetInfo {
+        name: "orchid",
+        about: "long leaves joined at a common base, two two-stroke leaves, crossing leaves, a pale stem and petals",
+    },
+    PresetInfo {
+        name: "bamboo",
+        about: "stalk segments joined at knots, crossing leaf clusters, pale background leaves, dark sleeve, strong shadow",
+    },
+    PresetInfo {
+        name: "flower",
+        about: "overlapping wash petals, a stem and leaves, a hand that hovers over finished work",
+    },
+    PresetInfo {
+        name: "bump",
+        about: "an orchid whose camera is bumped half-way, under strong light drift",
+    },
+    PresetInfo {
+        name: "skewed-scan",
+        about: "an orchid scanned at another resolution with wide uneven margins, a 3.5° skew and a hard tone curve",
+    },
+    PresetInfo {
+        name: "calligraphy",
+        about: "many crossing single strokes painted in quick succession; nothing should be merged",
+    },
+];
+
+/// One element to paint: one or more strokes laid one right after the other.
+#[derive(Clone, Debug)]
+pub struct ElementPlan {
+    pub kind: &'static str,
+    pub strokes: Vec<Stroke>,
+    pub pale: bool,
+}
+
+/// A BGR colour, 0–255.
+pub type Bgr = [f64; 3];
+
+/// The painter's hand, sleeve and brush, and the light that casts their shadow.
+#[derive(Clone, Debug)]
+pub struct HandStyle {
+    pub skin: Bgr,
+    pub sleeve: Bgr,
+    /// How much the shadow darkens what it falls on (0 none, 1 black).
+    pub shadow_strength: f64,
+    /// Horizontal shadow offset per millimetre of height, on the paper plane.
+    pub shadow_dir: (f64, f64),
+}
+
+/// Light drift, flicker and sensor noise.
+#[derive(Clone, Debug)]
+pub struct Lighting {
+    /// Amplitude of the slow global gain drift (0.05 = ±5 %).
+    pub drift: f64,
+    pub drift_period_s: f64,
+    /// Amplitude of the drifting left-right / top-bottom gradient.
+    pub gradient: f64,
+    /// Per-frame random gain, standard deviation.
+    pub flicker: f64,
+    /// Sensor noise standard deviation, grey levels.
+    pub noise: f64,
+    pub phase: f64,
+}
+
+/// Where the camera sees the sheet's corners (TL, TR, BR, BL), in video pixels, from a time on.
+#[derive(Clone, Debug)]
+pub struct CameraPose {
+    /// The pose holds from this element's completion on (`None`: from the start).
+    pub after_element: Option<usize>,
+    pub corners: [(f64, f64); 4],
+}
+
+/// How the finished sheet is scanned.
+#[derive(Clone, Debug)]
+pub struct ScanPlan {
+    pub width: u32,
+    pub height: u32,
+    pub px_per_mm: f64,
+    pub skew_deg: f64,
+    /// Where the sheet's centre lands in the scan.
+    pub centre: (f64, f64),
+    /// Tone curve: output = black + (white - black) · input^gamma.
+    pub gamma: f64,
+    pub black: f64,
+    pub white: f64,
+    /// Paper colour as the scanner sees it.
+    pub paper: Bgr,
+}
+
+/// Pace of the painter.
+#[derive(Clone, Debug)]
+pub struct Timing {
+    /// Brush speed while painting, mm/s.
+    pub speed: f64,
+    /// Lift and reposition between strokes of one element, seconds.
+    pub between_strokes: f64,
+    /// Travel to and from the ink dish, and the dip itself, seconds.
+    pub travel: f64,
+    pub dip: f64,
+    /// After these elements the hand hovers (seconds) over the given point before the dish.
+    pub hovers: Vec<(usize, f64, Mm)>,
+}
+
+/// Everything a capture needs, as data.
+#[derive(Clone, Debug)]
+pub struct Plan {
+    pub preset: &'static str,
+    pub seed: u64,
+    pub fps: f64,
+    pub elements: Vec<ElementPlan>,
+    pub anchor: Mm,
+    pub hand: HandStyle,
+    pub light: Lighting,
+    pub poses: Vec<CameraPose>,
+    pub scan: ScanPlan,
+    pub timing: Timing,
+    /// Seeds textures (table, paper).
+    pub texture_seed: u32,
+}
+
+/// Draws a preset's plan for `seed`; `None` for an unknown name.
+#[must_use]
+pub fn plan(name: &str, seed: u64) -> Option<Plan> {
+    let info = PRESETS.iter().find(|p| p.name == name)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ hash(info.name));
+    let mut b = Builder { rng: &mut rng };
+    let mut plan = Plan {
+        preset: info.name,
+        seed,
+        fps: 30.0,
+        elements: Vec::new(),
+        anchor: Mm::new(150.0, 360.0),
+        hand: HandStyle {
+            skin: [120.0, 150.0, 205.0],
+            sleeve: [150.0, 120.0, 95.0],
+            shadow_strength: 0.42,
+            shadow_dir: (-0.35, 0.22),
+        },
+        light: Lighting {
+            drift: 0.04,
+            drift_period_s: 20.0,
+            gradient: 0.06,
+            flicker: 0.006,
+            noise: 2.0,
+            phase: 0.0,
+        },
+        poses: vec![CameraPose {
+            after_element: None,
+            corners: [(0.0, 0.0); 4],
+        }],
+        scan: ScanPlan {
+            width: 1500,
+            height: 2000,
+            px_per_mm: 4.6,
+            skew_deg: 0.6,
+            centre: (750.0, 1000.0),
+            gamma: 1.12,
+            black: 14.0,
+            white: 248.0,
+            paper: [226.0, 236.0, 242.0],
+        },
+        timing: Timing {
+            speed: 190.0,
+            between_strokes: 0.3,
+            travel: 0.5,
+            dip: 0.45,
+            hovers: Vec::new(),
+        },
+        texture_seed: (seed as u32).wrapping_mul(2_654_435_761) ^ 0x5EED,
+    };
+    plan.poses[0].corners = b.camera();
+    plan.light.phase = b.uniform(0.0, std::f64::consts::TAU);
+    plan.scan.skew_deg = b.uniform(0.3, 0.9) * b.sign();
+    plan.scan.centre = (750.0 + b.jitter(15.0), 1000.0 + b.jitter(15.0));
+    match info.name {
+        "orchid" => b.orchid(&mut plan),
+        "bamboo" => b.bamboo(&mut plan),
+        "flower" => b.flower(&mut plan),
+        "bump" => {
+            b.orchid(&mut plan);
+            plan.elements.truncate(7);
+            plan.light.drift = 0.16;
+            plan.light.gradient = 0.18;
+            plan.light.drift_period_s = 9.0;
+            plan.light.flicker = 0.015;
+            let after = plan.elements.len() / 2;
+            let mut bumped = plan.poses[0].corners;
+            let (dx, dy, rot) = (
+                b.uniform(9.0, 16.0) * b.sign(),
+                b.uniform(5.0, 10.0) * b.sign(),
+                b.uniform(0.8, 1.6) * b.sign(),
+            );
+            let (cx, cy) = (320.0, 240.0);
+            let (s, c) = rot.to_radians().sin_cos();
+            for p in &mut bumped {
+                let (x, y) = (p.0 - cx, p.1 - cy);
+                *p = (cx + c * x - s * y + dx, cy + s * x + c * y + dy);
+            }
+            plan.poses.push(CameraPose {
+                after_element: Some(after),
+                corners: bumped,
+            });
+        }
+        "skewed-scan" => {
+            b.orchid(&mut plan);
+            plan.elements.truncate(7);
+            plan.scan = ScanPlan {
+                width: 1800,
+                height: 2250,
+                px_per_mm: 5.0,
+                skew_deg: 3.5 * b.sign(),
+                centre: (930.0 + b.jitter(10.0), 1105.0 + b.jitter(10.0)),
+                gamma: 1.45,
+                black: 30.0,
+                white: 238.0,
+                paper: [205.0, 226.0, 238.0],
+            };
+        }
+        _ => b.calligraphy(&mut plan),
+    }
+    Some(plan)
+}
+
+fn hash(s: &str) -> u64 {
+    // FNV-1a: stable across builds, unlike std's hasher.
+    s.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    })
+}
+
+struct Builder<'a> {
+    rng: &'a mut ChaCha8Rng,
+}
+
+impl Builder<'_> {
+    fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
+        self.rng.random_range(lo..hi)
+    }
+    fn jitter(&mut self, amp: f64) -> f64 {
+        self.rng.random_range(-amp..amp)
+    }
+    fn sign(&mut self) -> f64 {
+        if self.rng.random_bool(0.5) { 1.0 } else { -1.0 }
+    }
+    fn near(&mut self, p: Mm, amp: f64) -> Mm {
+        Mm::new(p.x + self.jitter(amp), p.y + self.jitter(amp))
+    }
+
+    /// The sheet seen from the near side, in perspective: the far edge is narrower.
+    fn camera(&mut self) -> [(f64, f64); 4] {
+        let (cx, cy) = (320.0 + self.jitter(12.0), 245.0 + self.jitter(8.0));
+        let (top_half, bottom_half) = (118.0 + self.jitter(6.0), 150.0 + self.jitter(6.0));
+        let (top, bottom) = (cy - 200.0 + self.jitter(6.0), cy + 205.0 + self.jitter(6.0));
+        let skew = self.jitter(10.0);
+        let rot = self.jitter(3.0).to_radians();
+        let (s, c) = rot.sin_cos();
+        [
+            (cx - top_half + skew, top),
+            (cx + top_half + skew, top + self.jitter(4.0)),
+            (cx + bottom_half, bottom),
+            (cx - bottom_half, bottom + self.jitter(4.0)),
+        ]
+        .map(|(x, y)| {
+            let (dx, dy) = (x - cx, y - cy);
+            (cx + c * dx - s * dy, cy + s * dx + c * dy)
+        })
+    }
+
+    /// A stroke from `a` to `b` bowed sideways by `bend` mm (positive: to the left of travel).
+    fn stroke(
+        &mut self,
+        a: Mm,
+        b: Mm,
+        bend: f64,
+        width: f64,
+        profile: Profile,
+        density: f64,
+    ) -> Stroke {
+        let (dx, dy) = (b.x - a.x, b.y - a.y);
+        let len = dx.hypot(dy).max(1e-9);
+        let (nx, ny) = (dy / len, -dx / len);
+        let bend1 = bend * self.uniform(0.8, 1.2);
+        let bend2 = bend * self.uniform(0.5, 1.0);
+        let width = width * self.uniform(0.9, 1.1);
+        // A Bézier stays inside its control points' hull, so keeping them on the sheet keeps
+        // the whole stroke there.
+        let m = width / 2.0 + 6.0;
+        let keep = |p: Mm| Mm::new(p.x.clamp(m, PAPER_MM.0 - m), p.y.clamp(m, PAPER_MM.1 - m));
+        Stroke {
+            path: [
+                keep(a),
+                keep(Mm::new(
+                    a.x + dx / 3.0 + nx * bend1,
+                    a.y + dy / 3.0 + ny * bend1,
+                )),
+                keep(Mm::new(
+                    a.x + 2.0 * dx / 3.0 + nx * bend2,
+                    a.y + 2.0 * dy / 3.0 + ny * bend2,
+                )),
+                keep(b),
+            ],
+            width_mm: width,
+            profile,
+            density: (density + self.jitter(0.04)).clamp(0.05, 0.97),
+            dryness: if density > 0.6 {
+                self.uniform(0.2, 0.6)
+            } else {
+                0.0
+            },
+            seed: self.rng.random(),
+        }
+    }
+
+    fn one(kind: &'static str, s: Stroke) -> ElementPlan {
+        let pale = s.density < 0.5;
+        ElementPlan {
+            kind,
+            strokes: vec![s],
+            pale,
+        }
+    }
+
+    /// A leaf painted in two strokes: the second picks up where the first ends and turns.
+    fn turning_leaf(&mut self, base: Mm, mid: Mm, tip: Mm, bend: f64, width: f64) -> ElementPlan {
+        let first = self.stroke(base, mid, bend, width, Profile::Leaf, 0.9);
+        let (dx, dy) = (tip.x - mid.x, tip.y - mid.y);
+        let l = dx.hypot(dy).max(1e-9);
+        // Start a little back along the first stroke so the two overlap, as a brush would.
+        let start = Mm::new(mid.x - dx / l * 4.0, mid.y - dy / l * 4.0);
+        let second = self.stroke(start, tip, -bend * 0.6, width * 0.9, Profile::Leaf, 0.88);
+        ElementPlan {
+            kind: "leaf",
+            strokes: vec![first, second],
+            pale: false,
+        }
+    }
+
+    fn orchid(&mut self, plan: &mut Plan) {
+        let base = self.near(Mm::new(150.0, 362.0), 6.0);
+        plan.anchor = base;
+        let b = |s: &mut Self| s.near(base, 2.5);
+        let mut els = Vec::new();
+        let (p, q) = (b(self), self.near(Mm::new(42.0, 118.0), 10.0));
+        let s = self.stroke(p, q, 38.0, 10.0, Profile::Leaf, 0.9);
+        els.push(Self::one("leaf", s));
+        let (p, q) = (b(self), self.near(Mm::new(268.0, 96.0), 10.0));
+        let s = self.stroke(p, q, -36.0, 9.0, Profile::Leaf, 0.88);
+        els.push(Self::one("leaf", s));
+        // A turning leaf that crosses the first one.
+        let p = b(self);
+        let (m, t) = (
+            self.near(Mm::new(112.0, 214.0), 6.0),
+            self.near(Mm::new(196.0, 158.0), 8.0),
+        );
+        els.push(self.turning_leaf(p, m, t, 14.0, 10.0));
+        let (p, q) = (b(self), self.near(Mm::new(232.0, 238.0), 8.0));
+        let s = self.stroke(p, q, -18.0, 9.0, Profile::Leaf, 0.86);
+        els.push(Self::one("leaf", s));
+        let p = b(self);
+        let (m, t) = (
+            self.near(Mm::new(176.0, 252.0), 6.0),
+            self.near(Mm::new(108.0, 176.0), 8.0),
+        );
+        els.push(self.turning_leaf(p, m, t, -10.0, 9.0));
+        let (p, q) = (b(self), self.near(Mm::new(84.0, 276.0), 8.0));
+        let s = self.stroke(p, q, 12.0, 8.0, Profile::Leaf, 0.9);
+        els.push(Self::one("leaf", s));
+        // A pale stem rising to a flower of three petals.
+        let head = self.near(Mm::new(168.0, 112.0), 6.0);
+        let p = b(self);
+        let s = self.stroke(
+            p,
+            Mm::new(head.x, head.y + 14.0),
+            -8.0,
+            3.2,
+            Profile::Line,
+            0.42,
+        );
+        els.push(Self::one("stem", s));
+        for (i, ang) in [-2.2f64, -1.3, -0.3].iter().enumerate() {
+            let a = ang + self.jitter(0.15);
+            let from = Mm::new(head.x + 4.0 * a.cos(), head.y + 4.0 * a.sin());
+            let len = 30.0 + self.jitter(4.0) + 4.0 * i as f64;
+            let to = Mm::new(head.x + len * a.cos(), head.y + len * a.sin());
+            let s = self.stroke(from, to, 4.0, 13.0, Profile::Petal, 0.55);
+            els.push(Self::one("petal", s));
+        }
+        plan.elements = els;
+    }
+
+    fn bamboo(&mut self, plan: &mut Plan) {
+        plan.hand.sleeve = [38.0, 34.0, 32.0];
+        plan.hand.shadow_strength = 0.62;
+        plan.hand.shadow_dir = (-0.5, 0.3);
+        let mut els = Vec::new();
+        let x0 = 118.0 + self.jitter(8.0);
+        let mut y = 392.0;
+        let mut knots = Vec::new();
+        for i in 0..4 {
+            let len = 84.0 + self.jitter(6.0) - 4.0 * f64::from(i);
+            let lean = 3.0 + self.jitter(1.5);
+            let a = Mm::new(x0 + lean * f64::from(i), y);
+            let b = Mm::new(x0 + lean * (f64::from(i) + 1.0), y - len);
+            let bend = self.jitter(2.0);
+            let s = self.stroke(a, b, bend, 14.0, Profile::Stalk, 0.84);
+            els.push(Self::one("stalk", s));
+            // The next segment starts just above this one's swollen end, touching it.
+            y -= len + 1.2;
+            knots.push(b);
+        }
+        plan.anchor = Mm::new(x0, 392.0);
+        // Two dark clusters of crossing leaves, hung from twigs at two knots.
+        for (k, (dir, angles)) in [(1.0, [-0.9f64, -0.35, 0.25]), (-1.0, [-2.3, -2.9, 2.8])]
+            .iter()
+            .enumerate()
+        {
+            let knot = knots[1 + k];
+            let twig_end = Mm::new(
+                knot.x + dir * (48.0 + self.jitter(6.0)),
+                knot.y - 22.0 + self.jitter(5.0),
+            );
+            let twig = self.stroke(
+                Mm::new(knot.x + dir * 5.0, knot.y + 2.0),
+                twig_end,
+                dir * 5.0,
+                3.0,
+                Profile::Line,
+                0.8,
+            );
+            els.push(Self::one("stem", twig));
+            for ang in angles {
+                let a = ang + self.jitter(0.12);
+                let len = 78.0 + self.jitter(14.0);
+                let from = self.near(twig_end, 3.0);
+                let to = Mm::new(from.x + len * a.cos(), from.y + len * a.sin());
+                let bend = 10.0 * self.sign();
+                let s = self.stroke(from, to, bend, 13.0, Profile::Leaf, 0.88);
+                els.push(Self::one("leaf", s));
+            }
+        }
+        // Pale leaves behind, crossing the stalk.
+        let hub = self.near(Mm::new(190.0, 250.0), 8.0);
+        for ang in [-0.6f64, 0.2, 2.6] {
+            let a = ang + self.jitter(0.15);
+            let len = 72.0 + self.jitter(10.0);
+            let to = Mm::new(hub.x + len * a.cos(), hub.y + len * a.sin());
+            let (from, bend) = (self.near(hub, 3.0), 8.0 * self.sign());
+            let s = self.stroke(from, to, bend, 12.0, Profile::Leaf, 0.3);
+            els.push(Self::one("leaf", s));
+        }
+        plan.elements = els;
+    }
+
+    fn flower(&mut self, plan: &mut Plan) {
+        let head = self.near(Mm::new(150.0, 135.0), 8.0);
+        let mut els = Vec::new();
+        let turn = self.uniform(0.0, 1.0);
+        // Seven broad wash petals: neighbours overlap, darker where they do.
+        for i in 0..7 {
+            let a = turn + f64::from(i) * std::f64::consts::TAU / 7.0 + self.jitter(0.1);
+            let from = Mm::new(head.x + 5.0 * a.cos(), head.y + 5.0 * a.sin());
+            let len = 50.0 + self.jitter(6.0);
+            let to = Mm::new(head.x + len * a.cos(), head.y + len * a.sin());
+            let s = self.stroke(from, to, 3.0, 34.0, Profile::Petal, 0.48);
+            els.push(Self::one("petal", s));
+        }
+        let bottom = self.near(Mm::new(150.0, 388.0), 5.0);
+        plan.anchor = bottom;
+        let s = self.stroke(
+            Mm::new(head.x, head.y + 40.0),
+            bottom,
+            12.0,
+            4.5,
+            Profile::Line,
+            0.82,
+        );
+        els.push(Self::one("stem", s));
+        for (dir, y) in [(-1.0, 300.0), (1.0, 270.0)] {
+            let from = Mm::new(bottom.x + self.jitter(3.0), y + self.jitter(8.0));
+            let to = Mm::new(
+                from.x + dir * (95.0 + self.jitter(10.0)),
+                from.y - 55.0 + self.jitter(10.0),
+            );
+            let s = self.stroke(from, to, -dir * 16.0, 16.0, Profile::Leaf, 0.78);
+            els.push(Self::one("leaf", s));
+        }
+        // The painter hovers over the finished flower and over the first leaf.
+        plan.timing.hovers = vec![
+            (6, 1.6, head),
+            (8, 1.2, self.near(Mm::new(100.0, 280.0), 10.0)),
+        ];
+        plan.elements = els;
+    }
+
+    fn calligraphy(&mut self, plan: &mut Plan) {
+        plan.hand.sleeve = [70.0, 60.0, 55.0];
+        plan.timing.travel = 0.35;
+        plan.timing.dip = 0.25;
+        plan.timing.speed = 240.0;
+        let mut els = Vec::new();
+        // Two characters stacked, each a few crossing horizontals, verticals and sweeps.
+        for (cx, cy) in [(150.0, 110.0), (150.0, 270.0)] {
+            let c = self.near(Mm::new(cx, cy), 6.0);
+            let strokes: [(f64, f64, f64, f64, f64); 6] = [
+                (-60.0, -35.0, 60.0, -40.0, 4.0),
+                (-50.0, 5.0, 55.0, 0.0, -3.0),
+                (-5.0, -70.0, 2.0, 70.0, 3.0),
+                (-45.0, -60.0, -20.0, 60.0, 8.0),
+                (50.0, -55.0, -40.0, 65.0, -10.0),
+                (-65.0, 45.0, 65.0, 50.0, 5.0),
+            ];
+            for (x1, y1, x2, y2, bend) in strokes {
+                let a = self.near(Mm::new(c.x + x1, c.y + y1), 4.0);
+                let b = self.near(Mm::new(c.x + x2, c.y + y2), 4.0);
+                let s = self.stroke(a, b, bend, 8.5, Profile::Line, 0.9);
+                els.push(Self::one("stroke", s));
+            }
+        }
+        plan.anchor = Mm::new(150.0, 380.0);
+        plan.elements = els;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_preset_plans_and_the_same_seed_plans_the_same() {
+        for p in PRESETS {
+            let a = plan(p.name, 7).unwrap();
+            let b = plan(p.name, 7).unwrap();
+            assert!(!a.elements.is_empty(), "{}", p.name);
+            let paths = |pl: &Plan| -> Vec<[Mm; 4]> {
+                pl.elements
+                    .iter()
+                    .flat_map(|e| e.strokes.iter().map(|s| s.path))
+                    .collect()
+            };
+            assert_eq!(paths(&a), paths(&b), "{}", p.name);
+            assert_ne!(paths(&a), paths(&plan(p.name, 8).unwrap()), "{}", p.name);
+        }
+    }
+
+    #[test]
+    fn unknown_preset_has_no_plan() {
+        assert!(plan("tulip", 1).is_none());
+    }
+
+    #[test]
+    fn strokes_stay_on_the_paper() {
+        for p in PRESETS {
+            for seed in 0..5 {
+                let pl = plan(p.name, seed).unwrap();
+                for s in pl.elements.iter().flat_map(|e| &e.strokes) {
+                    for i in 0..=20 {
+                        let q = s.bezier(f64::from(i) / 20.0);
+                        let m = s.width_mm;
+                        assert!(
+                            q.x > m / 2.0
+                                && q.x < PAPER_MM.0 - m / 2.0
+                                && q.y > m / 2.0
+                                && q.y < PAPER_MM.1 - m / 2.0,
+                            "{} seed {seed}: {q:?}",
+                            p.name
+                        );
+                    }
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,315 @@
+//! Brush strokes: a Bézier path with a width profile, rasterised by stamping antialiased dabs
+//! along it. Each pixel keeps its ink density and the moment (0–1 along the stroke) the brush
+//! first reached it, which is what lets the video reveal the stroke progressively and the truth
+//! know exactly when every pixel was painted. Pure Rust, so it is testable on tiny canvases.
+
+use noise::{NoiseFn, Perlin};
+
+/// A point on the paper, in millimetres from its top-left corner.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Mm {
+    pub x: f64,
+    pub y: f64,
+}
+
+impl Mm {
+    #[must_use]
+    pub const fn new(x: f64, y: f64) -> Self {
+        Self { x, y }
+    }
+    fn lerp(self, o: Self, t: f64) -> Self {
+        Self::new(self.x + (o.x - self.x) * t, self.y + (o.y - self.y) * t)
+    }
+    #[must_use]
+    pub fn dist(self, o: Self) -> f64 {
+        (self.x - o.x).hypot(self.y - o.y)
+    }
+}
+
+/// How the stroke's width varies from its start to its end.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Profile {
+    /// Thin at both ends, widest a third of the way: an orchid or bamboo leaf.
+    Leaf,
+    /// Narrow at the start, round and full at the end: a petal pressed from its base.
+    Petal,
+    /// Even width with slightly swollen ends: a bamboo stalk segment between knots.
+    Stalk,
+    /// Pressure that rises and falls: a calligraphic or stem stroke.
+    Line,
+}
+
+impl Profile {
+    /// Relative width (0–1) at `s` along the stroke.
+    #[must_use]
+    pub fn width_at(self, s: f64) -> f64 {
+        let s = s.clamp(0.0, 1.0);
+        match self {
+            Self::Leaf => {
+                // Rises fast from the base, tapers slowly to a sharp tip.
+                let rise = (s / 0.3).min(1.0);
+                let fall = ((1.0 - s) / 0.7).min(1.0);
+                (rise.sqrt() * fall.powf(0.8)).max(0.06)
+            }
+            // Peaks at s = 0.6, where 0.6^0.45 · 0.4^0.3 ≈ 0.604.
+            Self::Petal => (s.powf(0.45) * (1.0 - s).max(0.0).powf(0.3) / 0.604).max(0.15),
+            Self::Stalk => {
+                let edge = (s.min(1.0 - s) / 0.08).min(1.0);
+                0.88 + 0.12 * (1.0 - edge) + 0.02 * (s * 9.0).sin()
+            }
+            Self::Line => 0.55 + 0.45 * (std::f64::consts::PI * s).sin().powf(0.7),
+        }
+    }
+}
+
+/// One brush stroke on the paper.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Stroke {
+    /// Cubic Bézier control points, in paper millimetres; painted from the first to the last.
+    pub path: [Mm; 4],
+    /// Width at the profile's widest, in millimetres.
+    pub width_mm: f64,
+    pub profile: Profile,
+    /// Ink density at the stroke's heart, 0 (none) to 1 (opaque black); pale ink is ~0.3.
+    pub density: f64,
+    /// How much the brush runs dry toward the end (white streaks), 0–1.
+    pub dryness: f64,
+    /// Seeds the stroke's own texture.
+    pub seed: u32,
+}
+
+impl Stroke {
+    /// The point at parameter `t` of the Bézier.
+    #[must_use]
+    pub fn bezier(&self, t: f64) -> Mm {
+        let [a, b, c, d] = self.path;
+        let ab = a.lerp(b, t);
+        let bc = b.lerp(c, t);
+        let cd = c.lerp(d, t);
+        ab.lerp(bc, t).lerp(bc.lerp(cd, t), t)
+    }
+
+    /// The path as `n + 1` points evenly spaced in arc length, with their arc-length fraction.
+    #[must_use]
+    pub fn samples(&self, n: usize) -> Vec<(Mm, f64)> {
+        const DENSE: usize = 512;
+        let dense: Vec<Mm> = (0..=DENSE)
+            .map(|i| self.bezier(i as f64 / DENSE as f64))
+            .collect();
+        let mut cum = vec![0.0];
+        for w in dense.windows(2) {
+            cum.push(cum.last().copied().unwrap_or(0.0) + w[0].dist(w[1]));
+        }
+        let total = cum.last().copied().unwrap_or(0.0).max(1e-9);
+        let mut out = Vec::with_capacity(n + 1);
+        let mut j = 0;
+        for i in 0..=n {
+            let target = total * i as f64 / n.max(1) as f64;
+            while j + 1 < DENSE && cum[j + 1] < target {
+                j += 1;
+            }
+            let seg = (cum[j + 1] - cum[j]).max(1e-12);
+            let t = ((target - cum[j]) / seg).clamp(0.0, 1.0);
+            out.push((dense[j].lerp(dense[j + 1], t), target / total));
+        }
+        out
+    }
+
+    /// Length of the path in millimetres.
+    #[must_use]
+    pub fn length_mm(&self) -> f64 {
+        let s = self.samples(64);
+        s.windows(2).map(|w| w[0].0.dist(w[1].0)).sum()
+    }
+
+    /// The start and end points.
+    #[must_use]
+    pub fn ends(&self) -> (Mm, Mm) {
+        (self.path[0], self.path[3])
+    }
+
+    /// Rasterises the stroke at `px_per_mm`, with pixel `(i, j)`'s centre at `((i + 0.5) / k,
+    /// (j + 0.5) / k)` mm, clipped to a `width`×`height` canvas.
+    #[must_use]
+    pub fn rasterise(&self, px_per_mm: f64, width: usize, height: usize) -> StrokeRaster {
+        let k = px_per_mm;
+        let len_px = self.length_mm() * k;
+        let steps = ((len_px / 0.35).ceil() as usize).max(2);
+        let pts = self.samples(steps);
+        let max_r = self.width_mm * 0.5 * k + 2.0;
+        let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+        for (p, _) in &pts {
+            x0 = x0.min(p.x * k - max_r);
+            y0 = y0.min(p.y * k - max_r);
+            x1 = x1.max(p.x * k + max_r);
+            y1 = y1.max(p.y * k + max_r);
+        }
+        let bx0 = (x0.floor().max(0.0) as usize).min(width);
+        let by0 = (y0.floor().max(0.0) as usize).min(height);
+        let bx1 = (x1.ceil().max(0.0) as usize + 1).min(width);
+        let by1 = (y1.ceil().max(0.0) as usize + 1).min(height);
+        let (bw, bh) = (bx1.saturating_sub(bx0), by1.saturating_sub(by0));
+        let mut density = vec![0f32; bw * bh];
+        let mut arrival = vec![f32::INFINITY; bw * bh];
+
+        let grain = Perlin::new(self.seed);
+        let streaks = Perlin::new(self.seed.wrapping_add(7919));
+        for (i, &(c, s)) in pts.iter().enumerate() {
+            let r = self.width_mm * 0.5 * self.profile.width_at(s) * k;
+            let r = r.max(0.6);
+            let prev = pts[i.saturating_sub(1)].0;
+            let next = pts[(i + 1).min(pts.len() - 1)].0;
+            let (tx, ty) = (next.x - prev.x, next.y - prev.y);
+            let tl = tx.hypot(ty).max(1e-9);
+            let (nx, ny) = (-ty / tl, tx / tl);
+            let dry = self.dryness * smoothstep(0.55, 1.0, s);
+            let (cx, cy) = (c.x * k, c.y * k);
+            let px0 = ((cx - r - 1.0).floor().max(bx0 as f64) as usize).max(bx0);
+            let py0 = ((cy - r - 1.0).floor().max(by0 as f64) as usize).max(by0);
+            let px1 = ((cx + r + 1.0).ceil() as usize).min(bx1);
+            let py1 = ((cy + r + 1.0).ceil() as usize).min(by1);
+            for py in py0..py1 {
+                for px in px0..px1 {
+                    let (fx, fy) = (px as f64 + 0.5, py as f64 + 0.5);
+                    let d = (fx - cx).hypot(fy - cy);
+                    let coverage = (r + 0.5 - d).clamp(0.0, 1.0);
+                    if coverage <= 0.0 {
+                        continue;
+                    }
+                    let idx = (py - by0) * bw + (px - bx0);
+                    if coverage > 0.5 && arrival[idx].is_infinite() {
+                        arrival[idx] = s as f32;
+                    }
+                    let rho = (d / r).min(1.0);
+                    let (mx, my) = (fx / k, fy / k);
+                    let mut v = self.density * (0.86 + 0.14 * rho * rho);
+                    v *= 1.0 - 0.12 * (grain.get([mx / 2.5, my / 2.5]) * 0.5 + 0.5);
+                    if dry > 0.0 {
+                        let off = ((fx - cx) * nx + (fy - cy) * ny) / r;
+                        let st = streaks.get([off * 3.5, s * 1.5]);
+                        if st > 0.1 {
+                            v *= 1.0 - dry * 0.8;
+                        }
+                    }
+                    let v = (v * coverage) as f32;
+                    if v > density[idx] {
+                        density[idx] = v;
+                    }
+                }
+            }
+        }
+        StrokeRaster {
+            x0: bx0,
+            y0: by0,
+            width: bw,
+            height: bh,
+            density,
+            arrival,
+        }
+    }
+}
+
+fn smoothstep(a: f64, b: f64, x: f64) -> f64 {
+    let t = ((x - a) / (b - a)).clamp(0.0, 1.0);
+    t * t * (3.0 - 2.0 * t)
+}
+
+/// A stroke rasterised into the box `x0, y0, width, height` of a canvas.
+#[derive(Clone, Debug)]
+pub struct StrokeRaster {
+    pub x0: usize,
+    pub y0: usize,
+    pub width: usize,
+    pub height: usize,
+    /// Ink density per pixel, 0–1.
+    pub density: Vec<f32>,
+    /// Fraction of the stroke (0–1) at which the brush first covered the pixel; infinite where
+    /// it never did.
+    pub arrival: Vec<f32>,
+}
+
+impl StrokeRaster {
+    /// Canvas pixels whose density reaches `min_density`, as `(x, y, density, arrival)`.
+    pub fn inked(&self, min_density: f32) -> impl Iterator<Item = (usize, usize, f32, f32)> + '_ {
+        self.density
+            .iter()
+            .zip(&self.arrival)
+            .enumerate()
+            .filter(move |(_, (d, _))| **d >= min_density)
+            .map(move |(i, (d, a))| {
+                // A pixel covered only by dab fringes gets the stroke's end as its arrival.
+                let a = if a.is_finite() { *a } else { 1.0 };
+                (self.x0 + i % self.width, self.y0 + i / self.width, *d, a)
+            })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn line(density: f64) -> Stroke {
+        Stroke {
+            path: [
+                Mm::new(2.0, 5.0),
+                Mm::new(6.0, 5.0),
+                Mm::new(14.0, 5.0),
+                Mm::new(18.0, 5.0),
+            ],
+            width_mm: 4.0,
+            profile: Profile::Stalk,
+            density,
+            dryness: 0.0,
+            seed: 1,
+        }
+    }
+
+    #[test]
+    fn samples_are_even_in_arc_length() {
+        let s = line(0.9).samples(16);
+        assert_eq!(s.len(), 17);
+        for w in s.windows(2) {
+            assert!((w[0].0.dist(w[1].0) - 1.0).abs() < 1e-3, "{w:?}");
+        }
+        assert!((s[16].1 - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_straight_stroke_covers_its_width_and_arrives_in_order() {
+        let r = line(0.9).rasterise(2.0, 40, 20);
+        let at = |x: usize, y: usize| {
+            let i = (y - r.y0) * r.width + (x - r.x0);
+            (r.density[i], r.arrival[i])
+        };
+        // Centre line (y = 5 mm = pixel 9.5) is inked all along, and arrival grows with x.
+        let (d_start, a_start) = at(6, 10);
+        let (d_end, a_end) = at(34, 10);
+        assert!(d_start > 0.6 && d_end > 0.6, "{d_start} {d_end}");
+        // The brush reaches a pixel one radius (~2 mm of 16) before its centre passes it.
+        assert!(
+            a_start < 0.15 && a_end > 0.75 && a_end < 0.9,
+            "{a_start} {a_end}"
+        );
+        // 4 mm wide (~7 px at the stalk profile's 0.88): row 12 (2.5 px off the centre line at
+        // y = 10 px) is ink, row 16 (6.5 px off) is paper.
+        assert!(at(20, 12).0 > 0.5);
+        assert!(at(20, 16).0 < 0.01);
+    }
+
+    #[test]
+    fn leaf_profile_is_pointed_at_both_ends_and_widest_early() {
+        let p = Profile::Leaf;
+        assert!(p.width_at(0.0) < 0.1 && p.width_at(1.0) < 0.1);
+        let widest = (0..=100)
+            .map(|i| (i, p.width_at(f64::from(i) / 100.0)))
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .unwrap();
+        assert!((20..=40).contains(&widest.0), "{widest:?}");
+    }
+
+    #[test]
+    fn raster_is_clipped_to_the_canvas() {
+        let r = line(0.9).rasterise(2.0, 10, 10);
+        assert!(r.x0 + r.width <= 10 && r.y0 + r.height <= 10);
+    }
+}

@@ -1,0 +1,122 @@
+//! `truth.json`: what a synthetic capture really contains, written by `sumie synth` and read by
+//! `sumie score`. Kept free of OpenCV so the scorer and tests can use it anywhere.
+
+use serde::{Deserialize, Serialize};
+
+use crate::scene::{BoxPx, Mat3, Point};
+
+/// An inclusive range of video frames.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FrameRange {
+    pub first: u64,
+    pub last: u64,
+}
+
+impl FrameRange {
+    #[must_use]
+    pub fn contains(&self, frame: u64) -> bool {
+        (self.first..=self.last).contains(&frame)
+    }
+}
+
+/// The video file and its geometry.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TruthVideo {
+    pub file: String,
+    pub width: u32,
+    pub height: u32,
+    pub fps: f64,
+    pub frames: u64,
+}
+
+/// The scan file and its size.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TruthScan {
+    pub file: String,
+    pub width: u32,
+    pub height: u32,
+}
+
+/// Scanner margins: how far the paper's axis-aligned bounds lie from the scan's edges, in scan px.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Margins {
+    pub left: f64,
+    pub top: f64,
+    pub right: f64,
+    pub bottom: f64,
+}
+
+/// The sheet of paper and how the scanner saw it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TruthPaper {
+    /// Physical size of the sheet, in millimetres.
+    pub width_mm: f64,
+    pub height_mm: f64,
+    /// Maps paper millimetres (origin at the sheet's top-left corner) to scan pixels.
+    pub paper_to_scan: Mat3,
+    /// The sheet's corners in the scan: top-left, top-right, bottom-right, bottom-left.
+    pub corners_scan: [Point; 4],
+    pub margins: Margins,
+    /// Rotation of the sheet on the scanner bed, degrees, counter-clockwise positive.
+    pub skew_deg: f64,
+}
+
+/// A stretch of video between camera bumps.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TruthSegment {
+    pub first_frame: u64,
+    pub last_frame: u64,
+    /// Maps scan pixels to video pixels.
+    pub scan_to_frame: Mat3,
+    /// The sheet's corners in the video, in the order of `corners_scan`.
+    pub corners_frame: [Point; 4],
+}
+
+/// One painted element (a leaf, a petal, a stalk segment, a calligraphic stroke).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TruthElement {
+    pub id: u32,
+    /// What it depicts: `leaf`, `petal`, `stalk`, `stem`, `stroke`, …
+    pub kind: String,
+    /// Painting order, from 0.
+    pub order: u32,
+    pub strokes: u32,
+    /// Whether it was painted with diluted (pale) ink.
+    pub pale: bool,
+    /// The frames in which its strokes were laid down.
+    pub painted: FrameRange,
+    /// The frames after it is complete and before the next element starts.
+    pub keyframe_window: FrameRange,
+    /// Binary mask at scan resolution, relative to the capture folder.
+    pub mask: String,
+    pub bbox_px: BoxPx,
+}
+
+/// The whole ground truth of one synthetic capture.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Truth {
+    pub format: String,
+    pub version: u32,
+    pub preset: String,
+    pub seed: u64,
+    pub video: TruthVideo,
+    pub scan: TruthScan,
+    pub paper: TruthPaper,
+    pub segments: Vec<TruthSegment>,
+    /// The plant's root in scan pixels.
+    pub anchor: Point,
+    pub elements: Vec<TruthElement>,
+}
+
+impl Truth {
+    pub const FORMAT: &'static str = "sumie-truth";
+    pub const VERSION: u32 = 1;
+
+    /// The segment that holds `frame`, if any.
+    #[must_use]
+    pub fn segment_at(&self, frame: u64) -> Option<&TruthSegment> {
+        self.segments
+            .iter()
+            .find(|s| (s.first_frame..=s.last_frame).contains(&frame))
+    }
+}

@@ -1,0 +1,55 @@
+//! Shared test fixtures: synthetic captures made once per run and reused by every test.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::{Mutex, OnceLock};
+
+use opencv::prelude::*;
+use sumie::synth::truth::Truth;
+
+/// The folder of a synthetic capture for `preset`/`seed`, made on first use in this test run.
+pub fn capture(preset: &str, seed: u64) -> PathBuf {
+    static MADE: OnceLock<Mutex<HashMap<(String, u64), PathBuf>>> = OnceLock::new();
+    static ROOT: OnceLock<tempfile::TempDir> = OnceLock::new();
+    let root = ROOT.get_or_init(|| tempfile::tempdir().expect("a temp dir"));
+    // One lock per capture would let two tests make the same capture at once; one lock for all
+    // is simpler and captures are made in seconds.
+    let mut made = MADE
+        .get_or_init(Default::default)
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    made.entry((preset.to_owned(), seed))
+        .or_insert_with(|| {
+            let dir = root.path().join(format!("{preset}-{seed}"));
+            sumie::synth::synthesize(preset, seed, &dir, &mut |_, _, _| {}).expect("synth works");
+            dir
+        })
+        .clone()
+}
+
+pub fn read_truth(dir: &Path) -> Truth {
+    let text = std::fs::read_to_string(dir.join("truth.json")).expect("truth.json exists");
+    serde_json::from_str(&text).expect("truth.json parses")
+}
+
+/// One frame of a video, decoded by OpenCV and converted to grey.
+pub fn decode_frame_gray(video: &Path, frame: u64) -> image::GrayImage {
+    let mut cap =
+        opencv::videoio::VideoCapture::from_file(video, opencv::videoio::CAP_ANY).unwrap();
+    let mut m = opencv::core::Mat::default();
+    for _ in 0..=frame {
+        assert!(
+            cap.read(&mut m).unwrap(),
+            "{} has no frame {frame}",
+            video.display()
+        );
+    }
+    let mut g = opencv::core::Mat::default();
+    opencv::imgproc::cvt_color_def(&m, &mut g, opencv::imgproc::COLOR_BGR2GRAY).unwrap();
+    image::GrayImage::from_raw(
+        g.cols() as u32,
+        g.rows() as u32,
+        g.data_bytes().unwrap().to_vec(),
+    )
+    .unwrap()
+}

@@ -1,0 +1,5 @@
+//! The one integration-test binary: each module drives the real library or binary.
+
+mod common;
+mod score;
+mod synth;

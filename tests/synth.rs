@@ -1,0 +1,331 @@
+//! `sumie synth`: determinism, and truth that agrees with the pictures it describes.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use image::GenericImageView;
+use sumie::scene::{Point, apply};
+use sumie::synth::truth::Truth;
+
+use crate::common::{capture, decode_frame_gray, read_truth};
+
+fn sha(path: &Path) -> Vec<u8> {
+    std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+#[test]
+fn the_same_preset_and_seed_give_the_same_capture_bit_for_bit() {
+    let a = tempfile::tempdir().unwrap();
+    let b = tempfile::tempdir().unwrap();
+    for d in [a.path(), b.path()] {
+        sumie::synth::synthesize("calligraphy", 4, d, &mut |_, _, _| {}).unwrap();
+    }
+    for f in [
+        "truth.json",
+        "capture.mp4",
+        "scan.png",
+        "truth/element_000.png",
+        "truth/element_011.png",
+    ] {
+        assert!(
+            sha(&a.path().join(f)) == sha(&b.path().join(f)),
+            "{f} differs between two runs"
+        );
+    }
+    let other = tempfile::tempdir().unwrap();
+    sumie::synth::synthesize("calligraphy", 5, other.path(), &mut |_, _, _| {}).unwrap();
+    assert_ne!(
+        sha(&a.path().join("truth.json")),
+        sha(&other.path().join("truth.json"))
+    );
+}
+
+/// Median grey of the paper in the scan, sampled well inside its corners.
+fn paper_level(scan: &image::GrayImage, t: &Truth) -> f64 {
+    let c = &t.paper.corners_scan;
+    let mut v = Vec::new();
+    for i in 1..20 {
+        for j in 1..20 {
+            let (u, w) = (f64::from(i) / 20.0, f64::from(j) / 20.0);
+            let x = (1.0 - w) * ((1.0 - u) * c[0].x + u * c[1].x)
+                + w * ((1.0 - u) * c[3].x + u * c[2].x);
+            let y = (1.0 - w) * ((1.0 - u) * c[0].y + u * c[1].y)
+                + w * ((1.0 - u) * c[3].y + u * c[2].y);
+            v.push(f64::from(scan.get_pixel(x as u32, y as u32)[0]));
+        }
+    }
+    v.sort_by(f64::total_cmp);
+    // Most of the sheet is bare paper, so the upper quartile is paper, not ink.
+    v[v.len() * 3 / 4]
+}
+
+fn check_masks_lie_on_the_scans_ink(dir: &Path) {
+    let t = read_truth(dir);
+    let scan = image::open(dir.join(&t.scan.file)).unwrap().to_luma8();
+    assert_eq!(scan.dimensions(), (t.scan.width, t.scan.height));
+    let paper = paper_level(&scan, &t);
+    let ink = |x: u32, y: u32| f64::from(scan.get_pixel(x, y)[0]) < paper - 8.0;
+    let mut union = vec![false; (t.scan.width * t.scan.height) as usize];
+    for e in &t.elements {
+        let m = image::open(dir.join(&e.mask)).unwrap().to_luma8();
+        assert_eq!(m.dimensions(), scan.dimensions(), "{}", e.mask);
+        let (mut on, mut inked) = (0u64, 0u64);
+        for (x, y, p) in m.enumerate_pixels() {
+            if p[0] > 0 {
+                on += 1;
+                inked += u64::from(ink(x, y));
+                union[(y * t.scan.width + x) as usize] = true;
+            }
+        }
+        assert!(on > 500, "{}: only {on} pixels", e.mask);
+        let frac = inked as f64 / on as f64;
+        assert!(
+            frac >= 0.99,
+            "{}: {:.4} of the mask is ink (paper level {paper})",
+            e.mask,
+            frac
+        );
+        let b = e.bbox_px;
+        let (bx, by) = m
+            .view(b.x, b.y, b.width, b.height)
+            .pixels()
+            .fold((0, 0), |a, (_, _, p)| (a.0 + u64::from(p[0] > 0), a.1 + 1));
+        assert_eq!(bx, on, "{}: bbox {b:?} misses mask pixels", e.mask);
+        assert!(by >= on);
+    }
+    // And the masks account for the ink: nothing dark on the sheet belongs to no element.
+    let (mut dark, mut covered) = (0u64, 0u64);
+    let mut uncovered = Vec::new();
+    for y in 0..t.scan.height {
+        for x in 0..t.scan.width {
+            let p = Point {
+                x: f64::from(x),
+                y: f64::from(y),
+            };
+            if inside_by(&t.paper.corners_scan, p, 15.0)
+                && f64::from(scan.get_pixel(x, y)[0]) < paper - 25.0
+            {
+                dark += 1;
+                let c = union[(y * t.scan.width + x) as usize];
+                covered += u64::from(c);
+                if !c && uncovered.len() < 10 {
+                    uncovered.push((x, y, scan.get_pixel(x, y)[0]));
+                }
+            }
+        }
+    }
+    let frac = covered as f64 / dark.max(1) as f64;
+    assert!(
+        frac > 0.995,
+        "{}: only {frac:.4} of the scan's ink is in some mask, e.g. {uncovered:?} (paper {paper})",
+        dir.display()
+    );
+}
+
+/// Whether `p` lies inside the convex quad `q` by at least `margin` pixels.
+fn inside_by(q: &[Point; 4], p: Point, margin: f64) -> bool {
+    let centre = Point {
+        x: q.iter().map(|c| c.x).sum::<f64>() / 4.0,
+        y: q.iter().map(|c| c.y).sum::<f64>() / 4.0,
+    };
+    (0..4).all(|k| {
+        let (a, b) = (q[k], q[(k + 1) % 4]);
+        let side = |r: Point| {
+            ((b.x - a.x) * (r.y - a.y) - (b.y - a.y) * (r.x - a.x)) / (b.x - a.x).hypot(b.y - a.y)
+        };
+        side(p) * side(centre).signum() >= margin
+    })
+}
+
+/// Distance (px, signed) from the line `a→b` to where the frame's grey crosses half-way from
+/// the table to the paper, sampled at `u` along the line; `None` where no clean edge is seen
+/// (a hand or its shadow over the edge).
+fn edge_offset(
+    frame: &image::GrayImage,
+    a: Point,
+    b: Point,
+    u: f64,
+    paper_inside: Point,
+) -> Option<f64> {
+    let p = Point {
+        x: a.x + (b.x - a.x) * u,
+        y: a.y + (b.y - a.y) * u,
+    };
+    let (dx, dy) = (b.x - a.x, b.y - a.y);
+    let l = dx.hypot(dy);
+    let (mut nx, mut ny) = (-dy / l, dx / l);
+    // Point the normal into the paper.
+    if (paper_inside.x - p.x) * nx + (paper_inside.y - p.y) * ny < 0.0 {
+        (nx, ny) = (-nx, -ny);
+    }
+    let sample = |s: f64| -> f64 {
+        let (x, y) = (p.x + nx * s, p.y + ny * s);
+        let (x0, y0) = (x.floor(), y.floor());
+        let (fx, fy) = (x - x0, y - y0);
+        let g = |xx: f64, yy: f64| f64::from(frame.get_pixel(xx as u32, yy as u32)[0]);
+        (1.0 - fy) * ((1.0 - fx) * g(x0, y0) + fx * g(x0 + 1.0, y0))
+            + fy * ((1.0 - fx) * g(x0, y0 + 1.0) + fx * g(x0 + 1.0, y0 + 1.0))
+    };
+    let outside = (3..7).map(|s| sample(-f64::from(s))).sum::<f64>() / 4.0;
+    let inside = (3..7).map(|s| sample(f64::from(s))).sum::<f64>() / 4.0;
+    if inside - outside < 40.0 {
+        return None;
+    }
+    let mid = f64::midpoint(inside, outside);
+    let steps: Vec<f64> = (-40..=40).map(|i| f64::from(i) * 0.1).collect();
+    for w in steps.windows(2) {
+        let (g0, g1) = (sample(w[0]), sample(w[1]));
+        if g0 < mid && g1 >= mid {
+            return Some(w[0] + (mid - g0) / (g1 - g0) * (w[1] - w[0]));
+        }
+    }
+    None
+}
+
+fn check_corners_land_on_the_paper_edges(dir: &Path) {
+    let t = read_truth(dir);
+    for seg in &t.segments {
+        let corners = t.paper.corners_scan.map(|c| apply(&seg.scan_to_frame, c));
+        for (c, f) in corners.iter().zip(&seg.corners_frame) {
+            // OpenCV fits the homography from f32 points, so agreement is to ~1e-5 px.
+            assert!(
+                (c.x - f.x).abs() < 1e-3 && (c.y - f.y).abs() < 1e-3,
+                "{c:?} vs {f:?}"
+            );
+        }
+        let centre = Point {
+            x: corners.iter().map(|p| p.x).sum::<f64>() / 4.0,
+            y: corners.iter().map(|p| p.y).sum::<f64>() / 4.0,
+        };
+        let frame = decode_frame_gray(&dir.join(&t.video.file), seg.first_frame + 2);
+        for k in 0..4 {
+            let (a, b) = (corners[k], corners[(k + 1) % 4]);
+            let mut offs: Vec<f64> = (1..20)
+                .filter_map(|i| edge_offset(&frame, a, b, f64::from(i) / 20.0, centre))
+                .collect();
+            assert!(
+                offs.len() >= 8,
+                "{}: edge {k} of segment {} seen at only {} points",
+                dir.display(),
+                seg.first_frame,
+                offs.len()
+            );
+            offs.sort_by(f64::total_cmp);
+            let median = offs[offs.len() / 2];
+            let worst = offs.iter().map(|o| o.abs()).fold(0.0, f64::max);
+            assert!(
+                median.abs() <= 1.0 && worst <= 1.5,
+                "{}: edge {k}: median {median:.2} px, worst {worst:.2} px: {offs:?}",
+                dir.display()
+            );
+        }
+    }
+}
+
+fn check_preset(name: &str) {
+    let dir = capture(name, 1);
+    check_masks_lie_on_the_scans_ink(&dir);
+    check_corners_land_on_the_paper_edges(&dir);
+    let t = read_truth(&dir);
+    for w in t.elements.windows(2) {
+        assert!(
+            w[0].painted.last < w[1].painted.first,
+            "elements overlap in time: {w:?}"
+        );
+        assert_eq!(w[0].keyframe_window.last + 1, w[1].painted.first);
+    }
+    for e in &t.elements {
+        assert!(e.keyframe_window.first <= e.keyframe_window.last, "{e:?}");
+        assert_eq!(e.keyframe_window.first, e.painted.last);
+    }
+    assert_eq!(t.segments.first().unwrap().first_frame, 0);
+    assert_eq!(t.segments.last().unwrap().last_frame + 1, t.video.frames);
+}
+
+#[test]
+fn orchid_truth_agrees_with_its_pictures() {
+    check_preset("orchid");
+    let t = read_truth(&capture("orchid", 1));
+    assert!(
+        t.elements.iter().filter(|e| e.strokes == 2).count() >= 2,
+        "two two-stroke leaves"
+    );
+}
+
+#[test]
+fn bamboo_truth_agrees_with_its_pictures() {
+    check_preset("bamboo");
+    let t = read_truth(&capture("bamboo", 1));
+    assert!(t.elements.iter().any(|e| e.pale));
+    assert!(t.elements.iter().filter(|e| e.kind == "stalk").count() >= 3);
+}
+
+#[test]
+fn flower_truth_agrees_with_its_pictures() {
+    check_preset("flower");
+}
+
+#[test]
+fn bump_truth_has_two_segments_that_agree_with_their_frames() {
+    check_preset("bump");
+    let t = read_truth(&capture("bump", 1));
+    assert_eq!(t.segments.len(), 2);
+    let moved = (t.segments[0].corners_frame[0].x - t.segments[1].corners_frame[0].x).abs()
+        + (t.segments[0].corners_frame[0].y - t.segments[1].corners_frame[0].y).abs();
+    assert!(moved > 5.0, "the bump moves the sheet by {moved} px");
+}
+
+#[test]
+fn skewed_scan_truth_agrees_with_its_pictures() {
+    check_preset("skewed-scan");
+    let t = read_truth(&capture("skewed-scan", 1));
+    assert!((t.paper.skew_deg.abs() - 3.5).abs() < 1e-9);
+    assert_ne!((t.scan.width, t.scan.height), (1500, 2000));
+}
+
+#[test]
+fn calligraphy_truth_agrees_with_its_pictures() {
+    check_preset("calligraphy");
+    let t = read_truth(&capture("calligraphy", 1));
+    assert!(t.elements.iter().all(|e| e.strokes == 1));
+}
+
+fn sumie() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_sumie"))
+}
+
+#[test]
+fn synth_list_names_every_preset() {
+    let out = sumie().args(["synth", "--list"]).output().unwrap();
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    for p in [
+        "orchid",
+        "bamboo",
+        "flower",
+        "bump",
+        "skewed-scan",
+        "calligraphy",
+    ] {
+        assert!(
+            text.lines().any(|l| l.starts_with(p)),
+            "{p} missing from:\n{text}"
+        );
+    }
+}
+
+#[test]
+fn an_unknown_preset_is_a_clear_error() {
+    let dir: PathBuf = tempfile::tempdir().unwrap().path().join("x");
+    let out = sumie()
+        .args(["synth", "--preset", "tulip"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert!(
+        err.contains("unknown preset `tulip`") && err.contains("--list"),
+        "{err}"
+    );
+}
