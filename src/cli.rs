@@ -49,6 +49,11 @@ pub struct Cli {
     /// Never propose merging two consecutive strokes into one element (two-stroke leaves).
     #[arg(long)]
     pub no_merge: bool,
+
+    /// How frames become elements: `arrival` (per-pixel ink-arrival times; the default, and
+    /// better) or `paper` (the paper's literal method, to reproduce and compare its figures).
+    #[arg(long, value_enum, default_value_t = crate::pipeline::Method::Arrival)]
+    pub method: crate::pipeline::Method,
 }
 
 #[derive(Debug, Subcommand)]

@@ -2,10 +2,12 @@
 //!
 //! - [`scene`]: the session folder's types, shared by every layer.
 //! - [`synth`]: synthetic captures with exact ground truth ([`synth::truth`]).
+//! - [`pipeline`]: the automated pipeline from video + scan to elements.
 //! - [`score`]: compares a session folder against a synthetic capture's truth.
 //! - [`cli`] parses the command line; [`runtime`] is the imperative shell that carries it out.
 
 pub mod cli;
+pub mod pipeline;
 pub mod runtime;
 pub mod scene;
 pub mod score;

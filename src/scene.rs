@@ -112,6 +112,118 @@ impl RegistrationFile {
     }
 }
 
+/// The paper's keyframe suppression stages (section 3.3), in the order they run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DropStage {
+    /// Stage 1: the frame's ink mask is empty.
+    EmptyMask,
+    /// Stage 2: fewer ink pixels than the last kept mask (something occludes the ink).
+    FewerPixels,
+    /// Stage 3: an intermediate state of an element still being painted.
+    Intermediate,
+    /// Stage 4: a near duplicate of the last kept mask (a hand hovering, then uncovering).
+    Duplicate,
+    /// Arrival method: the element is complete here but more of it is hidden than in the
+    /// frame kept as its keyframe.
+    Occluded,
+}
+
+impl DropStage {
+    /// A short phrase for the TUI and logs.
+    #[must_use]
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::EmptyMask => "empty mask",
+            Self::FewerPixels => "fewer pixels than the last mask",
+            Self::Intermediate => "element still being painted",
+            Self::Duplicate => "near duplicate of the last keyframe",
+            Self::Occluded => "more occluded than the keyframe",
+        }
+    }
+}
+
+/// A frame the pipeline considered as a keyframe, and what became of it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct KeyframeCandidate {
+    pub frame: u64,
+    /// Ink pixels in the frame's mask.
+    pub pixels: u64,
+    /// `None`: kept as a keyframe; otherwise the stage that dropped it.
+    pub dropped_by: Option<DropStage>,
+    /// Why, in words with figures (e.g. "1520 px < 1610 px of frame 212").
+    pub reason: String,
+}
+
+/// The video and scan a session was made from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SessionInputs {
+    pub video: String,
+    pub video_width: u32,
+    pub video_height: u32,
+    pub fps: f64,
+    pub frames: u64,
+    pub scan: String,
+    pub scan_width: u32,
+    pub scan_height: u32,
+}
+
+/// One element as the pipeline proposed it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ProposedElement {
+    pub id: u32,
+    pub order: u32,
+    pub keyframe: u64,
+    /// First frame in which its ink showed.
+    pub first_frame: u64,
+    pub strokes: u32,
+    pub bbox_px: BoxPx,
+    /// Its RGBA crop, relative to the session folder.
+    pub image: String,
+}
+
+/// Everything the pipeline proposed.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SessionProposal {
+    /// `arrival` or `paper`.
+    pub method: String,
+    pub merge: bool,
+    pub registration: Vec<RegistrationSegment>,
+    /// The sheet's corners in the scan (TL, TR, BR, BL).
+    pub scan_sheet: [Point; 4],
+    pub candidates: Vec<KeyframeCandidate>,
+    pub elements: Vec<ProposedElement>,
+    /// The plant's root, scan pixels.
+    pub anchor: Point,
+    /// Share of the scan's ink seen dark at the end of the video.
+    pub agreement: f64,
+    /// Median distance of the sheet's edges from the registered outline, video px.
+    pub residual_px: f64,
+}
+
+/// A curator's decision, in the order made.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "decision", rename_all = "snake_case")]
+pub enum Decision {
+    /// Every proposal accepted as it stands (`--auto`).
+    AcceptAll,
+}
+
+/// `session.json`: the inputs, every proposal and every decision.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SessionFile {
+    pub format: String,
+    pub version: u32,
+    pub inputs: SessionInputs,
+    pub proposal: SessionProposal,
+    pub decisions: Vec<Decision>,
+}
+
+impl SessionFile {
+    pub const FORMAT: &'static str = "sumie-session";
+    pub const VERSION: u32 = 1;
+}
+
 /// Applies a homography to a point.
 #[must_use]
 pub fn apply(h: &Mat3, p: Point) -> Point {

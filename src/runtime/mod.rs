@@ -2,6 +2,7 @@
 //! turns command-line requests into calls on the pure parts.
 
 mod progress;
+pub mod session;
 
 use std::process::ExitCode;
 
@@ -80,10 +81,68 @@ fn main_job(cli: &Cli) -> Result<ExitCode> {
     let (Some(video), Some(scan)) = (&cli.video, &cli.scan) else {
         bail!("give a VIDEO and a SCAN (or a subcommand); see sumie --help");
     };
-    for p in [video, scan] {
-        if !p.is_file() {
-            bail!("{} does not exist or is not a file", p.display());
-        }
+    let out = cli.out.clone().unwrap_or_else(|| default_out(video));
+    // Refuse a bad --out before spending minutes on the video.
+    session::check_out(&out)?;
+    let started = std::time::Instant::now();
+    let params = crate::pipeline::Params {
+        method: cli.method,
+        ..crate::pipeline::Params::with_merge(!cli.no_merge)
+    };
+    let mut reporter = Reporter::new("pipeline");
+    let proposal = crate::pipeline::run(video, scan, &params, &mut |step, done, total| {
+        reporter.update(step, done, total)
+    })?;
+    reporter.finish();
+    let decisions = if cli.auto {
+        vec![crate::scene::Decision::AcceptAll]
+    } else {
+        Vec::new()
+    };
+    let sources = session::Sources {
+        video,
+        scan,
+        method: cli.method,
+        merge: !cli.no_merge,
+    };
+    session::write(&out, &sources, &proposal, decisions)
+        .with_context(|| format!("writing the session {}", out.display()))?;
+    let merged = proposal.elements.iter().filter(|e| e.strokes > 1).count();
+    let kept = proposal
+        .candidates
+        .iter()
+        .filter(|c| c.dropped_by.is_none())
+        .count();
+    eprintln!(
+        "sumie: {} elements ({merged} merged from two or more strokes) from {} frames, {kept} keyframes of {} candidates; \
+         registration over {} segment{} with a residual of {:.2} video px, {:.0}% of the scan's ink confirmed by the video; \
+         {:.1} s; wrote {}",
+        proposal.elements.len(),
+        proposal.video.frames,
+        proposal.candidates.len(),
+        proposal.segments.len(),
+        if proposal.segments.len() == 1 {
+            ""
+        } else {
+            "s"
+        },
+        proposal.residual_px,
+        proposal.agreement * 100.0,
+        started.elapsed().as_secs_f64(),
+        out.display()
+    );
+    if !cli.auto {
+        eprintln!(
+            "sumie: the review TUI is not built yet (issue 4); the session holds the proposals, undecided. Use --auto to accept them."
+        );
     }
-    bail!("the pipeline is not built yet (issue 3); `sumie synth` and `sumie score` work")
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `<video-stem>.sumie` next to the video.
+fn default_out(video: &std::path::Path) -> std::path::PathBuf {
+    let stem = video
+        .file_stem()
+        .map_or_else(|| "capture".into(), |s| s.to_string_lossy().into_owned());
+    video.with_file_name(format!("{stem}.sumie"))
 }

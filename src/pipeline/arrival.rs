@@ -1,0 +1,666 @@
+//! Beyond the paper: per-pixel ink-arrival time. The scan says where the ink ends up, so for
+//! each inked grid cell the video only has to say *when* it turned dark for good. Each cell fits
+//! a single step (light before, dark after) to its dark/light sequence by minimising the frames
+//! that disagree — a running prefix sum, O(1) memory per cell — so hands, brushes and shadows
+//! that pass over it are outvoted. Strokes are then bursts of arrivals in time.
+
+use super::grid::{Grid, GridElement, GridMask};
+
+/// Tunables of the arrival method.
+#[derive(Clone, Copy, Debug)]
+pub struct ArrivalParams {
+    /// A pixel is dark when it is this fraction darker than the local paper.
+    pub dark_fraction: f32,
+    /// Arrivals further apart than this (seconds) start a new stroke.
+    pub stroke_gap_s: f64,
+    /// A frame counts toward a stroke when at least this fraction of the ink arrives in it…
+    pub min_burst_fraction: f64,
+    /// …and this many cells.
+    pub min_burst_cells: usize,
+    /// Strokes smaller than this fraction of the ink are noise, folded into neighbours.
+    pub min_stroke_fraction: f64,
+    /// Merge consecutive strokes into one element (two-stroke leaves)…
+    pub merge: bool,
+    /// …when the second starts within this many seconds of the first ending…
+    pub merge_gap_s: f64,
+    /// …where the first ended (within this many stroke widths).
+    pub merge_reach: f64,
+    /// Side of the square cells (grid px) over which occlusion is counted for keyframes.
+    pub occlusion_cell: usize,
+}
+
+impl Default for ArrivalParams {
+    fn default() -> Self {
+        Self {
+            dark_fraction: 0.12,
+            stroke_gap_s: 0.15,
+            min_burst_fraction: 0.0005,
+            min_burst_cells: 2,
+            min_stroke_fraction: 0.003,
+            merge: true,
+            merge_gap_s: 0.7,
+            merge_reach: 2.0,
+            occlusion_cell: 16,
+        }
+    }
+}
+
+/// Running state over the video.
+pub struct Arrival {
+    grid: Grid,
+    params: ArrivalParams,
+    /// Indices of the scan's ink cells.
+    cells: Vec<u32>,
+    /// Per ink cell: running sum of (dark ? +1 : -1), its minimum, and where that minimum was.
+    sum: Vec<i32>,
+    best: Vec<i32>,
+    at: Vec<u32>,
+    /// Non-ink cells, for occlusion counting.
+    bare: Vec<u32>,
+    /// Per frame, per occlusion cell: dark bare-paper pixels (saturating at 255).
+    occlusion: Vec<Vec<u8>>,
+    occ_cols: usize,
+    occ_rows: usize,
+    frames: u32,
+}
+
+impl Arrival {
+    /// `ink`: the scan's ink on the grid; `sheet`: cells on the paper.
+    #[must_use]
+    pub fn new(grid: Grid, ink: &GridMask, sheet: &GridMask, params: ArrivalParams) -> Self {
+        let cells: Vec<u32> = (0..grid.len())
+            .filter(|&i| ink.data[i] != 0 && sheet.data[i] != 0)
+            .map(|i| i as u32)
+            .collect();
+        let bare = (0..grid.len())
+            .filter(|&i| ink.data[i] == 0 && sheet.data[i] != 0)
+            .map(|i| i as u32)
+            .collect();
+        let n = cells.len();
+        let c = params.occlusion_cell.max(1);
+        Self {
+            grid,
+            params,
+            cells,
+            sum: vec![0; n],
+            best: vec![0; n],
+            at: vec![0; n],
+            bare,
+            occlusion: Vec::new(),
+            occ_cols: grid.width.div_ceil(c),
+            occ_rows: grid.height.div_ceil(c),
+            frames: 0,
+        }
+    }
+
+    /// Number of ink cells tracked.
+    #[must_use]
+    pub fn ink_cells(&self) -> usize {
+        self.cells.len()
+    }
+
+    /// One frame rectified to the grid (`grey`) and its local paper brightness (`paper`),
+    /// both row-major grid-sized; 0 in `grey` means "not seen in this frame".
+    pub fn push(&mut self, grey: &[u8], paper: &[u8]) {
+        let k = 1.0 - self.params.dark_fraction;
+        let dark = |i: usize| f32::from(grey[i]) < f32::from(paper[i]) * k;
+        let t = self.frames + 1;
+        for (j, &i) in self.cells.iter().enumerate() {
+            let i = i as usize;
+            if grey[i] == 0 {
+                continue;
+            }
+            self.sum[j] += if dark(i) { 1 } else { -1 };
+            if self.sum[j] < self.best[j] {
+                self.best[j] = self.sum[j];
+                self.at[j] = t;
+            }
+        }
+        let c = self.params.occlusion_cell.max(1);
+        let mut occ = vec![0u8; self.occ_cols * self.occ_rows];
+        for &i in &self.bare {
+            let i = i as usize;
+            if grey[i] != 0 && dark(i) {
+                let (x, y) = (i % self.grid.width, i / self.grid.width);
+                let o = &mut occ[(y / c) * self.occ_cols + x / c];
+                *o = o.saturating_add(1);
+            }
+        }
+        self.occlusion.push(occ);
+        self.frames += 1;
+    }
+
+    /// Ends the stream: strokes, grouped into elements, with keyframes.
+    #[must_use]
+    pub fn finish(self, fps: f64) -> Outcome {
+        let n = self.cells.len();
+        let frames = self.frames as usize;
+        // A cell that never settles dark (margin ≤ 0) has no trustworthy arrival.
+        let reliable: Vec<bool> = (0..n)
+            .map(|j| {
+                let after = frames.saturating_sub(self.at[j] as usize).max(1) as f64;
+                f64::from(self.sum[j] - self.best[j]) / after > 0.2
+            })
+            .collect();
+        let mut hist = vec![0usize; frames + 1];
+        for j in (0..n).filter(|&j| reliable[j]) {
+            hist[self.at[j] as usize] += 1;
+        }
+        let total = reliable.iter().filter(|r| **r).count().max(1);
+        let min_count = ((total as f64 * self.params.min_burst_fraction) as usize)
+            .max(self.params.min_burst_cells);
+        let gap = (self.params.stroke_gap_s * fps).round().max(1.0) as usize;
+        let bursts = bursts(
+            &hist,
+            min_count,
+            gap,
+            (total as f64 * self.params.min_stroke_fraction) as usize,
+        );
+
+        // Label each cell with its burst; cells outside any burst take a neighbour's later.
+        let mut label = vec![u32::MAX; self.grid.len()];
+        for (j, &i) in self.cells.iter().enumerate() {
+            let t = self.at[j] as usize;
+            if let Some(b) = bursts
+                .iter()
+                .position(|&(s, e)| (s..=e).contains(&t))
+                .filter(|_| reliable[j])
+            {
+                label[i as usize] = b as u32;
+            }
+        }
+        let ink: Vec<bool> = {
+            let mut v = vec![false; self.grid.len()];
+            for &i in &self.cells {
+                v[i as usize] = true;
+            }
+            v
+        };
+        fill_labels(&mut label, &ink, self.grid.width, self.grid.height);
+
+        let mut strokes: Vec<Stroke> = bursts
+            .iter()
+            .enumerate()
+            .map(|(b, &(s, e))| {
+                Stroke::from_label(
+                    &label,
+                    b as u32,
+                    self.grid,
+                    s as u64,
+                    e as u64,
+                    &self.cells,
+                    &self.at,
+                )
+            })
+            .collect();
+        strokes.retain(|s| s.mask.count() > 0);
+        let elements = group(&strokes, &self.params, fps);
+        let keyed = elements
+            .into_iter()
+            .enumerate()
+            .map(|(k, g)| {
+                g.into_element(
+                    k,
+                    self.grid,
+                    &self.occlusion,
+                    self.occ_cols,
+                    self.params.occlusion_cell,
+                    frames as u64,
+                )
+            })
+            .collect::<Vec<_>>();
+        let mut out = Outcome {
+            elements: Vec::new(),
+            candidates: Vec::new(),
+        };
+        let next_first: Vec<u64> = keyed
+            .iter()
+            .skip(1)
+            .map(|(e, _)| e.first_frame)
+            .chain(std::iter::once(frames as u64))
+            .collect();
+        for ((mut e, window), next) in keyed.into_iter().zip(next_first) {
+            let (kf, cands) = pick_keyframe(&window, next);
+            e.keyframe = kf;
+            out.candidates.extend(cands);
+            out.elements.push(e);
+        }
+        fill_crossings(&mut out.elements);
+        out
+    }
+}
+
+/// What the arrival method proposes.
+pub struct Outcome {
+    pub elements: Vec<GridElement>,
+    pub candidates: Vec<crate::scene::KeyframeCandidate>,
+}
+
+/// Runs of frames with arrivals: `(first, last)` frame, splitting at gaps longer than `gap`.
+/// Runs holding fewer than `min_cells` cells in all are dropped as noise.
+#[must_use]
+pub fn bursts(
+    hist: &[usize],
+    min_count: usize,
+    gap: usize,
+    min_cells: usize,
+) -> Vec<(usize, usize)> {
+    let mut out = Vec::new();
+    let mut cur: Option<(usize, usize, usize)> = None;
+    for (t, &c) in hist.iter().enumerate() {
+        if c < min_count {
+            continue;
+        }
+        cur = match cur {
+            Some((s, e, n)) if t - e <= gap => Some((s, t, n + c)),
+            Some(run) => {
+                out.push(run);
+                Some((t, t, c))
+            }
+            None => Some((t, t, c)),
+        };
+    }
+    out.extend(cur);
+    out.into_iter()
+        .filter(|r| r.2 >= min_cells.max(1))
+        .map(|(s, e, _)| (s, e))
+        .collect()
+}
+
+/// Gives unlabelled ink cells the label of the nearest labelled ink cell they connect to.
+fn fill_labels(label: &mut [u32], ink: &[bool], w: usize, h: usize) {
+    let mut queue: std::collections::VecDeque<usize> = (0..label.len())
+        .filter(|&i| ink[i] && label[i] != u32::MAX)
+        .collect();
+    while let Some(i) = queue.pop_front() {
+        let (x, y) = (i % w, i / w);
+        for (dx, dy) in [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)] {
+            let (nx, ny) = (x as i64 + dx, y as i64 + dy);
+            if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
+                continue;
+            }
+            let j = ny as usize * w + nx as usize;
+            if ink[j] && label[j] == u32::MAX {
+                label[j] = label[i];
+                queue.push_back(j);
+            }
+        }
+    }
+}
+
+/// One stroke: its cells, its time span, and where it started and ended.
+#[derive(Clone, Debug)]
+struct Stroke {
+    mask: GridMask,
+    first: u64,
+    last: u64,
+    /// Centroids of its earliest and latest 15 % of cells.
+    start: (f64, f64),
+    end: (f64, f64),
+    /// Typical half-width (grid px).
+    half_width: f64,
+}
+
+impl Stroke {
+    fn from_label(
+        label: &[u32],
+        b: u32,
+        grid: Grid,
+        first: u64,
+        last: u64,
+        cells: &[u32],
+        at: &[u32],
+    ) -> Self {
+        let mut mask = GridMask::empty(grid);
+        for (i, l) in label.iter().enumerate() {
+            if *l == b {
+                mask.data[i] = 255;
+            }
+        }
+        let mut timed: Vec<(u32, usize)> = cells
+            .iter()
+            .zip(at)
+            .filter(|(i, _)| label[**i as usize] == b)
+            .map(|(i, t)| (*t, *i as usize))
+            .collect();
+        timed.sort_unstable();
+        let centroid = |s: &[(u32, usize)]| -> (f64, f64) {
+            let n = s.len().max(1) as f64;
+            (
+                s.iter().map(|(_, i)| (i % grid.width) as f64).sum::<f64>() / n,
+                s.iter().map(|(_, i)| (i / grid.width) as f64).sum::<f64>() / n,
+            )
+        };
+        let k = (timed.len() * 15 / 100).max(1).min(timed.len());
+        let area = mask.count() as f64;
+        let span = {
+            let (a, b) = (centroid(&timed[..k]), centroid(&timed[timed.len() - k..]));
+            (a.0 - b.0).hypot(a.1 - b.1).max(1.0)
+        };
+        Self {
+            start: centroid(&timed[..k]),
+            end: centroid(&timed[timed.len() - k..]),
+            half_width: (area / span / 2.0).max(1.0),
+            mask,
+            first,
+            last,
+        }
+    }
+
+    fn touches(&self, o: &Self) -> bool {
+        let (w, h) = (self.mask.width, self.mask.height);
+        (0..w * h).any(|i| {
+            o.mask.data[i] != 0 && {
+                let (x, y) = (i % w, i / w);
+                (y.saturating_sub(1)..=(y + 1).min(h - 1)).any(|yy| {
+                    (x.saturating_sub(1)..=(x + 1).min(w - 1))
+                        .any(|xx| self.mask.data[yy * w + xx] != 0)
+                })
+            }
+        })
+    }
+}
+
+/// Consecutive strokes that make one element.
+struct Group {
+    strokes: Vec<Stroke>,
+}
+
+/// Groups strokes into elements: a stroke that starts right after, and right where, the
+/// previous one ended is its continuation (a turning leaf painted in two strokes).
+fn group(strokes: &[Stroke], p: &ArrivalParams, fps: f64) -> Vec<Group> {
+    let mut out: Vec<Group> = Vec::new();
+    for s in strokes {
+        if let Some(g) = out.last_mut() {
+            let prev = g.strokes.last().expect("a group has strokes");
+            let soon = (s.first.saturating_sub(prev.last) as f64) <= p.merge_gap_s * fps;
+            let reach = p.merge_reach * 2.0 * prev.half_width.max(s.half_width);
+            let near = (s.start.0 - prev.end.0).hypot(s.start.1 - prev.end.1) <= reach;
+            if p.merge && soon && near && prev.touches(s) {
+                g.strokes.push(s.clone());
+                continue;
+            }
+        }
+        out.push(Group {
+            strokes: vec![s.clone()],
+        });
+    }
+    out
+}
+
+/// Per candidate frame: the frame and how many dark bare-paper pixels lie near the element.
+type Window = Vec<(u64, u32)>;
+
+impl Group {
+    fn into_element(
+        self,
+        _k: usize,
+        grid: Grid,
+        occlusion: &[Vec<u8>],
+        cols: usize,
+        cell: usize,
+        frames: u64,
+    ) -> (GridElement, Window) {
+        let mut mask = GridMask::empty(grid);
+        for s in &self.strokes {
+            for (m, v) in mask.data.iter_mut().zip(&s.mask.data) {
+                *m |= *v;
+            }
+        }
+        let first = self.strokes.first().map_or(0, |s| s.first);
+        let done = self.strokes.last().map_or(0, |s| s.last);
+        // The occlusion cells the element covers, grown by one cell.
+        let cell = cell.max(1);
+        let mut cells = std::collections::BTreeSet::new();
+        for (i, v) in mask.data.iter().enumerate() {
+            if *v != 0 {
+                let (cx, cy) = ((i % grid.width) / cell, (i / grid.width) / cell);
+                for yy in cy.saturating_sub(1)..=cy + 1 {
+                    for xx in cx.saturating_sub(1)..=(cx + 1).min(cols - 1) {
+                        cells.insert(yy * cols + xx);
+                    }
+                }
+            }
+        }
+        let window = (done..frames)
+            .filter_map(|f| {
+                let occ = occlusion.get(f as usize)?;
+                Some((
+                    f,
+                    cells
+                        .iter()
+                        .filter_map(|c| occ.get(*c))
+                        .map(|v| u32::from(*v))
+                        .sum(),
+                ))
+            })
+            .collect();
+        (
+            GridElement {
+                mask,
+                keyframe: done,
+                strokes: self.strokes.len() as u32,
+                first_frame: first,
+            },
+            window,
+        )
+    }
+}
+
+/// The keyframe: the least occluded frame between the element's completion and the next
+/// element's first ink (the earliest of equals), and the other frames considered, as
+/// candidates with their reasons.
+fn pick_keyframe(window: &Window, next_first: u64) -> (u64, Vec<crate::scene::KeyframeCandidate>) {
+    use crate::scene::{DropStage, KeyframeCandidate};
+    let usable: Vec<&(u64, u32)> = window.iter().filter(|(f, _)| *f < next_first).collect();
+    let Some(best) = usable
+        .iter()
+        .min_by_key(|(f, o)| (*o, *f))
+        .copied()
+        .copied()
+    else {
+        let f = window.first().map_or(0, |w| w.0);
+        return (
+            f,
+            vec![KeyframeCandidate {
+                frame: f,
+                pixels: 0,
+                dropped_by: None,
+                reason: "complete only as the next element begins".into(),
+            }],
+        );
+    };
+    // Report a handful of frames across the window so the curator sees the alternatives.
+    let step = (usable.len() / 6).max(1);
+    let mut cands: Vec<KeyframeCandidate> = usable
+        .iter()
+        .step_by(step)
+        .filter(|(f, _)| *f != best.0)
+        .map(|(f, o)| KeyframeCandidate {
+            frame: *f,
+            pixels: u64::from(*o),
+            dropped_by: Some(DropStage::Occluded),
+            reason: format!(
+                "{o} occluding px near the element vs {} in frame {}",
+                best.1, best.0
+            ),
+        })
+        .collect();
+    cands.push(KeyframeCandidate {
+        frame: best.0,
+        pixels: u64::from(best.1),
+        dropped_by: None,
+        reason: format!(
+            "least occluded frame between completion and the next element ({} px)",
+            best.1
+        ),
+    });
+    cands.sort_by_key(|c| c.frame);
+    (best.0, cands)
+}
+
+/// Where a later element crosses an earlier one, the crossing arrived with the earlier one;
+/// give it to the later element too, closing its gap across the older ink it crossed.
+fn fill_crossings(elements: &mut [GridElement]) {
+    for k in 1..elements.len() {
+        let (older, rest) = elements.split_at_mut(k);
+        let new = &mut rest[0];
+        let (w, h) = (new.mask.width, new.mask.height);
+        let mut older_ink = vec![false; w * h];
+        for e in older.iter() {
+            for (o, v) in older_ink.iter_mut().zip(&e.mask.data) {
+                *o |= *v != 0;
+            }
+        }
+        let gaps = crossing_gaps(&new.mask, &older_ink, w, h);
+        for i in gaps {
+            new.mask.data[i] = 255;
+        }
+    }
+}
+
+/// Older-ink cells lying between two parts of `new` along a straight run (horizontal,
+/// vertical or diagonal) of older ink no longer than `MAX_RUN`: the gap a crossing leaves.
+fn crossing_gaps(new: &GridMask, older: &[bool], w: usize, h: usize) -> Vec<usize> {
+    const MAX_RUN: usize = 24;
+    let on = |x: i64, y: i64| {
+        x >= 0
+            && y >= 0
+            && (x as usize) < w
+            && (y as usize) < h
+            && new.data[y as usize * w + x as usize] != 0
+    };
+    let old = |x: i64, y: i64| {
+        x >= 0
+            && y >= 0
+            && (x as usize) < w
+            && (y as usize) < h
+            && older[y as usize * w + x as usize]
+    };
+    let mut out = Vec::new();
+    for i in 0..w * h {
+        if new.data[i] != 0 || !older[i] {
+            continue;
+        }
+        let (x, y) = ((i % w) as i64, (i / w) as i64);
+        // Walk across older ink until the new stroke resumes (Some(steps)) or bare paper shows.
+        let reach = |sx: i64, sy: i64| -> Option<usize> {
+            for s in 1..=MAX_RUN as i64 {
+                let (px, py) = (x + sx * s, y + sy * s);
+                if on(px, py) {
+                    return Some(s as usize);
+                }
+                if !old(px, py) {
+                    return None;
+                }
+            }
+            None
+        };
+        let hits = [(1, 0), (0, 1), (1, 1), (1, -1)]
+            .iter()
+            .filter(|(dx, dy)| matches!((reach(*dx, *dy), reach(-dx, -dy)), (Some(a), Some(b)) if a + b <= MAX_RUN))
+            .count();
+        // New ink on both sides of a short run of older ink: the crossing.
+        if hits >= 1 {
+            out.push(i);
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn grid(w: usize, h: usize) -> Grid {
+        Grid {
+            width: w,
+            height: h,
+            scale: 1,
+        }
+    }
+
+    fn mask(g: Grid, f: impl Fn(usize, usize) -> bool) -> GridMask {
+        GridMask {
+            width: g.width,
+            height: g.height,
+            data: (0..g.len())
+                .map(|i| if f(i % g.width, i / g.width) { 255 } else { 0 })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn bursts_split_at_quiet_gaps_and_drop_noise() {
+        let hist = [0, 5, 6, 0, 4, 0, 0, 0, 0, 7, 8, 0, 0, 0, 0, 0, 1, 0];
+        assert_eq!(bursts(&hist, 2, 2, 3), vec![(1, 4), (9, 10)]);
+    }
+
+    #[test]
+    fn a_passing_hand_does_not_move_a_cells_arrival() {
+        // One ink cell: light for 0..20, with a shadow over it at 8..12, then ink from 20 on,
+        // with a hand lighter than ink over it at 25..28.
+        let g = grid(2, 1);
+        let ink = mask(g, |x, _| x == 0);
+        let sheet = mask(g, |_, _| true);
+        let mut a = Arrival::new(g, &ink, &sheet, ArrivalParams::default());
+        for t in 0..40 {
+            let dark = (8..12).contains(&t) || (t >= 20 && !(25..28).contains(&t));
+            a.push(&[if dark { 60 } else { 200 }, 200], &[200, 200]);
+        }
+        assert_eq!(a.at[0], 20);
+    }
+
+    #[test]
+    fn two_strokes_far_apart_in_time_are_two_elements() {
+        let g = grid(20, 6);
+        let ink = mask(g, |x, y| y == 2 && x != 10);
+        let sheet = mask(g, |_, _| true);
+        let mut a = Arrival::new(
+            g,
+            &ink,
+            &sheet,
+            ArrivalParams {
+                min_burst_cells: 1,
+                ..ArrivalParams::default()
+            },
+        );
+        // Left half painted over frames 10..14, right half over 60..64 (30 fps: 1.5 s apart).
+        for t in 0..100u32 {
+            let grey: Vec<u8> = (0..g.len())
+                .map(|i| {
+                    let (x, y) = (i % 20, i / 20);
+                    let arrives = if x < 10 {
+                        10 + x as u32 / 2
+                    } else {
+                        60 + (x as u32 - 10) / 2
+                    };
+                    if y == 2 && x != 10 && t >= arrives {
+                        50
+                    } else {
+                        200
+                    }
+                })
+                .collect();
+            a.push(&grey, &vec![200; g.len()]);
+        }
+        let out = a.finish(30.0);
+        assert_eq!(out.elements.len(), 2);
+        assert!(out.elements[0].first_frame < out.elements[1].first_frame);
+        assert_eq!(out.elements[0].mask.count(), 10);
+        assert!(out.elements[1].keyframe >= 64);
+    }
+
+    #[test]
+    fn a_crossing_gap_is_closed_but_a_side_by_side_neighbour_is_not() {
+        let g = grid(21, 21);
+        // New stroke: horizontal band y 9..=11, cut at x 9..=11 by an older vertical band.
+        let older: Vec<bool> = (0..g.len()).map(|i| (9..=11).contains(&(i % 21))).collect();
+        let new = mask(g, |x, y| (9..=11).contains(&y) && !(9..=11).contains(&x));
+        let gaps = crossing_gaps(&new, &older, 21, 21);
+        let want: Vec<usize> = (9..=11)
+            .flat_map(|y| (9..=11).map(move |x| y * 21 + x))
+            .collect();
+        assert_eq!(gaps, want);
+    }
+}

@@ -1,0 +1,109 @@
+//! The paper grid: the scan's pixel grid scaled down by an integer factor to about the video's
+//! resolution. Every per-frame stage works on frames rectified into it, so masks from the video
+//! and ink from the scan line up pixel for pixel.
+
+use crate::scene::Mat3;
+
+/// A grid of `width`×`height` cells, each `scale`×`scale` scan pixels.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Grid {
+    pub width: usize,
+    pub height: usize,
+    pub scale: usize,
+}
+
+impl Grid {
+    /// The grid over a `scan_w`×`scan_h` scan with `scale` scan px per cell.
+    #[must_use]
+    pub fn new(scan_w: usize, scan_h: usize, scale: usize) -> Self {
+        let scale = scale.max(1);
+        Self {
+            width: scan_w.div_ceil(scale),
+            height: scan_h.div_ceil(scale),
+            scale,
+        }
+    }
+
+    /// Maps grid pixels to scan pixels (pixel centres to pixel centres).
+    #[must_use]
+    pub fn to_scan(&self) -> Mat3 {
+        let s = self.scale as f64;
+        let o = (s - 1.0) / 2.0;
+        [[s, 0.0, o], [0.0, s, o], [0.0, 0.0, 1.0]]
+    }
+
+    /// Maps scan pixels to grid pixels.
+    #[must_use]
+    pub fn from_scan(&self) -> Mat3 {
+        let s = self.scale as f64;
+        let o = (s - 1.0) / 2.0;
+        [
+            [1.0 / s, 0.0, -o / s],
+            [0.0, 1.0 / s, -o / s],
+            [0.0, 0.0, 1.0],
+        ]
+    }
+
+    #[must_use]
+    pub fn len(&self) -> usize {
+        self.width * self.height
+    }
+
+    #[must_use]
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// A binary mask on the grid: 0 or 255 per cell, row-major.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct GridMask {
+    pub width: usize,
+    pub height: usize,
+    pub data: Vec<u8>,
+}
+
+impl GridMask {
+    #[must_use]
+    pub fn empty(grid: Grid) -> Self {
+        Self {
+            width: grid.width,
+            height: grid.height,
+            data: vec![0; grid.len()],
+        }
+    }
+
+    /// Number of set cells.
+    #[must_use]
+    pub fn count(&self) -> usize {
+        self.data.iter().filter(|v| **v != 0).count()
+    }
+}
+
+/// One element as a stage proposes it, on the grid.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GridElement {
+    pub mask: GridMask,
+    /// The frame where it is complete and unoccluded.
+    pub keyframe: u64,
+    /// How many strokes it merges.
+    pub strokes: u32,
+    /// When its first ink appeared (orders elements).
+    pub first_frame: u64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::{Point, apply};
+
+    #[test]
+    fn grid_cell_centres_map_to_the_centre_of_their_scan_block() {
+        let g = Grid::new(1500, 2000, 4);
+        assert_eq!((g.width, g.height), (375, 500));
+        let p = apply(&g.to_scan(), Point { x: 0.0, y: 0.0 });
+        assert!((p.x - 1.5).abs() < 1e-12 && (p.y - 1.5).abs() < 1e-12);
+        let q = apply(&g.from_scan(), p);
+        assert!(q.x.abs() < 1e-12 && q.y.abs() < 1e-12);
+    }
+}

@@ -1,0 +1,478 @@
+//! The automated pipeline (section 3 of the paper): registration, ink detection, keyframes,
+//! elements and scan projection, streaming once over the video. [`run`] turns a video and a
+//! scan into a [`Proposal`]; OpenCV's `Mat` stays inside this module.
+
+pub mod arrival;
+pub mod grid;
+pub mod paper;
+pub mod project;
+pub mod register;
+pub mod scan;
+pub mod video;
+
+use std::path::{Path, PathBuf};
+
+use opencv::core::{Mat, Scalar, Size};
+use opencv::prelude::*;
+
+use crate::scene::{KeyframeCandidate, Mat3, Point, RegistrationSegment, apply, invert, mul};
+use grid::{Grid, GridElement, GridMask};
+use register::{Grey, Quad, RegisterParams};
+
+/// Why the pipeline stopped. Each names the file and says what to do.
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineError {
+    #[error("{0} does not exist or is not a file")]
+    Missing(PathBuf),
+    #[error("cannot use the video {path}: {why}")]
+    BadVideo { path: PathBuf, why: String },
+    #[error("the video {0} has no frames")]
+    EmptyVideo(PathBuf),
+    #[error(
+        "the video {path} ends after {got} of the {expected} frames its header promises: it looks truncated; copy it again"
+    )]
+    Truncated {
+        path: PathBuf,
+        got: u64,
+        expected: u64,
+    },
+    #[error("cannot use the scan {path}: {why}")]
+    BadScan { path: PathBuf, why: String },
+    #[error(
+        "no sheet of paper found in the video {path} ({why}); the whole sheet must be visible, brighter than the table, in the first frames"
+    )]
+    NoPaper { path: PathBuf, why: String },
+    #[error(
+        "the scan {scan} does not match the video {video}: only {agree:.0}% of the scan's ink is dark in the video's last frames \
+         (needs {need:.0}%); is it the scan of this painting, the right way up?"
+    )]
+    Mismatch {
+        scan: PathBuf,
+        video: PathBuf,
+        agree: f64,
+        need: f64,
+    },
+    #[error("OpenCV failed while {what}: {source}")]
+    Cv {
+        what: &'static str,
+        source: opencv::Error,
+    },
+}
+
+impl PipelineError {
+    pub(crate) fn cv(what: &'static str, source: opencv::Error) -> Self {
+        Self::Cv { what, source }
+    }
+}
+
+/// Which method turns frames into elements.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum Method {
+    /// Per-pixel ink-arrival times, clustered in time (beats the paper on hands, joins and pale ink).
+    #[default]
+    Arrival,
+    /// The paper's literal method: thresholds, temporal AND, Hu moments, four keyframe stages.
+    Paper,
+}
+
+/// Everything the pipeline can be told.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Params {
+    pub method: Method,
+    pub register: RegisterParams,
+    pub scan: scan::ScanParams,
+    pub arrival: arrival::ArrivalParams,
+    // PAPER: pub paper: paper::PaperParams,
+}
+
+impl Params {
+    /// Defaults with merging of two-stroke elements switched on or off.
+    #[must_use]
+    pub fn with_merge(merge: bool) -> Self {
+        let mut p = Self::default();
+        p.arrival.merge = merge;
+        // PAPER: p.paper.merge = merge;
+        p
+    }
+}
+
+/// What the pipeline proposes for a curator (or `--auto`) to accept.
+pub struct Proposal {
+    pub video: video::VideoInfo,
+    pub scan_width: u32,
+    pub scan_height: u32,
+    /// Where the sheet lies in the scan, and whether a bed showed around it.
+    pub scan_sheet: [Point; 4],
+    pub scan_sheet_found: bool,
+    pub segments: Vec<RegistrationSegment>,
+    pub candidates: Vec<KeyframeCandidate>,
+    pub elements: Vec<project::ScanElement>,
+    /// The plant's root, scan pixels.
+    pub anchor: Point,
+    /// Share of the scan's ink that is dark in the video's last frames.
+    pub agreement: f64,
+    /// Median distance (video px) between the sheet's edges and the registered outline.
+    pub residual_px: f64,
+}
+
+/// Long stages report `(stage, done, total)`.
+pub type Progress<'a> = &'a mut dyn FnMut(&'static str, u64, u64);
+
+/// One camera pose while it lasts.
+struct Segment {
+    first: u64,
+    last: u64,
+    /// The sheet's corners as first found, which the per-frame work uses.
+    quad: Quad,
+    /// Sub-pixel corners from every clean frame, averaged at the end.
+    sum: [Point; 4],
+    count: u32,
+    residuals: Vec<f64>,
+}
+
+impl Segment {
+    fn new(first: u64, quad: Quad) -> Self {
+        Self {
+            first,
+            last: first,
+            quad,
+            sum: quad.0,
+            count: 1,
+            residuals: Vec::new(),
+        }
+    }
+
+    fn add(&mut self, q: &Quad) {
+        for (s, p) in self.sum.iter_mut().zip(&q.0) {
+            s.x += p.x;
+            s.y += p.y;
+        }
+        self.count += 1;
+    }
+
+    fn corners(&self) -> Quad {
+        let n = f64::from(self.count);
+        Quad(self.sum.map(|p| Point {
+            x: p.x / n,
+            y: p.y / n,
+        }))
+    }
+}
+
+/// The homography taking `from`'s corners to `to`'s.
+fn quad_homography(from: &Quad, to: &Quad) -> Result<Mat3, PipelineError> {
+    let pts = |q: &Quad| -> opencv::core::Vector<opencv::core::Point2f> {
+        q.0.iter()
+            .map(|p| opencv::core::Point2f::new(p.x as f32, p.y as f32))
+            .collect()
+    };
+    let h = opencv::calib3d::find_homography(&pts(from), &pts(to), &mut Mat::default(), 0, 3.0)
+        .map_err(|e| PipelineError::cv("fitting the homography", e))?;
+    let mut m = [[0.0; 3]; 3];
+    for (i, row) in m.iter_mut().enumerate() {
+        for (j, v) in row.iter_mut().enumerate() {
+            *v = *h
+                .at_2d::<f64>(i as i32, j as i32)
+                .map_err(|e| PipelineError::cv("reading the homography", e))?;
+        }
+    }
+    Ok(m)
+}
+
+/// The local brightness of bare paper: a max filter (the sheet is the brightest thing on the
+/// table, so hands and ink do not pull it down), smoothed, at a quarter resolution.
+fn paper_light(grey: &Mat) -> opencv::Result<Mat> {
+    let (w, h) = (grey.cols(), grey.rows());
+    let mut small = Mat::default();
+    opencv::imgproc::resize(
+        grey,
+        &mut small,
+        Size::new((w / 4).max(1), (h / 4).max(1)),
+        0.0,
+        0.0,
+        opencv::imgproc::INTER_AREA,
+    )?;
+    let k = opencv::imgproc::get_structuring_element(
+        opencv::imgproc::MORPH_RECT,
+        Size::new(7, 7),
+        opencv::core::Point::new(-1, -1),
+    )?;
+    let mut dil = Mat::default();
+    opencv::imgproc::dilate(
+        &small,
+        &mut dil,
+        &k,
+        opencv::core::Point::new(-1, -1),
+        1,
+        opencv::core::BORDER_REPLICATE,
+        Scalar::all(0.0),
+    )?;
+    let mut blur = Mat::default();
+    opencv::imgproc::gaussian_blur(
+        &dil,
+        &mut blur,
+        Size::new(0, 0),
+        3.0,
+        3.0,
+        opencv::core::BORDER_REPLICATE,
+    )?;
+    let mut big = Mat::default();
+    opencv::imgproc::resize(
+        &blur,
+        &mut big,
+        Size::new(w, h),
+        0.0,
+        0.0,
+        opencv::imgproc::INTER_LINEAR,
+    )?;
+    Ok(big)
+}
+
+// PAPER: temporary until paper.rs lands.
+struct PaperStub;
+struct PaperStubOut {
+    elements: Vec<GridElement>,
+    candidates: Vec<KeyframeCandidate>,
+}
+impl PaperStub {
+    fn push(&mut self, _: u64, _: &Mat) -> opencv::Result<()> {
+        Ok(())
+    }
+    fn finish(self) -> opencv::Result<PaperStubOut> {
+        Ok(PaperStubOut {
+            elements: Vec::new(),
+            candidates: Vec::new(),
+        })
+    }
+}
+
+/// Runs the whole pipeline on `video_path` and `scan_path`.
+pub fn run(
+    video_path: &Path,
+    scan_path: &Path,
+    params: &Params,
+    progress: Progress,
+) -> Result<Proposal, PipelineError> {
+    let cv = |what| move |e| PipelineError::cv(what, e);
+    let scan = scan::load(scan_path, &params.scan, &params.register)?;
+    let info = video::probe(video_path)?;
+    let mut frames = video::Frames::start(video_path, false)?;
+
+    // The first frame fixes the grid and the first segment.
+    let Some((_, first, _)) = frames.next_frame() else {
+        frames.finish()?;
+        return Err(PipelineError::EmptyVideo(video_path.to_owned()));
+    };
+    let no_paper = |why: &str| PipelineError::NoPaper {
+        path: video_path.to_owned(),
+        why: why.to_owned(),
+    };
+    let (quad, _) = register::find_paper(&first, &params.register, None)
+        .map_err(cv("finding the sheet"))?
+        .ok_or_else(|| no_paper("no bright four-sided region with straight edges"))?;
+    if std::env::var_os("SUMIE_DEBUG").is_some() {
+        eprintln!(
+            "frame quad {quad:?}\nscan sheet {:?} found {}",
+            scan.sheet, scan.sheet_found
+        );
+    }
+    let scale = {
+        let frame_w = (quad.0[1].x - quad.0[0].x).hypot(quad.0[1].y - quad.0[0].y);
+        let scan_w =
+            (scan.sheet.0[1].x - scan.sheet.0[0].x).hypot(scan.sheet.0[1].y - scan.sheet.0[0].y);
+        ((scan_w / frame_w.max(1.0)).round() as usize).clamp(1, 16)
+    };
+    let grid = Grid::new(scan.width, scan.height, scale);
+    let ink = scan
+        .ink_on(grid)
+        .map_err(cv("putting the scan's ink on the grid"))?;
+    let sheet = scan.sheet_on(grid);
+    let mut arrival = (params.method == Method::Arrival)
+        .then(|| arrival::Arrival::new(grid, &ink, &sheet, params.arrival));
+    let mut paper: Option<PaperStub> = None; // PAPER: (params.method == Method::Paper).then(|| paper::PaperMethod::new(grid, &sheet, params.paper));
+
+    let mut segments = vec![Segment::new(0, quad)];
+    let mut to_grid = mul(&grid.from_scan(), &quad_homography(&quad, &scan.sheet)?);
+    let mut moved_for = 0usize;
+    let mut last_grid = Mat::default();
+    let mut pending = Some((0u64, first));
+    let total = info.frames.max(1);
+    loop {
+        let (index, grey) = match pending.take() {
+            Some(f) => f,
+            None => match frames.next_frame() {
+                Some((i, g, _)) => (i, g),
+                None => break,
+            },
+        };
+        let seen = index + 1;
+        let img = Grey::of(&grey).map_err(cv("reading a frame"))?;
+        let seg = segments.last_mut().expect("there is always a segment");
+        // Has the sheet moved? Three edges seen and all shifted means a bump, not a hand.
+        let shift = register::edge_shift(&img, &seg.quad, &params.register);
+        let seen_edges: Vec<f64> = shift.iter().flatten().copied().collect();
+        let moved = seen_edges.len() >= 3
+            && seen_edges
+                .iter()
+                .filter(|s| s.abs() > params.register.bump_px)
+                .count()
+                >= 3;
+        moved_for = if moved { moved_for + 1 } else { 0 };
+        if moved_for >= params.register.bump_frames {
+            if let Some((q, _)) = register::find_paper(&grey, &params.register, None)
+                .map_err(cv("finding the sheet again"))?
+            {
+                let start = index + 1 - params.register.bump_frames as u64;
+                seg.last = start.saturating_sub(1);
+                segments.push(Segment::new(start, q));
+                to_grid = mul(&grid.from_scan(), &quad_homography(&q, &scan.sheet)?);
+                moved_for = 0;
+            }
+        } else if !moved && index % 5 == 0 {
+            if let Some((q, support)) = register::refine(&img, &seg.quad, &params.register) {
+                if support >= 20 && q.max_distance(&seg.quad) < 1.5 {
+                    seg.add(&q);
+                    seg.residuals
+                        .extend(shift.iter().flatten().map(|s| s.abs()));
+                }
+            }
+        }
+        let seg = segments.last_mut().expect("there is always a segment");
+        seg.last = index;
+
+        let mut rect = Mat::default();
+        opencv::imgproc::warp_perspective(
+            &grey,
+            &mut rect,
+            &Mat::from_slice_2d(&to_grid).map_err(cv("building the warp"))?,
+            Size::new(grid.width as i32, grid.height as i32),
+            opencv::imgproc::INTER_LINEAR,
+            opencv::core::BORDER_CONSTANT,
+            Scalar::all(0.0),
+        )
+        .map_err(cv("rectifying a frame"))?;
+        if let Some(a) = arrival.as_mut() {
+            let light = paper_light(&rect).map_err(cv("estimating the paper's light"))?;
+            a.push(
+                rect.data_bytes().map_err(cv("reading a frame"))?,
+                light.data_bytes().map_err(cv("reading a frame"))?,
+            );
+        }
+        if let Some(p) = paper.as_mut() {
+            p.push(index, &rect)
+                .map_err(cv("detecting ink (paper method)"))?;
+        }
+        last_grid = rect;
+        progress("frames", seen, total);
+    }
+    let decoded = frames.finish()?;
+    if decoded == 0 {
+        return Err(PipelineError::EmptyVideo(video_path.to_owned()));
+    }
+    if info.frames > 30 && decoded * 100 < info.frames * 97 {
+        return Err(PipelineError::Truncated {
+            path: video_path.to_owned(),
+            got: decoded,
+            expected: info.frames,
+        });
+    }
+
+    // How much of the scan's ink the video's last frame shows dark: a wrong scan shows little.
+    let agreement = {
+        let light = paper_light(&last_grid).map_err(cv("estimating the paper's light"))?;
+        let (g, l) = (
+            last_grid.data_bytes().map_err(cv("reading a frame"))?,
+            light.data_bytes().map_err(cv("reading a frame"))?,
+        );
+        let (mut n, mut dark) = (0u64, 0u64);
+        for i in (0..grid.len()).filter(|&i| ink.data[i] != 0 && sheet.data[i] != 0 && g[i] != 0) {
+            n += 1;
+            dark +=
+                u64::from(f32::from(g[i]) < f32::from(l[i]) * (1.0 - params.arrival.dark_fraction));
+        }
+        if n == 0 { 0.0 } else { dark as f64 / n as f64 }
+    };
+    const NEED: f64 = 0.5;
+    if agreement < NEED {
+        return Err(PipelineError::Mismatch {
+            scan: scan_path.to_owned(),
+            video: video_path.to_owned(),
+            agree: agreement * 100.0,
+            need: NEED * 100.0,
+        });
+    }
+
+    let fps = if info.fps > 0.0 { info.fps } else { 30.0 };
+    let (elements, candidates): (Vec<GridElement>, Vec<KeyframeCandidate>) = match (arrival, paper)
+    {
+        (Some(a), _) => {
+            progress("elements", 0, 1);
+            let out = a.finish(fps);
+            (out.elements, out.candidates)
+        }
+        (None, Some(p)) => {
+            let out = p.finish().map_err(cv("finishing the paper method"))?;
+            (out.elements, out.candidates)
+        }
+        (None, None) => (Vec::new(), Vec::new()),
+    };
+    progress("project", 0, elements.len() as u64);
+    let how = if params.method == Method::Paper {
+        project::Inflate::Interpolate
+    } else {
+        project::Inflate::ToScanInk
+    };
+    let projected = project::project(&elements, grid, &scan, how)
+        .map_err(cv("projecting elements to the scan"))?;
+    progress("project", elements.len() as u64, elements.len() as u64);
+    let anchor = project::anchor(&projected);
+
+    let mut residuals = Vec::new();
+    let registration = segments
+        .iter()
+        .map(|s| {
+            residuals.extend(&s.residuals);
+            let h = quad_homography(&s.corners(), &scan.sheet)?;
+            Ok(RegistrationSegment {
+                first_frame: s.first,
+                last_frame: s.last,
+                frame_to_scan: h,
+            })
+        })
+        .collect::<Result<Vec<_>, PipelineError>>()?;
+    residuals.sort_by(f64::total_cmp);
+    Ok(Proposal {
+        video: video::VideoInfo {
+            frames: decoded,
+            ..info
+        },
+        scan_width: scan.width as u32,
+        scan_height: scan.height as u32,
+        scan_sheet: scan.sheet.0,
+        scan_sheet_found: scan.sheet_found,
+        segments: registration,
+        candidates,
+        elements: projected,
+        anchor,
+        agreement,
+        residual_px: residuals.get(residuals.len() / 2).copied().unwrap_or(0.0),
+    })
+}
+
+/// Where `p` (video px) lands in the scan under a segment's homography.
+#[must_use]
+pub fn to_scan(seg: &RegistrationSegment, p: Point) -> Point {
+    apply(&seg.frame_to_scan, p)
+}
+
+/// The inverse mapping, scan px to video px.
+#[must_use]
+pub fn to_frame(seg: &RegistrationSegment, p: Point) -> Option<Point> {
+    invert(&seg.frame_to_scan).map(|h| apply(&h, p))
+}
+
+/// A mask on the grid, for tests and views.
+#[must_use]
+pub fn empty_mask(grid: Grid) -> GridMask {
+    GridMask::empty(grid)
+}

@@ -1,0 +1,911 @@
+//! The paper's literal method (sections 3.2–3.4), `--method paper`: ink is an adaptive threshold
+//! kept where it is temporally stable by Hu moments, keyframes survive the four suppression
+//! stages, and elements are keyframe differences whose gaps Telea inpainting fills. It is the
+//! baseline the default method is measured against, so it follows the paper rather than fixing
+//! it, and it streams: it keeps a window of frames and the keyframes' masks, never the video.
+
+use std::collections::{HashSet, VecDeque};
+
+use opencv::core::{self, Mat, Point, Scalar, Size, Vector};
+use opencv::imgproc;
+use opencv::prelude::*;
+
+use super::grid::{Grid, GridElement, GridMask};
+use crate::scene::{DropStage, KeyframeCandidate};
+
+/// The method's parameters. `Default` holds the paper's values where it gives one; the others are
+/// ours, each with its reason.
+#[derive(Clone, Copy, Debug)]
+pub struct PaperParams {
+    /// Adaptive threshold block = `block_fraction`·min(w, h), made odd. Paper §3.2: "We found
+    /// 0.5 × min(frame_width, frame_height) to be a good block size."
+    pub block_fraction: f64,
+    /// The constant C subtracted from the Gaussian-weighted mean: a cell is ink when it is more
+    /// than C grey levels darker than its neighbourhood. The paper does not give it. 12 clears
+    /// the sensor noise (σ ≈ 2) and paper fibre (±3 levels) with margin, while the palest
+    /// strokes we render are still 25+ levels below the paper.
+    pub offset: f64,
+    /// Cells along the sheet's edge that are ignored too, since rectifying blends the table into
+    /// them and the threshold outlines the sheet there (the paper's "paper margin artifacts",
+    /// §3.2 step 1). Not in the paper's numbers; 3 cells is about 2.6 mm at the usual grid.
+    pub margin: i32,
+    /// Thresholded frames ANDed into the stable mask: the current one and `window − 1` before
+    /// it. Paper §3.2 step 2 ANDs the current and the last frame, so 2. Values below 2 make
+    /// everything stable.
+    pub window: usize,
+    /// Equation 1's threshold T: a current contour is ink when S < T against a stable contour.
+    /// Paper §3.2: "We then threshold the value of S with T = 0.1".
+    pub hu_threshold: f64,
+    /// Contours (and element pieces) smaller than this many cells are specks and ignored. Not in
+    /// the paper; 12 cells is about 9 mm² at the usual grid (1.15 cells per mm), well below the
+    /// smallest petal, and it also keeps Hu moments off shapes too small to have a shape.
+    pub min_contour_area: f64,
+    /// Stage 3's temporal proximity: a later mask continues painting the open candidate's
+    /// element only if it comes at most this many frames after it. Not in the paper; 15 frames
+    /// is half a second at 30 fps, shorter than the painter's trip to the ink dish between
+    /// elements (1.5 s and more), longer than a brush lift's occlusion within a stroke.
+    pub progression_gap: u64,
+    /// Stage 3's spatial proximity: the later mask must add at least this many cells, and they
+    /// must touch the ink that is new since the last keyframe. Not in the paper; below it the
+    /// difference is threshold flicker at stroke edges, which would chain every frame of a
+    /// still painting into one long "progression".
+    pub min_growth: usize,
+    /// Stage 4: a settled candidate is a near duplicate of the last keyframe when their
+    /// similarity reaches this. The similarity is an IoU that forgives one cell of boundary
+    /// shift ([`tolerant_iou`]), because consecutive masks of the same ink differ by edge
+    /// flicker everywhere along their outline. Not in the paper; 0.99 still lets a small
+    /// petal (~1.5 % of a finished orchid) through as new.
+    pub duplicate_iou: f64,
+    /// Gap filling: older ink within this many cells of a new element is where it may be cut.
+    /// Not in the paper; 8 cells reaches across half of the widest leaf at the usual grid.
+    pub gap_radius: i32,
+    /// Gap filling: the radius of Telea's neighbourhood (`cv::inpaint`'s `inpaintRadius`).
+    /// OpenCV's samples use 3; the paper names only the method.
+    pub inpaint_radius: f64,
+    /// An element's `first_frame` is this quantile of the frames at which its cells first
+    /// showed in a frame's ink mask, so a stray early cell (a shadow once taken for ink) does
+    /// not date the whole element. Not in the paper.
+    pub first_ink_quantile: f64,
+    /// Propose consecutive touching strokes painted right after each other as one element
+    /// (paper §3.4: turning leaves are "two brush strokes ... completed subsequently").
+    /// `--no-merge` turns it off.
+    pub merge: bool,
+    /// "Right after each other": the later element's first ink shows at most this many frames
+    /// after the earlier element's keyframe. Not in the paper; 40 frames (1.3 s at 30 fps)
+    /// covers a lift between a leaf's two strokes plus the second stroke's own occlusion,
+    /// and is shorter than a trip to the ink dish plus a stroke.
+    pub merge_gap: u64,
+}
+
+impl Default for PaperParams {
+    fn default() -> Self {
+        Self {
+            block_fraction: 0.5,
+            offset: 12.0,
+            margin: 3,
+            window: 2,
+            hu_threshold: 0.1,
+            min_contour_area: 12.0,
+            progression_gap: 15,
+            min_growth: 20,
+            duplicate_iou: 0.99,
+            gap_radius: 8,
+            inpaint_radius: 3.0,
+            first_ink_quantile: 0.1,
+            merge: true,
+            merge_gap: 40,
+        }
+    }
+}
+
+/// What the method proposes once the stream ends.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PaperOutcome {
+    /// Every frame whose mask was considered, in order, with its fate and reason.
+    pub candidates: Vec<KeyframeCandidate>,
+    /// The elements in painting order.
+    pub elements: Vec<GridElement>,
+}
+
+/// Below this a raw Hu moment counts as zero, as in OpenCV's `matchShapes` (its `eps`).
+const HU_ZERO: f64 = 1e-5;
+/// Below this `|mA|` counts as zero: eq. 1 divides by it.
+const LOG_ZERO: f64 = 1e-9;
+
+/// Equation 1: S = Σᵢ |mAᵢ − mBᵢ| / |mAᵢ| over the 7 Hu moments, with m = sign(h)·log₁₀|h|.
+///
+/// The base cancels in the ratio; log₁₀ is pinned anyway, as OpenCV's `matchShapes` I1–I3 use
+/// it. A term is skipped when either raw moment is not finite or |h| ≤ 1e-5 (the log is
+/// undefined at 0 and, as `matchShapes` judges, meaningless noise just above it), or when
+/// |mAᵢ| < 1e-9 (|hAᵢ| = 1, where the ratio divides by zero). S = 0 is a perfect match; with
+/// every term skipped S is 0 too, as `matchShapes` returns.
+#[must_use]
+pub fn hu_similarity(a: &[f64; 7], b: &[f64; 7]) -> f64 {
+    let m = |h: f64| h.signum() * h.abs().log10();
+    a.iter()
+        .zip(b)
+        .filter(|(ha, hb)| {
+            ha.is_finite() && hb.is_finite() && ha.abs() > HU_ZERO && hb.abs() > HU_ZERO
+        })
+        .map(|(&ha, &hb)| (m(ha), m(hb)))
+        .filter(|(ma, _)| ma.abs() >= LOG_ZERO)
+        .map(|(ma, mb)| (ma - mb).abs() / ma.abs())
+        .sum()
+}
+
+/// The paper's method over one video, a frame at a time.
+pub struct PaperMethod {
+    grid: Grid,
+    params: PaperParams,
+    /// 255 on the paper.
+    inside: Mat,
+    /// 255 off the paper.
+    outside: Mat,
+    block: i32,
+    /// The last `window − 1` thresholded frames.
+    recent: VecDeque<Mat>,
+    /// Per cell, the first frame at which it was in an ink mask (`u64::MAX`: never).
+    first_on: Vec<u64>,
+    selector: KeyframeSelector,
+}
+
+impl PaperMethod {
+    /// `inside` marks grid cells that lie on the paper (255); everything else (the table,
+    /// scanner margins) is ignored.
+    ///
+    /// # Panics
+    /// If `inside` is not `grid`'s size: the caller builds both from the same grid.
+    #[must_use]
+    pub fn new(grid: Grid, inside: &GridMask, params: PaperParams) -> Self {
+        assert!(
+            inside.width == grid.width && inside.height == grid.height,
+            "the paper mask is {}×{} but the grid is {}×{}",
+            inside.width,
+            inside.height,
+            grid.width,
+            grid.height
+        );
+        let on = erode(
+            &GridMask {
+                width: grid.width,
+                height: grid.height,
+                data: inside
+                    .data
+                    .iter()
+                    .map(|&v| if v == 0 { 0 } else { 255 })
+                    .collect(),
+            },
+            params.margin,
+        );
+        let off = GridMask {
+            width: grid.width,
+            height: grid.height,
+            data: on.data.iter().map(|&v| 255 - v).collect(),
+        };
+        Self {
+            grid,
+            params,
+            inside: to_mat(&on).expect("a grid-sized 8-bit Mat can be allocated"),
+            outside: to_mat(&off).expect("a grid-sized 8-bit Mat can be allocated"),
+            block: block_size(grid, params.block_fraction),
+            recent: VecDeque::new(),
+            first_on: vec![u64::MAX; grid.len()],
+            selector: KeyframeSelector::new(params),
+        }
+    }
+
+    /// One frame, grey (CV_8UC1, grid.width × grid.height), already rectified to the grid.
+    /// Frames come in order.
+    pub fn push(&mut self, index: u64, frame: &Mat) -> opencv::Result<()> {
+        let (w, h) = (self.grid.width as i32, self.grid.height as i32);
+        if frame.cols() != w || frame.rows() != h || frame.typ() != core::CV_8UC1 {
+            return Err(opencv::Error::new(
+                core::StsBadArg,
+                format!(
+                    "frame {index} is {}×{} of type {}, the paper method wants {w}×{h} CV_8UC1",
+                    frame.cols(),
+                    frame.rows(),
+                    frame.typ()
+                ),
+            ));
+        }
+        let current = self.threshold(frame)?;
+        let window = self.params.window.max(1);
+        let (mask, why_empty) = if self.recent.len() + 1 < window {
+            (
+                GridMask::empty(self.grid),
+                format!(
+                    "0 px: the window is not full yet ({} of {window} frames)",
+                    self.recent.len() + 1
+                ),
+            )
+        } else {
+            let mut stable = current.try_clone()?;
+            for older in &self.recent {
+                let mut and = Mat::default();
+                core::bitwise_and(&stable, older, &mut and, &core::no_array())?;
+                stable = and;
+            }
+            let found = detect_ink(&current, &stable, &self.params)?;
+            let why = found.why_empty();
+            (from_mat(&found.mask)?, why)
+        };
+        self.recent.push_back(current);
+        while self.recent.len() + 1 > window {
+            self.recent.pop_front();
+        }
+        for (first, &v) in self.first_on.iter_mut().zip(&mask.data) {
+            if v != 0 && *first == u64::MAX {
+                *first = index;
+            }
+        }
+        self.selector.consider(index, mask, why_empty);
+        Ok(())
+    }
+
+    /// Ends the stream: keyframe candidates (every frame whose mask was considered, with its
+    /// fate and reason) and elements in painting order.
+    pub fn finish(self) -> opencv::Result<PaperOutcome> {
+        let (candidates, keyframes) = self.selector.finish();
+        let elements = extract_elements(self.grid, &keyframes, &self.first_on, &self.params)?;
+        Ok(PaperOutcome {
+            candidates,
+            elements,
+        })
+    }
+
+    /// Ink = 255 where a cell is more than C darker than its Gaussian-weighted neighbourhood,
+    /// on the paper only.
+    fn threshold(&self, frame: &Mat) -> opencv::Result<Mat> {
+        // Off the sheet the table would pull the local mean near the edges and print a frame
+        // of false ink along them (the paper's "margin artifacts"); paint it the sheet's mean.
+        let level = core::mean(frame, &self.inside)?[0];
+        let mut clean = frame.try_clone()?;
+        clean.set_to(&Scalar::all(level), &self.outside)?;
+        let mut ink = Mat::default();
+        imgproc::adaptive_threshold(
+            &clean,
+            &mut ink,
+            255.0,
+            imgproc::ADAPTIVE_THRESH_GAUSSIAN_C,
+            imgproc::THRESH_BINARY_INV,
+            self.block,
+            self.params.offset,
+        )?;
+        let mut on_paper = Mat::default();
+        core::bitwise_and(&ink, &self.inside, &mut on_paper, &core::no_array())?;
+        Ok(on_paper)
+    }
+}
+
+/// `m` shrunk by `r` cells (a square neighbourhood); cells off the grid count as off.
+fn erode(m: &GridMask, r: i32) -> GridMask {
+    let mut out = m.clone();
+    for _ in 0..r.max(0) {
+        let prev = out.clone();
+        let off = GridMask {
+            width: m.width,
+            height: m.height,
+            data: prev.data.iter().map(|&v| 255 - v).collect(),
+        };
+        for (i, v) in out.data.iter_mut().enumerate() {
+            let (x, y) = (i % m.width, i / m.width);
+            let edge = x == 0 || y == 0 || x + 1 == m.width || y + 1 == m.height;
+            if *v != 0 && (edge || near_cell(&off, i)) {
+                *v = 0;
+            }
+        }
+    }
+    out
+}
+
+/// `fraction`·min(w, h), rounded and made odd (OpenCV wants an odd block of at least 3).
+fn block_size(grid: Grid, fraction: f64) -> i32 {
+    let b = (fraction * grid.width.min(grid.height) as f64).round() as i32;
+    let odd = if b % 2 == 0 { b + 1 } else { b };
+    odd.max(3)
+}
+
+/// One frame's ink detection (§3.2 steps 3–5) and what it saw, for the candidate's reason.
+struct Detection {
+    mask: Mat,
+    /// Contours of the current frame big enough to have a shape.
+    tried: usize,
+    kept: usize,
+    /// The lowest S any of them reached.
+    best: f64,
+}
+
+impl Detection {
+    fn why_empty(&self) -> String {
+        if self.tried == 0 {
+            "0 px: no ink-sized contour".to_owned()
+        } else if self.best.is_finite() {
+            format!(
+                "0 px: none of {} contours is stable (best S {:.3})",
+                self.tried, self.best
+            )
+        } else {
+            format!(
+                "0 px: none of {} contours overlaps the stable mask",
+                self.tried
+            )
+        }
+    }
+}
+
+/// The contours of `current` that match, by equation 1, a contour of `stable` lying in them,
+/// filled and accumulated.
+fn detect_ink(current: &Mat, stable: &Mat, p: &PaperParams) -> opencv::Result<Detection> {
+    let ours = external_contours(current)?;
+    let mut labels = Mat::new_rows_cols_with_default(
+        current.rows(),
+        current.cols(),
+        core::CV_32S,
+        Scalar::all(0.0),
+    )?;
+    let mut hu = Vec::with_capacity(ours.len());
+    for (i, c) in ours.iter().enumerate() {
+        let moments = if imgproc::contour_area(&c, false)? < p.min_contour_area {
+            None
+        } else {
+            hu_of(&c)?
+        };
+        if moments.is_some() {
+            draw_filled(&mut labels, &ours, i, (i + 1) as f64)?;
+        }
+        hu.push(moments);
+    }
+    let mut best = vec![f64::INFINITY; ours.len()];
+    for d in &external_contours(stable)? {
+        if imgproc::contour_area(&d, false)? < p.min_contour_area {
+            continue;
+        }
+        let Some(hd) = hu_of(&d)? else { continue };
+        // Stable ink lies in the current frame's ink, so any point of it names the current
+        // contour that holds it.
+        let at = d.get(0)?;
+        let label = *labels.at_2d::<i32>(at.y, at.x)?;
+        let Some(Some(hc)) = usize::try_from(label - 1).ok().and_then(|i| hu.get(i)) else {
+            continue;
+        };
+        let s = hu_similarity(hc, &hd);
+        let b = &mut best[(label - 1) as usize];
+        *b = b.min(s);
+    }
+    let mut filled = Mat::new_rows_cols_with_default(
+        current.rows(),
+        current.cols(),
+        core::CV_8UC1,
+        Scalar::all(0.0),
+    )?;
+    let mut kept = 0;
+    for (i, s) in best.iter().enumerate() {
+        if *s < p.hu_threshold {
+            draw_filled(&mut filled, &ours, i, 255.0)?;
+            kept += 1;
+        }
+    }
+    // Filling a contour would also fill the paper a ring of strokes encloses (two crossing
+    // leaves from one base); the contour's own ink is the mask.
+    let mut mask = Mat::default();
+    core::bitwise_and(&filled, current, &mut mask, &core::no_array())?;
+    Ok(Detection {
+        mask,
+        tried: hu.iter().filter(|h| h.is_some()).count(),
+        kept,
+        best: best.iter().copied().fold(f64::INFINITY, f64::min),
+    })
+}
+
+fn external_contours(mask: &Mat) -> opencv::Result<Vector<Vector<Point>>> {
+    let mut contours = Vector::<Vector<Point>>::new();
+    imgproc::find_contours(
+        mask,
+        &mut contours,
+        imgproc::RETR_EXTERNAL,
+        imgproc::CHAIN_APPROX_SIMPLE,
+        Point::default(),
+    )?;
+    Ok(contours)
+}
+
+fn draw_filled(
+    img: &mut Mat,
+    contours: &Vector<Vector<Point>>,
+    i: usize,
+    value: f64,
+) -> opencv::Result<()> {
+    imgproc::draw_contours(
+        img,
+        contours,
+        i as i32,
+        Scalar::all(value),
+        imgproc::FILLED,
+        imgproc::LINE_8,
+        &core::no_array(),
+        i32::MAX,
+        Point::default(),
+    )
+}
+
+/// The contour's 7 Hu moments, or `None` when it encloses no area (a line of pixels), where
+/// they are undefined.
+fn hu_of(contour: &Vector<Point>) -> opencv::Result<Option<[f64; 7]>> {
+    let m = imgproc::moments(contour, false)?;
+    if m.m00.abs() < 1e-9 {
+        return Ok(None);
+    }
+    let mut h = [0.0; 7];
+    imgproc::hu_moments(m, &mut h)?;
+    Ok(Some(h))
+}
+
+/// A mask waiting for stage 3 to learn whether a later one continues it.
+struct Open {
+    candidate: usize,
+    frame: u64,
+    mask: GridMask,
+}
+
+/// A frame that survived all four stages.
+#[derive(Clone, Debug)]
+struct Keyframe {
+    frame: u64,
+    mask: GridMask,
+}
+
+/// The four suppression stages of §3.3 over a stream of ink masks. Stages 1 and 2 decide a
+/// frame at once; stage 3 decides a candidate when the next survivor arrives, and stage 4 when
+/// stage 3 lets it through. It keeps the open candidate and the keyframes, nothing else.
+struct KeyframeSelector {
+    params: PaperParams,
+    candidates: Vec<KeyframeCandidate>,
+    /// Stage 2's reference: the last mask that passed stage 2 (frame, pixels).
+    last_survivor: Option<(u64, usize)>,
+    open: Option<Open>,
+    keyframes: Vec<Keyframe>,
+}
+
+impl KeyframeSelector {
+    fn new(params: PaperParams) -> Self {
+        Self {
+            params,
+            candidates: Vec::new(),
+            last_survivor: None,
+            open: None,
+            keyframes: Vec::new(),
+        }
+    }
+
+    /// Considers one frame's mask; `why_empty` says why, should it be empty.
+    fn consider(&mut self, frame: u64, mask: GridMask, why_empty: String) {
+        let pixels = mask.count();
+        let mut drop = |stage, reason| {
+            self.candidates.push(KeyframeCandidate {
+                frame,
+                pixels: pixels as u64,
+                dropped_by: Some(stage),
+                reason,
+            });
+        };
+        if pixels == 0 {
+            drop(DropStage::EmptyMask, why_empty);
+            return;
+        }
+        if let Some(reason) = fewer_pixels(pixels, self.last_survivor) {
+            drop(DropStage::FewerPixels, reason);
+            return;
+        }
+        self.last_survivor = Some((frame, pixels));
+        let candidate = self.candidates.len();
+        self.candidates.push(KeyframeCandidate {
+            frame,
+            pixels: pixels as u64,
+            dropped_by: None,
+            reason: String::new(),
+        });
+        let next = Open {
+            candidate,
+            frame,
+            mask,
+        };
+        if let Some(open) = self.open.take() {
+            let key = self.keyframes.last().map(|k| &k.mask);
+            match progression(&open, &next, key, &self.params) {
+                Some(reason) => {
+                    let c = &mut self.candidates[open.candidate];
+                    c.dropped_by = Some(DropStage::Intermediate);
+                    c.reason = reason;
+                }
+                None => self.settle(open),
+            }
+        }
+        self.open = Some(next);
+    }
+
+    /// Stage 4 on a candidate stage 3 let through.
+    fn settle(&mut self, open: Open) {
+        let c = &mut self.candidates[open.candidate];
+        match self.keyframes.last() {
+            Some(key) => {
+                let sim = tolerant_iou(&open.mask, &key.mask);
+                if sim >= self.params.duplicate_iou {
+                    c.dropped_by = Some(DropStage::Duplicate);
+                    c.reason = format!(
+                        "near duplicate of keyframe {} (IoU {sim:.3} ≥ {:.3})",
+                        key.frame, self.params.duplicate_iou
+                    );
+                    return;
+                }
+                let fresh = minus(&open.mask, &key.mask).count();
+                c.reason = format!(
+                    "keyframe: {fresh} px new since keyframe {} (IoU {sim:.3})",
+                    key.frame
+                );
+            }
+            None => c.reason = format!("keyframe: the first, {} px", open.mask.count()),
+        }
+        self.keyframes.push(Keyframe {
+            frame: open.frame,
+            mask: open.mask,
+        });
+    }
+
+    fn finish(mut self) -> (Vec<KeyframeCandidate>, Vec<Keyframe>) {
+        if let Some(open) = self.open.take() {
+            self.settle(open);
+        }
+        (self.candidates, self.keyframes)
+    }
+}
+
+/// Stage 2: a mask with fewer pixels than the last one that passed is partly occluded.
+fn fewer_pixels(pixels: usize, last: Option<(u64, usize)>) -> Option<String> {
+    let (frame, before) = last?;
+    (pixels < before).then(|| format!("{pixels} px < {before} px of frame {frame}"))
+}
+
+/// Stage 3: whether `next` shows the element `open` shows still being painted, and if so why.
+/// It does when it comes soon after (`progression_gap`), adds at least `min_growth` cells, and
+/// the added cells touch the ink that is new in `open` since the last keyframe `key`.
+fn progression(
+    open: &Open,
+    next: &Open,
+    key: Option<&GridMask>,
+    p: &PaperParams,
+) -> Option<String> {
+    let gap = next.frame.saturating_sub(open.frame);
+    if gap > p.progression_gap {
+        return None;
+    }
+    let growth = minus(&next.mask, &open.mask);
+    let added = growth.count();
+    if added < p.min_growth {
+        return None;
+    }
+    let fresh = match key {
+        Some(k) => minus(&open.mask, k),
+        None => open.mask.clone(),
+    };
+    touches(&growth, &fresh).then(|| {
+        format!(
+            "still being painted: its {} new px grow by {added} px, touching, by frame {}",
+            fresh.count(),
+            next.frame
+        )
+    })
+}
+
+/// IoU that forgives one cell of boundary shift: a cell of either mask counts as shared when
+/// the other mask has a cell within one (8-neighbourhood), so (|A ∩ B⁺| + |B ∩ A⁺|) / (|A| + |B|).
+/// Two empty masks are identical (1).
+#[must_use]
+fn tolerant_iou(a: &GridMask, b: &GridMask) -> f64 {
+    let total = a.count() + b.count();
+    if total == 0 {
+        return 1.0;
+    }
+    let near = |m: &GridMask, n: &GridMask| {
+        (0..m.data.len())
+            .filter(|&i| m.data[i] != 0 && near_cell(n, i))
+            .count()
+    };
+    (near(a, b) + near(b, a)) as f64 / total as f64
+}
+
+/// Whether `m` has a set cell at or 8-next to cell `i`.
+fn near_cell(m: &GridMask, i: usize) -> bool {
+    let (x, y) = ((i % m.width) as isize, (i / m.width) as isize);
+    (-1..=1).any(|dy| {
+        (-1..=1).any(|dx| {
+            let (nx, ny) = (x + dx, y + dy);
+            nx >= 0
+                && ny >= 0
+                && (nx as usize) < m.width
+                && (ny as usize) < m.height
+                && m.data[ny as usize * m.width + nx as usize] != 0
+        })
+    })
+}
+
+/// Whether some cell of `a` is at or 8-next to a cell of `b`.
+fn touches(a: &GridMask, b: &GridMask) -> bool {
+    (0..a.data.len()).any(|i| a.data[i] != 0 && near_cell(b, i))
+}
+
+/// `a` without `b`.
+fn minus(a: &GridMask, b: &GridMask) -> GridMask {
+    GridMask {
+        width: a.width,
+        height: a.height,
+        data: a
+            .data
+            .iter()
+            .zip(&b.data)
+            .map(|(&x, &y)| if x != 0 && y == 0 { 255 } else { 0 })
+            .collect(),
+    }
+}
+
+fn union(a: &GridMask, b: &GridMask) -> GridMask {
+    GridMask {
+        width: a.width,
+        height: a.height,
+        data: a
+            .data
+            .iter()
+            .zip(&b.data)
+            .map(|(&x, &y)| if x != 0 || y != 0 { 255 } else { 0 })
+            .collect(),
+    }
+}
+
+/// §3.4: each keyframe's ink that no earlier keyframe had is a new element; gaps older ink cut
+/// into it are inpainted; with `merge`, two touching strokes painted right after each other
+/// become one element.
+fn extract_elements(
+    grid: Grid,
+    keyframes: &[Keyframe],
+    first_on: &[u64],
+    p: &PaperParams,
+) -> opencv::Result<Vec<GridElement>> {
+    let mut older = GridMask::empty(grid);
+    let mut found = Vec::new();
+    for k in keyframes {
+        let fresh = without_specks(&minus(&k.mask, &older), p.min_contour_area)?;
+        if fresh.count() > 0 {
+            let first_frame = first_ink(&fresh, first_on, p.first_ink_quantile)
+                .map_or(k.frame, |f| f.min(k.frame));
+            found.push(GridElement {
+                mask: fill_gaps(&fresh, &older, p)?,
+                keyframe: k.frame,
+                strokes: 1,
+                first_frame,
+            });
+        }
+        // The union, not the last keyframe: ink a later keyframe lost to occlusion is still
+        // old when it shows again.
+        older = union(&older, &k.mask);
+    }
+    let mut elements = if p.merge {
+        merge_strokes(found, p.merge_gap)
+    } else {
+        found
+    };
+    elements.sort_by_key(|e| (e.first_frame, e.keyframe));
+    Ok(elements)
+}
+
+/// The `q`-quantile of the first-ink frames of `mask`'s cells.
+fn first_ink(mask: &GridMask, first_on: &[u64], q: f64) -> Option<u64> {
+    let mut frames: Vec<u64> = mask
+        .data
+        .iter()
+        .zip(first_on)
+        .filter(|&(&v, &f)| v != 0 && f != u64::MAX)
+        .map(|(_, &f)| f)
+        .collect();
+    if frames.is_empty() {
+        return None;
+    }
+    let i = ((frames.len() - 1) as f64 * q.clamp(0.0, 1.0)).round() as usize;
+    Some(*frames.select_nth_unstable(i).1)
+}
+
+/// Two consecutive elements become one (strokes = 2) when they touch and the later one's first
+/// ink comes within `gap` frames of the earlier one's keyframe. A merged element merges no
+/// further: the paper's turning leaves have two strokes, and chains would swallow a plant
+/// whose parts all meet at one base.
+fn merge_strokes(found: Vec<GridElement>, gap: u64) -> Vec<GridElement> {
+    let mut out: Vec<GridElement> = Vec::with_capacity(found.len());
+    for e in found {
+        if let Some(last) = out.last_mut()
+            && last.strokes == 1
+            && e.first_frame.saturating_sub(last.keyframe) <= gap
+            && touches(&e.mask, &last.mask)
+        {
+            last.mask = union(&last.mask, &e.mask);
+            last.keyframe = e.keyframe;
+            last.strokes = 2;
+            continue;
+        }
+        out.push(e);
+    }
+    out
+}
+
+/// `mask` without its 8-connected pieces smaller than `min_area` cells.
+fn without_specks(mask: &GridMask, min_area: f64) -> opencv::Result<GridMask> {
+    let (labels, n) = components(&to_mat(mask)?)?;
+    let mut area = vec![0usize; n];
+    for &l in &labels {
+        area[l] += 1;
+    }
+    Ok(GridMask {
+        width: mask.width,
+        height: mask.height,
+        data: labels
+            .iter()
+            .map(|&l| {
+                if l != 0 && area[l] as f64 >= min_area {
+                    255
+                } else {
+                    0
+                }
+            })
+            .collect(),
+    })
+}
+
+/// 8-connected component labels (0 = background) and how many labels there are.
+fn components(mask: &Mat) -> opencv::Result<(Vec<usize>, usize)> {
+    let mut labels = Mat::default();
+    let n = imgproc::connected_components(mask, &mut labels, 8, core::CV_32S)?;
+    let labels = labels
+        .data_typed::<i32>()?
+        .iter()
+        .map(|&l| l.max(0) as usize)
+        .collect();
+    Ok((labels, n.max(1) as usize))
+}
+
+/// Fills the gaps older ink cut into a new element (§3.4). Older ink near the element is
+/// inpainted (Telea) from the element's own mask image and thresholded at half; a filled
+/// patch is kept only where it bridges the element, touching it along at least two separate
+/// stretches (the two sides of a cut), since a patch touching one stretch is older ink lying
+/// alongside, not a gap.
+fn fill_gaps(element: &GridMask, older: &GridMask, p: &PaperParams) -> opencv::Result<GridMask> {
+    if older.count() == 0 || element.count() == 0 {
+        return Ok(element.clone());
+    }
+    let e = to_mat(element)?;
+    let r = p.gap_radius.max(1);
+    let kernel = imgproc::get_structuring_element(
+        imgproc::MORPH_ELLIPSE,
+        Size::new(2 * r + 1, 2 * r + 1),
+        Point::new(-1, -1),
+    )?;
+    let mut near = Mat::default();
+    imgproc::dilate(
+        &e,
+        &mut near,
+        &kernel,
+        Point::new(-1, -1),
+        1,
+        core::BORDER_CONSTANT,
+        Scalar::all(0.0),
+    )?;
+    let mut region = Mat::default();
+    core::bitwise_and(&near, &to_mat(older)?, &mut region, &core::no_array())?;
+    let mut region_mask = from_mat(&region)?;
+    region_mask = minus(&region_mask, element);
+    if region_mask.count() == 0 {
+        return Ok(element.clone());
+    }
+    let mut painted = Mat::default();
+    opencv::photo::inpaint(
+        &e,
+        &to_mat(&region_mask)?,
+        &mut painted,
+        p.inpaint_radius,
+        opencv::photo::INPAINT_TELEA,
+    )?;
+    let painted = painted.data_bytes()?;
+    let patch = GridMask {
+        width: element.width,
+        height: element.height,
+        data: region_mask
+            .data
+            .iter()
+            .zip(painted)
+            .map(|(&r, &v)| if r != 0 && v >= 128 { 255 } else { 0 })
+            .collect(),
+    };
+    let (patches, n) = components(&to_mat(&patch)?)?;
+    let mut bridges = vec![false; n];
+    for (label, bridge) in bridges.iter_mut().enumerate().skip(1) {
+        *bridge = sides_touched(element, &patches, label) >= 2;
+    }
+    let mut out = element.clone();
+    for (v, &l) in out.data.iter_mut().zip(&patches) {
+        if l != 0 && bridges[l] {
+            *v = 255;
+        }
+    }
+    Ok(out)
+}
+
+/// How many separate stretches of `element` touch patch `label`: the element's cells next to
+/// the patch, grouped 8-connectedly.
+fn sides_touched(element: &GridMask, patches: &[usize], label: usize) -> usize {
+    let (w, h) = (element.width, element.height);
+    let at_patch = GridMask {
+        width: w,
+        height: h,
+        data: patches
+            .iter()
+            .map(|&l| if l == label { 255 } else { 0 })
+            .collect(),
+    };
+    let rim: HashSet<usize> = (0..element.data.len())
+        .filter(|&i| element.data[i] != 0 && near_cell(&at_patch, i))
+        .collect();
+    // Flood the rim's 8-connected groups.
+    let mut seen = HashSet::new();
+    let mut groups = 0;
+    for &start in &rim {
+        if !seen.insert(start) {
+            continue;
+        }
+        groups += 1;
+        let mut stack = vec![start];
+        while let Some(i) = stack.pop() {
+            let (x, y) = ((i % w) as isize, (i / w) as isize);
+            for dy in -1..=1 {
+                for dx in -1..=1 {
+                    let (nx, ny) = (x + dx, y + dy);
+                    if nx < 0 || ny < 0 || nx as usize >= w || ny as usize >= h {
+                        continue;
+                    }
+                    let j = ny as usize * w + nx as usize;
+                    if rim.contains(&j) && seen.insert(j) {
+                        stack.push(j);
+                    }
+                }
+            }
+        }
+    }
+    groups
+}
+
+fn to_mat(m: &GridMask) -> opencv::Result<Mat> {
+    let mut out = Mat::new_rows_cols_with_default(
+        m.height as i32,
+        m.width as i32,
+        core::CV_8UC1,
+        Scalar::all(0.0),
+    )?;
+    out.data_bytes_mut()?.copy_from_slice(&m.data);
+    Ok(out)
+}
+
+fn from_mat(m: &Mat) -> opencv::Result<GridMask> {
+    // OpenCV's outputs are continuous; a view into a larger image is copied to be sure.
+    let owned;
+    let m = if m.is_continuous() {
+        m
+    } else {
+        owned = m.try_clone()?;
+        &owned
+    };
+    Ok(GridMask {
+        width: m.cols() as usize,
+        height: m.rows() as usize,
+        data: m
+            .data_bytes()?
+            .iter()
+            .map(|&v| if v == 0 { 0 } else { 255 })
+            .collect(),
+    })
+}

@@ -1,0 +1,625 @@
+//! Registration (section 3.1): the sheet's four edges found with a Hough transform, refined to
+//! sub-pixel lines by fitting the half-way crossing of the brightness step along each edge, and
+//! intersected into corners. The same machinery finds the sheet on the scanner bed, and tracks
+//! the edges frame by frame to notice when the camera or the paper is bumped.
+
+use opencv::core::{CV_8UC1, Mat, Point as CvPoint, Scalar, Size, Vector};
+use opencv::prelude::*;
+
+use crate::scene::{Mat3, Point, apply};
+
+/// A line `a·x + b·y = c` with `(a, b)` a unit normal.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Line {
+    pub a: f64,
+    pub b: f64,
+    pub c: f64,
+}
+
+impl Line {
+    fn through(p: Point, q: Point) -> Self {
+        let (dx, dy) = (q.x - p.x, q.y - p.y);
+        let l = dx.hypot(dy).max(1e-12);
+        let (a, b) = (-dy / l, dx / l);
+        Self {
+            a,
+            b,
+            c: a * p.x + b * p.y,
+        }
+    }
+
+    /// Signed distance of `p` from the line.
+    #[must_use]
+    pub fn distance(&self, p: Point) -> f64 {
+        self.a * p.x + self.b * p.y - self.c
+    }
+
+    /// Where two lines cross, if they are not parallel.
+    #[must_use]
+    pub fn meet(&self, o: &Self) -> Option<Point> {
+        let det = self.a * o.b - self.b * o.a;
+        if det.abs() < 1e-9 {
+            return None;
+        }
+        Some(Point {
+            x: (self.c * o.b - self.b * o.c) / det,
+            y: (self.a * o.c - self.c * o.a) / det,
+        })
+    }
+
+    /// Total-least-squares fit through points.
+    fn fit(pts: &[Point]) -> Option<Self> {
+        if pts.len() < 2 {
+            return None;
+        }
+        let n = pts.len() as f64;
+        let (mx, my) = (
+            pts.iter().map(|p| p.x).sum::<f64>() / n,
+            pts.iter().map(|p| p.y).sum::<f64>() / n,
+        );
+        let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+        for p in pts {
+            let (dx, dy) = (p.x - mx, p.y - my);
+            sxx += dx * dx;
+            sxy += dx * dy;
+            syy += dy * dy;
+        }
+        // The normal is the eigenvector of the smaller eigenvalue of the scatter matrix.
+        let theta = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+        let (dir_x, dir_y) = (theta.cos(), theta.sin());
+        let (a, b) = (-dir_y, dir_x);
+        Some(Self {
+            a,
+            b,
+            c: a * mx + b * my,
+        })
+    }
+}
+
+/// The sheet's corners in some image: top-left, top-right, bottom-right, bottom-left.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Quad(pub [Point; 4]);
+
+impl Quad {
+    #[must_use]
+    pub fn centre(&self) -> Point {
+        let c = &self.0;
+        Point {
+            x: c.iter().map(|p| p.x).sum::<f64>() / 4.0,
+            y: c.iter().map(|p| p.y).sum::<f64>() / 4.0,
+        }
+    }
+
+    /// The edge from corner `k` to corner `k + 1`.
+    #[must_use]
+    pub fn edge(&self, k: usize) -> (Point, Point) {
+        (self.0[k], self.0[(k + 1) % 4])
+    }
+
+    /// This quad mapped through a homography.
+    #[must_use]
+    pub fn map(&self, h: &Mat3) -> Self {
+        Self(self.0.map(|p| apply(h, p)))
+    }
+
+    /// The largest distance between corresponding corners.
+    #[must_use]
+    pub fn max_distance(&self, o: &Self) -> f64 {
+        self.0
+            .iter()
+            .zip(&o.0)
+            .map(|(p, q)| (p.x - q.x).hypot(p.y - q.y))
+            .fold(0.0, f64::max)
+    }
+
+    /// Area by the shoelace formula.
+    #[must_use]
+    pub fn area(&self) -> f64 {
+        let c = &self.0;
+        (0..4)
+            .map(|k| c[k].x * c[(k + 1) % 4].y - c[(k + 1) % 4].x * c[k].y)
+            .sum::<f64>()
+            .abs()
+            / 2.0
+    }
+}
+
+/// Tunables of the paper finder.
+#[derive(Clone, Copy, Debug)]
+pub struct RegisterParams {
+    /// The sheet must cover at least this fraction of the image.
+    pub min_area: f64,
+    /// Contrast (grey levels) an edge profile must show to be trusted.
+    pub min_contrast: f64,
+    /// Edge samples farther than this from the fitted line are outliers (px).
+    pub outlier_px: f64,
+    /// A bump is declared when the edges move by more than this (px)…
+    pub bump_px: f64,
+    /// …for this many frames in a row.
+    pub bump_frames: usize,
+}
+
+impl Default for RegisterParams {
+    fn default() -> Self {
+        Self {
+            min_area: 0.08,
+            min_contrast: 25.0,
+            outlier_px: 0.8,
+            bump_px: 1.5,
+            bump_frames: 4,
+        }
+    }
+}
+
+/// Bilinear sample of a single-channel 8-bit image; `None` outside it.
+fn sample(img: &[u8], w: usize, h: usize, x: f64, y: f64) -> Option<f64> {
+    if x < 0.0 || y < 0.0 || x > (w - 1) as f64 || y > (h - 1) as f64 {
+        return None;
+    }
+    let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+    let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
+    let (fx, fy) = (x - x0 as f64, y - y0 as f64);
+    let g = |xx: usize, yy: usize| f64::from(img[yy * w + xx]);
+    Some(
+        (1.0 - fy) * ((1.0 - fx) * g(x0, y0) + fx * g(x1, y0))
+            + fy * ((1.0 - fx) * g(x0, y1) + fx * g(x1, y1)),
+    )
+}
+
+/// An image as a plain grey buffer, for sampling.
+pub struct Grey<'a> {
+    pub data: &'a [u8],
+    pub width: usize,
+    pub height: usize,
+}
+
+impl<'a> Grey<'a> {
+    pub fn of(m: &'a Mat) -> opencv::Result<Self> {
+        Ok(Self {
+            data: m.data_bytes()?,
+            width: m.cols() as usize,
+            height: m.rows() as usize,
+        })
+    }
+
+    fn at(&self, x: f64, y: f64) -> Option<f64> {
+        sample(self.data, self.width, self.height, x, y)
+    }
+}
+
+/// Where the brightness crosses half-way from outside (dark) to inside (bright) along the
+/// normal at `p`, as a signed offset in px; `None` where no clean step is seen.
+fn edge_offset(img: &Grey, p: Point, normal_in: (f64, f64), min_contrast: f64) -> Option<f64> {
+    let at = |s: f64| img.at(p.x + normal_in.0 * s, p.y + normal_in.1 * s);
+    let mut outside = 0.0;
+    let mut inside = 0.0;
+    for s in 3..7 {
+        outside += at(-f64::from(s))?;
+        inside += at(f64::from(s))?;
+    }
+    let (outside, inside) = (outside / 4.0, inside / 4.0);
+    if inside - outside < min_contrast {
+        return None;
+    }
+    let mid = f64::midpoint(inside, outside);
+    let mut prev = at(-3.0)?;
+    let mut s = -3.0;
+    while s < 3.0 {
+        let next = at(s + 0.1)?;
+        if prev < mid && next >= mid {
+            return Some(s + (mid - prev) / (next - prev) * 0.1);
+        }
+        prev = next;
+        s += 0.1;
+    }
+    None
+}
+
+/// Refines one edge: samples the brightness step along it, fits a line to the crossings, drops
+/// outliers (a hand or shadow over the edge) and fits again. Returns the line and how many
+/// samples it rests on.
+fn refine_edge(
+    img: &Grey,
+    a: Point,
+    b: Point,
+    inside: Point,
+    params: &RegisterParams,
+) -> Option<(Line, usize)> {
+    let line = Line::through(a, b);
+    let mut n = (line.a, line.b);
+    if line.distance(inside) < 0.0 {
+        n = (-n.0, -n.1);
+    }
+    let len = (b.x - a.x).hypot(b.y - a.y);
+    let samples = (len / 3.0).clamp(8.0, 400.0) as usize;
+    let mut pts = Vec::with_capacity(samples);
+    for i in 0..samples {
+        let u = 0.06 + 0.88 * i as f64 / (samples - 1) as f64;
+        let p = Point {
+            x: a.x + (b.x - a.x) * u,
+            y: a.y + (b.y - a.y) * u,
+        };
+        if let Some(o) = edge_offset(img, p, n, params.min_contrast) {
+            pts.push(Point {
+                x: p.x + n.0 * o,
+                y: p.y + n.1 * o,
+            });
+        }
+    }
+    if pts.len() < samples / 4 || pts.len() < 6 {
+        return None;
+    }
+    let mut fit = Line::fit(&pts)?;
+    for tol in [3.0, 1.5, params.outlier_px] {
+        let keep: Vec<Point> = pts
+            .iter()
+            .copied()
+            .filter(|p| fit.distance(*p).abs() <= tol)
+            .collect();
+        if keep.len() < 6 {
+            return None;
+        }
+        fit = Line::fit(&keep)?;
+        pts = keep;
+    }
+    Some((fit, pts.len()))
+}
+
+/// Refines a rough quad to sub-pixel corners; `None` when an edge cannot be seen.
+pub fn refine(img: &Grey, rough: &Quad, params: &RegisterParams) -> Option<(Quad, usize)> {
+    let c = rough.centre();
+    let mut lines = Vec::with_capacity(4);
+    let mut support = usize::MAX;
+    for k in 0..4 {
+        let (a, b) = rough.edge(k);
+        let (l, n) = refine_edge(img, a, b, c, params)?;
+        support = support.min(n);
+        lines.push(l);
+    }
+    let corner = |k: usize| lines[(k + 3) % 4].meet(&lines[k]);
+    let q = Quad([corner(0)?, corner(1)?, corner(2)?, corner(3)?]);
+    (q.max_distance(rough) < 25.0).then_some((q, support))
+}
+
+/// Median offsets (px) of each edge of `quad` in `img`: how far the sheet's edges have moved.
+/// `None` for an edge too occluded to tell.
+#[must_use]
+pub fn edge_shift(img: &Grey, quad: &Quad, params: &RegisterParams) -> [Option<f64>; 4] {
+    let c = quad.centre();
+    std::array::from_fn(|k| {
+        let (a, b) = quad.edge(k);
+        let line = Line::through(a, b);
+        let mut n = (line.a, line.b);
+        if line.distance(c) < 0.0 {
+            n = (-n.0, -n.1);
+        }
+        let mut offs: Vec<f64> = (0..24)
+            .filter_map(|i| {
+                let u = 0.08 + 0.84 * f64::from(i) / 23.0;
+                let p = Point {
+                    x: a.x + (b.x - a.x) * u,
+                    y: a.y + (b.y - a.y) * u,
+                };
+                edge_offset_wide(img, p, n, params.min_contrast)
+            })
+            .collect();
+        if offs.len() < 8 {
+            return None;
+        }
+        offs.sort_by(f64::total_cmp);
+        Some(offs[offs.len() / 2])
+    })
+}
+
+/// Like [`edge_offset`], searching ±12 px so a bumped edge is still found.
+fn edge_offset_wide(img: &Grey, p: Point, n: (f64, f64), min_contrast: f64) -> Option<f64> {
+    let mut best: Option<(f64, f64)> = None;
+    let mut s = -12.0;
+    while s <= 12.0 {
+        let q = Point {
+            x: p.x + n.0 * s,
+            y: p.y + n.1 * s,
+        };
+        if let Some(o) = edge_offset(img, q, n, min_contrast) {
+            let at = s + o;
+            if best.is_none_or(|(b, _)| at.abs() < b.abs()) {
+                best = Some((at, 0.0));
+            }
+        }
+        s += 3.0;
+    }
+    best.map(|b| b.0)
+}
+
+/// Finds the sheet in `grey` (a bright quadrilateral on a darker surround): Otsu threshold,
+/// the largest bright region, Hough lines on its outline, intersected into a rough quad.
+pub fn find_rough(
+    grey: &Mat,
+    params: &RegisterParams,
+    level: Option<f64>,
+) -> opencv::Result<Option<Quad>> {
+    let (w, h) = (grey.cols(), grey.rows());
+    let mut blurred = Mat::default();
+    opencv::imgproc::gaussian_blur(
+        grey,
+        &mut blurred,
+        Size::new(5, 5),
+        0.0,
+        0.0,
+        opencv::core::BORDER_REPLICATE,
+    )?;
+    let mut bin = Mat::default();
+    match level {
+        Some(l) => opencv::imgproc::threshold(
+            &blurred,
+            &mut bin,
+            l,
+            255.0,
+            opencv::imgproc::THRESH_BINARY,
+        )?,
+        None => opencv::imgproc::threshold(
+            &blurred,
+            &mut bin,
+            0.0,
+            255.0,
+            opencv::imgproc::THRESH_BINARY | opencv::imgproc::THRESH_OTSU,
+        )?,
+    };
+    let kernel = opencv::imgproc::get_structuring_element(
+        opencv::imgproc::MORPH_ELLIPSE,
+        Size::new(7, 7),
+        CvPoint::new(-1, -1),
+    )?;
+    let mut opened = Mat::default();
+    opencv::imgproc::morphology_ex(
+        &bin,
+        &mut opened,
+        opencv::imgproc::MORPH_OPEN,
+        &kernel,
+        CvPoint::new(-1, -1),
+        1,
+        opencv::core::BORDER_CONSTANT,
+        Scalar::all(0.0),
+    )?;
+    let mut contours: Vector<Vector<CvPoint>> = Vector::new();
+    opencv::imgproc::find_contours(
+        &opened,
+        &mut contours,
+        opencv::imgproc::RETR_EXTERNAL,
+        opencv::imgproc::CHAIN_APPROX_NONE,
+        CvPoint::new(0, 0),
+    )?;
+    let mut best: Option<(f64, Vector<CvPoint>)> = None;
+    for c in contours {
+        let a = opencv::imgproc::contour_area(&c, false)?;
+        if best.as_ref().is_none_or(|(b, _)| a > *b) {
+            best = Some((a, c));
+        }
+    }
+    let Some((area, contour)) = best else {
+        return Ok(None);
+    };
+    if area < params.min_area * f64::from(w * h) {
+        return Ok(None);
+    }
+    // Draw the outline alone and let the Hough transform find its dominant straight edges.
+    let mut outline = Mat::new_rows_cols_with_default(h, w, CV_8UC1, Scalar::all(0.0))?;
+    let polys: Vector<Vector<CvPoint>> = std::iter::once(contour.clone()).collect();
+    opencv::imgproc::draw_contours(
+        &mut outline,
+        &polys,
+        0,
+        Scalar::all(255.0),
+        1,
+        opencv::imgproc::LINE_8,
+        &opencv::core::no_array(),
+        i32::MAX,
+        CvPoint::new(0, 0),
+    )?;
+    let mut lines: Vector<opencv::core::Vec2f> = Vector::new();
+    let votes = (f64::from(w.min(h)) * 0.12) as i32;
+    opencv::imgproc::hough_lines(
+        &outline,
+        &mut lines,
+        1.0,
+        std::f64::consts::PI / 360.0,
+        votes.max(20),
+        0.0,
+        0.0,
+        0.0,
+        std::f64::consts::PI,
+    )?;
+    let m = opencv::imgproc::moments(&contour, false)?;
+    if m.m00 <= 0.0 {
+        return Ok(None);
+    }
+    let centre = Point {
+        x: m.m10 / m.m00,
+        y: m.m01 / m.m00,
+    };
+    Ok(quad_from_lines(
+        lines.iter().map(|l| (f64::from(l[0]), f64::from(l[1]))),
+        centre,
+    ))
+}
+
+/// Picks the strongest line on each side of `centre` (top, right, bottom, left) from Hough
+/// lines `(rho, theta)` sorted by votes, and intersects them.
+fn quad_from_lines(lines: impl Iterator<Item = (f64, f64)>, centre: Point) -> Option<Quad> {
+    // Sides: 0 top, 1 right, 2 bottom, 3 left (normals pointing up, right, down, left).
+    let mut side: [Option<Line>; 4] = [None; 4];
+    for (rho, theta) in lines {
+        let (a, b) = (theta.cos(), theta.sin());
+        let l = Line { a, b, c: rho };
+        let d = l.distance(centre);
+        // Orient the normal to point from the centre outwards.
+        let (na, nb) = if d < 0.0 { (a, b) } else { (-a, -b) };
+        let k = if nb.abs() > na.abs() {
+            if nb < 0.0 { 0 } else { 2 }
+        } else if na > 0.0 {
+            1
+        } else {
+            3
+        };
+        if side[k].is_none() {
+            side[k] = Some(l);
+        }
+    }
+    let s = side.map(|l| l);
+    let [t, r, b, l] = [s[0]?, s[1]?, s[2]?, s[3]?];
+    Some(Quad([l.meet(&t)?, t.meet(&r)?, r.meet(&b)?, b.meet(&l)?]))
+}
+
+/// Finds and refines the sheet in one image; `level` is the brightness that separates sheet
+/// from surround (`None`: Otsu's choice).
+pub fn find_paper(
+    grey: &Mat,
+    params: &RegisterParams,
+    level: Option<f64>,
+) -> opencv::Result<Option<(Quad, usize)>> {
+    let Some(rough) = find_rough(grey, params, level)? else {
+        return Ok(None);
+    };
+    let img = Grey::of(grey)?;
+    // Refine twice: the second pass starts from lines already within a pixel.
+    let Some((q, _)) = refine(&img, &rough, params) else {
+        return Ok(None);
+    };
+    Ok(refine(&img, &q, params))
+}
+
+/// "Paper-ness" of a scan: how far each pixel's tint is from the scanner bed's, which the
+/// scan's outermost rows and columns show. Tint, not brightness, because the sheet's edge casts
+/// a grey shadow on the bed that would pull a brightness edge outwards; sheets are warmer than
+/// the bed.
+pub fn scan_contrast(bgr: &Mat) -> opencv::Result<Mat> {
+    let (w, h) = (bgr.cols() as usize, bgr.rows() as usize);
+    let data = bgr.data_bytes()?;
+    let tint = |i: usize| -> (f64, f64) {
+        let (b, g, r) = (
+            f64::from(data[i * 3]),
+            f64::from(data[i * 3 + 1]),
+            f64::from(data[i * 3 + 2]),
+        );
+        (b - g, r - g)
+    };
+    let mut border = (Vec::new(), Vec::new());
+    for y in 0..h {
+        for x in 0..w {
+            if x < 3 || y < 3 || x + 3 >= w || y + 3 >= h {
+                let t = tint(y * w + x);
+                border.0.push(t.0);
+                border.1.push(t.1);
+            }
+        }
+    }
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let bed = (median(&mut border.0), median(&mut border.1));
+    let out: Vec<u8> = (0..w * h)
+        .map(|i| {
+            let t = tint(i);
+            ((t.0 - bed.0).hypot(t.1 - bed.1) * 12.0).min(255.0) as u8
+        })
+        .collect();
+    let mut m = Mat::new_rows_cols_with_default(h as i32, w as i32, CV_8UC1, Scalar::all(0.0))?;
+    m.data_bytes_mut()?.copy_from_slice(&out);
+    let mut blurred = Mat::default();
+    opencv::imgproc::gaussian_blur(
+        &m,
+        &mut blurred,
+        Size::new(0, 0),
+        1.5,
+        1.5,
+        opencv::core::BORDER_REPLICATE,
+    )?;
+    Ok(blurred)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lines_meet_where_they_cross() {
+        let h = Line::through(Point { x: 0.0, y: 2.0 }, Point { x: 10.0, y: 2.0 });
+        let v = Line::through(Point { x: 3.0, y: -5.0 }, Point { x: 3.0, y: 5.0 });
+        let p = h.meet(&v).unwrap();
+        assert!((p.x - 3.0).abs() < 1e-12 && (p.y - 2.0).abs() < 1e-12);
+        assert!(h.meet(&h).is_none());
+    }
+
+    #[test]
+    fn a_fit_recovers_a_tilted_line() {
+        let pts: Vec<Point> = (0..20)
+            .map(|i| Point {
+                x: f64::from(i),
+                y: 0.5 * f64::from(i) + 3.0,
+            })
+            .collect();
+        let l = Line::fit(&pts).unwrap();
+        for p in &pts {
+            assert!(l.distance(*p).abs() < 1e-9);
+        }
+    }
+
+    fn square(w: usize, h: usize, x0: f64, y0: f64, x1: f64, y1: f64) -> Mat {
+        // A bright sheet with antialiased edges at exactly x0..x1, y0..y1 (pixel-centre coords).
+        let cover =
+            |v: f64, lo: f64, hi: f64| ((v + 0.5).min(hi) - (v - 0.5).max(lo)).clamp(0.0, 1.0);
+        let mut m =
+            Mat::new_rows_cols_with_default(h as i32, w as i32, CV_8UC1, Scalar::all(0.0)).unwrap();
+        let d = m.data_bytes_mut().unwrap();
+        for y in 0..h {
+            for x in 0..w {
+                let a = cover(x as f64, x0, x1) * cover(y as f64, y0, y1);
+                d[y * w + x] = (60.0 + 160.0 * a).round() as u8;
+            }
+        }
+        m
+    }
+
+    #[test]
+    fn a_sheet_is_found_to_a_tenth_of_a_pixel() {
+        let img = square(320, 240, 60.3, 40.7, 250.6, 200.2);
+        let (q, support) = find_paper(&img, &RegisterParams::default(), None)
+            .unwrap()
+            .expect("a sheet");
+        let want = Quad([
+            Point { x: 60.3, y: 40.7 },
+            Point { x: 250.6, y: 40.7 },
+            Point { x: 250.6, y: 200.2 },
+            Point { x: 60.3, y: 200.2 },
+        ]);
+        assert!(q.max_distance(&want) < 0.1, "{q:?}");
+        assert!(support > 20);
+    }
+
+    #[test]
+    fn a_blank_image_has_no_sheet() {
+        let m = Mat::new_rows_cols_with_default(100, 100, CV_8UC1, Scalar::all(128.0)).unwrap();
+        assert!(
+            find_paper(&m, &RegisterParams::default(), None)
+                .unwrap()
+                .is_none()
+        );
+    }
+
+    #[test]
+    fn edge_shift_sees_a_moved_sheet() {
+        let img = square(320, 240, 64.0, 40.0, 254.0, 200.0);
+        let q = Quad([
+            Point { x: 60.0, y: 40.0 },
+            Point { x: 250.0, y: 40.0 },
+            Point { x: 250.0, y: 200.0 },
+            Point { x: 60.0, y: 200.0 },
+        ]);
+        let s = edge_shift(&Grey::of(&img).unwrap(), &q, &RegisterParams::default());
+        // Left edge moved 4 px right (into the sheet: +4), right edge 4 px right (outward: -4).
+        assert!((s[3].unwrap() - 4.0).abs() < 0.2, "{s:?}");
+        assert!((s[1].unwrap() + 4.0).abs() < 0.2, "{s:?}");
+        assert!(s[0].unwrap().abs() < 0.2);
+    }
+}

@@ -1,0 +1,191 @@
+//! The scan: loaded and checked, the sheet found on the scanner bed (margins, skew), and its ink
+//! mask at full resolution. The scan is where every bit of ink ends up; the video only has to
+//! say when each bit arrived.
+
+use std::path::Path;
+
+use opencv::core::{Mat, Size};
+use opencv::prelude::*;
+
+use super::PipelineError;
+use super::grid::{Grid, GridMask};
+use super::register::{self, Quad, RegisterParams};
+use crate::scene::Point;
+
+/// Smallest and largest scans accepted, in pixels per side.
+pub const MIN_SIDE: i32 = 300;
+pub const MAX_SIDE: i32 = 30_000;
+
+/// Tunables of the scan's ink mask.
+#[derive(Clone, Copy, Debug)]
+pub struct ScanParams {
+    /// A pixel is ink when it is this many grey levels darker than the paper.
+    pub ink_delta: f64,
+}
+
+impl Default for ScanParams {
+    fn default() -> Self {
+        Self { ink_delta: 12.0 }
+    }
+}
+
+/// A loaded scan and what was found in it.
+pub struct Scan {
+    pub bgr: Mat,
+    pub width: usize,
+    pub height: usize,
+    /// The sheet's corners; the scan's own corners when no bed shows around it.
+    pub sheet: Quad,
+    pub sheet_found: bool,
+    /// Grey level of bare paper.
+    pub paper_level: f64,
+    /// 255 where the scan shows ink, row-major at full resolution.
+    pub ink: Vec<u8>,
+}
+
+/// Reads and checks the scan at `path`, finds the sheet and its ink.
+pub fn load(path: &Path, params: &ScanParams, reg: &RegisterParams) -> Result<Scan, PipelineError> {
+    if !path.is_file() {
+        return Err(PipelineError::Missing(path.to_owned()));
+    }
+    let bgr = opencv::imgcodecs::imread(path, opencv::imgcodecs::IMREAD_COLOR)
+        .map_err(|e| PipelineError::cv("reading the scan", e))?;
+    if bgr.empty() {
+        return Err(PipelineError::BadScan {
+            path: path.to_owned(),
+            why: "it is not an image OpenCV can read (PNG, JPEG and TIFF are)".into(),
+        });
+    }
+    let (w, h) = (bgr.cols(), bgr.rows());
+    if w.min(h) < MIN_SIDE || w.max(h) > MAX_SIDE {
+        return Err(PipelineError::BadScan {
+            path: path.to_owned(),
+            why: format!(
+                "it is {w}×{h} px; a scan must be {MIN_SIDE} to {MAX_SIDE} px a side — scan at 100–600 dpi"
+            ),
+        });
+    }
+    let cv = |what| move |e| PipelineError::cv(what, e);
+    let contrast = register::scan_contrast(&bgr).map_err(cv("measuring the scan's bed"))?;
+    let corners = Quad([
+        Point { x: -0.5, y: -0.5 },
+        Point {
+            x: f64::from(w) - 0.5,
+            y: -0.5,
+        },
+        Point {
+            x: f64::from(w) - 0.5,
+            y: f64::from(h) - 0.5,
+        },
+        Point {
+            x: -0.5,
+            y: f64::from(h) - 0.5,
+        },
+    ]);
+    if std::env::var_os("SUMIE_DEBUG").is_some() {
+        let _ = opencv::imgcodecs::imwrite(
+            "/tmp/sumie-contrast.png",
+            &contrast,
+            &opencv::core::Vector::new(),
+        );
+    }
+    let found = register::find_paper(&contrast, reg, Some(40.0))
+        .map_err(cv("finding the sheet in the scan"))?;
+    let (sheet, sheet_found) = match found {
+        Some((q, _)) if q.area() > 0.3 * f64::from(w) * f64::from(h) => (q, true),
+        _ => (corners, false),
+    };
+    let mut grey = Mat::default();
+    opencv::imgproc::cvt_color_def(&bgr, &mut grey, opencv::imgproc::COLOR_BGR2GRAY)
+        .map_err(cv("converting the scan to grey"))?;
+    let g = grey.data_bytes().map_err(cv("reading the scan"))?;
+    let (wu, hu) = (w as usize, h as usize);
+    // Bare paper dominates a sumi-e sheet, so the upper quartile inside the sheet is paper.
+    let inner = inside_mask(&sheet, wu, hu, 0.02);
+    let mut levels: Vec<u8> = g
+        .iter()
+        .zip(&inner)
+        .filter(|(_, m)| **m)
+        .map(|(v, _)| *v)
+        .collect();
+    levels.sort_unstable();
+    let paper_level = f64::from(levels.get(levels.len() * 3 / 4).copied().unwrap_or(255));
+    let cut = paper_level - params.ink_delta;
+    let ink = g
+        .iter()
+        .zip(&inside_mask(&sheet, wu, hu, 0.0))
+        .map(|(v, m)| if *m && f64::from(*v) < cut { 255 } else { 0 })
+        .collect();
+    Ok(Scan {
+        bgr,
+        width: wu,
+        height: hu,
+        sheet,
+        sheet_found,
+        paper_level,
+        ink,
+    })
+}
+
+/// Pixels inside `q`, shrunk towards its centre by `inset` (a fraction).
+#[must_use]
+pub fn inside_mask(q: &Quad, w: usize, h: usize, inset: f64) -> Vec<bool> {
+    let c = q.centre();
+    let pts = q.0.map(|p| Point {
+        x: c.x + (p.x - c.x) * (1.0 - inset),
+        y: c.y + (p.y - c.y) * (1.0 - inset),
+    });
+    let edges: Vec<(Point, Point)> = (0..4).map(|k| (pts[k], pts[(k + 1) % 4])).collect();
+    let sign = |a: Point, b: Point, p: Point| (b.x - a.x) * (p.y - a.y) - (b.y - a.y) * (p.x - a.x);
+    let orient = sign(edges[0].0, edges[0].1, c).signum();
+    let mut out = vec![false; w * h];
+    for y in 0..h {
+        for x in 0..w {
+            let p = Point {
+                x: x as f64,
+                y: y as f64,
+            };
+            out[y * w + x] = edges.iter().all(|(a, b)| sign(*a, *b, p) * orient >= 0.0);
+        }
+    }
+    out
+}
+
+impl Scan {
+    /// The scan's ink on `grid`: a cell is ink when a quarter of its pixels are.
+    pub fn ink_on(&self, grid: Grid) -> opencv::Result<GridMask> {
+        let full = Mat::new_rows_cols_with_data(self.height as i32, self.width as i32, &self.ink)?;
+        let mut small = Mat::default();
+        opencv::imgproc::resize(
+            &full,
+            &mut small,
+            Size::new(grid.width as i32, grid.height as i32),
+            0.0,
+            0.0,
+            opencv::imgproc::INTER_AREA,
+        )?;
+        Ok(GridMask {
+            width: grid.width,
+            height: grid.height,
+            data: small
+                .data_bytes()?
+                .iter()
+                .map(|v| if *v >= 64 { 255 } else { 0 })
+                .collect(),
+        })
+    }
+
+    /// Cells of `grid` that lie on the sheet.
+    #[must_use]
+    pub fn sheet_on(&self, grid: Grid) -> GridMask {
+        let q = self.sheet.map(&grid.from_scan());
+        GridMask {
+            width: grid.width,
+            height: grid.height,
+            data: inside_mask(&q, grid.width, grid.height, 0.0)
+                .into_iter()
+                .map(|b| if b { 255 } else { 0 })
+                .collect(),
+        }
+    }
+}

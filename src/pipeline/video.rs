@@ -1,0 +1,126 @@
+//! Reading the capture: OpenCV's decoder on a thread of its own, handing grey frames to the
+//! stages through a small bounded queue, so decoding and processing keep both cores busy while
+//! memory stays flat however long the video is.
+
+use std::path::{Path, PathBuf};
+use std::sync::mpsc::{Receiver, sync_channel};
+use std::thread::JoinHandle;
+
+use opencv::core::Mat;
+use opencv::prelude::*;
+use opencv::videoio::{
+    CAP_ANY, CAP_PROP_FPS, CAP_PROP_FRAME_COUNT, CAP_PROP_FRAME_HEIGHT, CAP_PROP_FRAME_WIDTH,
+    VideoCapture,
+};
+
+use super::PipelineError;
+
+/// What the container says about the video.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct VideoInfo {
+    pub width: u32,
+    pub height: u32,
+    pub fps: f64,
+    /// Frames the container claims; the decoder may deliver fewer.
+    pub frames: u64,
+}
+
+fn open(path: &Path) -> Result<VideoCapture, PipelineError> {
+    if !path.is_file() {
+        return Err(PipelineError::Missing(path.to_owned()));
+    }
+    let bad = |why: String| PipelineError::BadVideo {
+        path: path.to_owned(),
+        why,
+    };
+    let cap = VideoCapture::from_file(path, CAP_ANY).map_err(|e| bad(e.to_string()))?;
+    if !cap.is_opened().unwrap_or(false) {
+        return Err(bad(
+            "OpenCV cannot decode it (not a video, an unsupported codec, or truncated)".into(),
+        ));
+    }
+    Ok(cap)
+}
+
+/// Opens `path` and reads its header.
+pub fn probe(path: &Path) -> Result<VideoInfo, PipelineError> {
+    let cap = open(path)?;
+    let get = |p| cap.get(p).unwrap_or(0.0);
+    let info = VideoInfo {
+        width: get(CAP_PROP_FRAME_WIDTH) as u32,
+        height: get(CAP_PROP_FRAME_HEIGHT) as u32,
+        fps: get(CAP_PROP_FPS),
+        frames: get(CAP_PROP_FRAME_COUNT).max(0.0) as u64,
+    };
+    if info.width == 0 || info.height == 0 {
+        return Err(PipelineError::BadVideo {
+            path: path.to_owned(),
+            why: "it has no picture (zero width or height)".into(),
+        });
+    }
+    Ok(info)
+}
+
+/// Frames decoded in the background, in order, as grey `CV_8UC1` images.
+pub struct Frames {
+    rx: Receiver<(u64, Mat, Mat)>,
+    worker: Option<JoinHandle<Result<u64, PipelineError>>>,
+    path: PathBuf,
+}
+
+impl Frames {
+    /// Starts decoding `path`; `colour` also delivers the BGR frame (else an empty `Mat`).
+    pub fn start(path: &Path, colour: bool) -> Result<Self, PipelineError> {
+        let mut cap = open(path)?;
+        let (tx, rx) = sync_channel(8);
+        let p = path.to_owned();
+        let worker = std::thread::spawn(move || -> Result<u64, PipelineError> {
+            let mut n = 0;
+            loop {
+                let mut bgr = Mat::default();
+                match cap.read(&mut bgr) {
+                    Ok(true) if !bgr.empty() => {}
+                    Ok(_) => return Ok(n),
+                    Err(e) => {
+                        return Err(PipelineError::BadVideo {
+                            path: p.clone(),
+                            why: format!("decoding failed after {n} frames: {e}"),
+                        });
+                    }
+                }
+                let mut grey = Mat::default();
+                opencv::imgproc::cvt_color_def(&bgr, &mut grey, opencv::imgproc::COLOR_BGR2GRAY)
+                    .map_err(|e| PipelineError::cv("converting a frame to grey", e))?;
+                let keep = if colour { bgr } else { Mat::default() };
+                if tx.send((n, grey, keep)).is_err() {
+                    return Ok(n);
+                }
+                n += 1;
+            }
+        });
+        Ok(Self {
+            rx,
+            worker: Some(worker),
+            path: path.to_owned(),
+        })
+    }
+
+    /// The next frame: `(index, grey, bgr)`.
+    pub fn next_frame(&mut self) -> Option<(u64, Mat, Mat)> {
+        self.rx.recv().ok()
+    }
+
+    /// Waits for the decoder and returns how many frames it delivered.
+    pub fn finish(mut self) -> Result<u64, PipelineError> {
+        // Drain so the worker is never blocked on a full queue.
+        while self.rx.try_recv().is_ok() {}
+        drop(std::mem::replace(&mut self.rx, sync_channel(1).1));
+        match self.worker.take().map(JoinHandle::join) {
+            Some(Ok(r)) => r,
+            _ => Err(PipelineError::BadVideo {
+                path: self.path.clone(),
+                why: "the decoder thread stopped unexpectedly".into(),
+            }),
+        }
+    }
+}

@@ -1,0 +1,208 @@
+//! The session folder on disk: written whole into a temporary sibling and renamed into place,
+//! so a folder that looks complete always is; files inside are written temp-fsync-rename.
+
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+
+use crate::pipeline::{Method, Proposal};
+use crate::scene::{
+    Decision, ElementEntry, ElementsFile, ProposedElement, RegistrationFile, ScanRef, SessionFile,
+    SessionInputs, SessionProposal,
+};
+
+/// The files of a session folder.
+pub const SESSION_JSON: &str = "session.json";
+pub const REGISTRATION_JSON: &str = "registration.json";
+pub const ELEMENTS_JSON: &str = "elements.json";
+pub const ELEMENTS_DIR: &str = "elements";
+
+/// Writes `bytes` to `path` atomically: a temporary file beside it, fsynced, then renamed.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("file");
+    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
+    let mut f = fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+    f.write_all(bytes)
+        .with_context(|| format!("writing {}", tmp.display()))?;
+    f.sync_all()
+        .with_context(|| format!("syncing {}", tmp.display()))?;
+    drop(f);
+    fs::rename(&tmp, path)
+        .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
+    Ok(())
+}
+
+fn json<T: serde::Serialize>(v: &T) -> Vec<u8> {
+    let mut s = serde_json::to_string_pretty(v).expect("session types serialise");
+    s.push('\n');
+    s.into_bytes()
+}
+
+/// Whether `dir` is a sumie session folder.
+#[must_use]
+pub fn is_session(dir: &Path) -> bool {
+    dir.join(SESSION_JSON).is_file()
+}
+
+/// Refuses an `--out` that holds something other than a session.
+pub fn check_out(out: &Path) -> Result<()> {
+    if out.exists() {
+        if !out.is_dir() {
+            bail!(
+                "--out {} is a file, not a folder; choose another --out",
+                out.display()
+            );
+        }
+        let empty = fs::read_dir(out)
+            .with_context(|| format!("reading {}", out.display()))?
+            .next()
+            .is_none();
+        if !empty && !is_session(out) {
+            bail!(
+                "--out {} is not empty and is not a sumie session (no {SESSION_JSON}); choose an empty or new folder",
+                out.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+/// What a session is made from, for `session.json`.
+pub struct Sources<'a> {
+    pub video: &'a Path,
+    pub scan: &'a Path,
+    pub method: Method,
+    pub merge: bool,
+}
+
+/// Writes the whole session folder for an accepted proposal to `out`. An existing session
+/// there is kept as `<out>.previous`.
+pub fn write(out: &Path, src: &Sources, p: &Proposal, decisions: Vec<Decision>) -> Result<()> {
+    check_out(out)?;
+    let parent = out
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
+    let name = out
+        .file_name()
+        .and_then(|n| n.to_str())
+        .unwrap_or("session");
+    let tmp = parent.join(format!(".{name}.partial-{}", std::process::id()));
+    if tmp.exists() {
+        fs::remove_dir_all(&tmp)
+            .with_context(|| format!("removing the stale {}", tmp.display()))?;
+    }
+    fs::create_dir_all(tmp.join(ELEMENTS_DIR))
+        .with_context(|| format!("creating {}", tmp.display()))?;
+    let result = fill(&tmp, src, p, decisions);
+    if let Err(e) = result {
+        let _ = fs::remove_dir_all(&tmp);
+        return Err(e);
+    }
+    if out.exists() {
+        let previous = PathBuf::from(format!("{}.previous", out.display()));
+        if previous.exists() {
+            fs::remove_dir_all(&previous)
+                .with_context(|| format!("removing {}", previous.display()))?;
+        }
+        fs::rename(out, &previous)
+            .with_context(|| format!("keeping the old session as {}", previous.display()))?;
+    }
+    fs::rename(&tmp, out)
+        .with_context(|| format!("moving the new session into {}", out.display()))?;
+    Ok(())
+}
+
+fn absolute(p: &Path) -> String {
+    fs::canonicalize(p)
+        .unwrap_or_else(|_| p.to_owned())
+        .display()
+        .to_string()
+}
+
+fn fill(dir: &Path, src: &Sources, p: &Proposal, decisions: Vec<Decision>) -> Result<()> {
+    let mut proposed = Vec::with_capacity(p.elements.len());
+    let mut entries = Vec::with_capacity(p.elements.len());
+    for (k, e) in p.elements.iter().enumerate() {
+        let image = format!("{ELEMENTS_DIR}/element_{k:03}.png");
+        let path = dir.join(&image);
+        let img = image::RgbaImage::from_raw(e.bbox.width, e.bbox.height, e.rgba.clone())
+            .context("an element crop has the wrong size")?;
+        img.save(&path)
+            .with_context(|| format!("writing {}", path.display()))?;
+        proposed.push(ProposedElement {
+            id: k as u32,
+            order: k as u32,
+            keyframe: e.keyframe,
+            first_frame: e.first_frame,
+            strokes: e.strokes,
+            bbox_px: e.bbox,
+            image: image.clone(),
+        });
+        entries.push(ElementEntry {
+            id: k as u32,
+            image,
+            order: k as u32,
+            keyframe: e.keyframe,
+            strokes: e.strokes,
+            bbox_px: e.bbox,
+            bbox: e.bbox.normalised(p.scan_width, p.scan_height),
+        });
+    }
+    let anchor_norm = crate::scene::Point {
+        x: p.anchor.x / f64::from(p.scan_width),
+        y: p.anchor.y / f64::from(p.scan_height),
+    };
+    let elements = ElementsFile {
+        format: ElementsFile::FORMAT.to_owned(),
+        version: ElementsFile::VERSION,
+        scan: ScanRef {
+            file: absolute(src.scan),
+            width: p.scan_width,
+            height: p.scan_height,
+        },
+        anchor: anchor_norm,
+        elements: entries,
+    };
+    let registration = RegistrationFile {
+        segments: p.segments.clone(),
+    };
+    let session = SessionFile {
+        format: SessionFile::FORMAT.to_owned(),
+        version: SessionFile::VERSION,
+        inputs: SessionInputs {
+            video: absolute(src.video),
+            video_width: p.video.width,
+            video_height: p.video.height,
+            fps: p.video.fps,
+            frames: p.video.frames,
+            scan: absolute(src.scan),
+            scan_width: p.scan_width,
+            scan_height: p.scan_height,
+        },
+        proposal: SessionProposal {
+            method: match src.method {
+                Method::Arrival => "arrival",
+                Method::Paper => "paper",
+            }
+            .to_owned(),
+            merge: src.merge,
+            registration: p.segments.clone(),
+            scan_sheet: p.scan_sheet,
+            candidates: p.candidates.clone(),
+            elements: proposed,
+            anchor: p.anchor,
+            agreement: p.agreement,
+            residual_px: p.residual_px,
+        },
+        decisions,
+    };
+    write_atomic(&dir.join(REGISTRATION_JSON), &json(&registration))?;
+    write_atomic(&dir.join(ELEMENTS_JSON), &json(&elements))?;
+    write_atomic(&dir.join(SESSION_JSON), &json(&session))?;
+    Ok(())
+}
