@@ -114,4 +114,8 @@ pub struct ScoreArgs {
     /// The synthetic capture folder (holds truth.json and truth/).
     #[arg(value_name = "TRUTH_DIR")]
     pub truth: PathBuf,
+
+    /// Also draw truth (left) and session (right) elements to this PNG, matched pairs alike.
+    #[arg(long, value_name = "FILE")]
+    pub overlay: Option<PathBuf>,
 }

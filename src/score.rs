@@ -262,7 +262,8 @@ pub fn score(session_dir: &Path, truth_dir: &Path) -> Score {
         mean_iou: if truth_elements == 0 {
             0.0
         } else {
-            iou_sum / truth_elements as f64
+            // `+ 0.0` turns the empty sum's -0.0 into 0.
+            iou_sum / truth_elements as f64 + 0.0
         },
         order_accuracy,
         keyframe_in_window,
@@ -273,6 +274,73 @@ pub fn score(session_dir: &Path, truth_dir: &Path) -> Score {
         matches,
         problems,
     }
+}
+
+/// A picture of a score: the truth's elements (left) and the session's (right) on the scan at
+/// a quarter size, each matched pair in the same colour, unmatched session elements in red
+/// and unmatched truth elements in grey.
+pub fn overlay(session_dir: &Path, truth_dir: &Path, out: &Path) -> Result<(), String> {
+    let mut problems = Vec::new();
+    let truth = read_truth(truth_dir, &mut problems).ok_or_else(|| problems.join("; "))?;
+    let tm = truth_masks(&truth, truth_dir, &mut problems);
+    let elements = read_elements(session_dir, &mut problems).ok_or_else(|| problems.join("; "))?;
+    let sm = session_masks(&elements, session_dir, Some(&truth), &mut problems);
+    let ious: Vec<Vec<f64>> = tm
+        .iter()
+        .map(|t| sm.iter().map(|s| iou(t, s)).collect())
+        .collect();
+    let pairs: Vec<(usize, usize)> = assign(&ious)
+        .into_iter()
+        .filter(|&(t, s)| ious[t][s] >= MATCH_IOU)
+        .collect();
+    const PALETTE: [[u8; 3]; 10] = [
+        [31, 119, 180],
+        [255, 127, 14],
+        [44, 160, 44],
+        [148, 103, 189],
+        [140, 86, 75],
+        [227, 119, 194],
+        [188, 189, 34],
+        [23, 190, 207],
+        [57, 59, 121],
+        [99, 121, 57],
+    ];
+    let (w, h) = (
+        (truth.scan.width / 4).max(1),
+        (truth.scan.height / 4).max(1),
+    );
+    let mut img = image::RgbImage::from_pixel(w * 2 + 8, h, image::Rgb([250, 250, 250]));
+    let mut paint = |m: &Mask, dx: u32, c: [u8; 3]| {
+        for yy in 0..m.height {
+            for xx in 0..m.width {
+                if m.on[(yy * m.width + xx) as usize] {
+                    let (x, y) = ((m.x + xx) / 4, (m.y + yy) / 4);
+                    if x < w && y < h {
+                        let p = img.get_pixel_mut(x + dx, y);
+                        // Overlaps mix, so crossings stay visible.
+                        for k in 0..3 {
+                            p[k] = ((u16::from(p[k]) + u16::from(c[k])) / 2) as u8;
+                        }
+                    }
+                }
+            }
+        }
+    };
+    for (t, m) in tm.iter().enumerate() {
+        let c = pairs
+            .iter()
+            .position(|p| p.0 == t)
+            .map_or([150, 150, 150], |k| PALETTE[k % PALETTE.len()]);
+        paint(m, 0, c);
+    }
+    for (s, m) in sm.iter().enumerate() {
+        let c = pairs
+            .iter()
+            .position(|p| p.1 == s)
+            .map_or([220, 30, 30], |k| PALETTE[k % PALETTE.len()]);
+        paint(m, w + 8, c);
+    }
+    img.save(out).map_err(|e| format!("{}: {e}", out.display()))
 }
 
 /// `n / d`, or 0 when `d` is 0.

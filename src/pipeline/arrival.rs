@@ -25,8 +25,10 @@ pub struct ArrivalParams {
     pub merge_gap_s: f64,
     /// …where the first ended (within this many stroke widths).
     pub merge_reach: f64,
-    /// Side of the square cells (grid px) over which occlusion is counted for keyframes.
+    /// Side of the square cells (grid px) over which occlusion is counted.
     pub occlusion_cell: usize,
+    /// More dark bare-paper pixels than this in a cell (or its neighbours) hide the ink there.
+    pub occluded_px: u8,
 }
 
 impl Default for ArrivalParams {
@@ -40,7 +42,8 @@ impl Default for ArrivalParams {
             merge: true,
             merge_gap_s: 0.7,
             merge_reach: 2.0,
-            occlusion_cell: 16,
+            occlusion_cell: 8,
+            occluded_px: 2,
         }
     }
 }
@@ -62,6 +65,10 @@ pub struct Arrival {
     occ_cols: usize,
     occ_rows: usize,
     frames: u32,
+    /// Every frame's ink cells as brightness relative to the paper (0–255, 0 = unseen), on
+    /// disk so memory stays flat: read back at keyframes to see which old ink a new element
+    /// darkened.
+    log: Option<std::io::BufWriter<std::fs::File>>,
 }
 
 impl Arrival {
@@ -72,8 +79,14 @@ impl Arrival {
             .filter(|&i| ink.data[i] != 0 && sheet.data[i] != 0)
             .map(|i| i as u32)
             .collect();
+        // Bare paper: clear of ink by two cells (the video is blurrier than the scan) and of
+        // the sheet's edge by four (edge cells blend paper with the table).
         let bare = (0..grid.len())
-            .filter(|&i| ink.data[i] == 0 && sheet.data[i] != 0)
+            .filter(|&i| {
+                sheet.data[i] != 0
+                    && !near(grid, i, 2, |j| ink.data[j] != 0)
+                    && !near(grid, i, 4, |j| sheet.data[j] == 0)
+            })
             .map(|i| i as u32)
             .collect();
         let n = cells.len();
@@ -82,6 +95,7 @@ impl Arrival {
             grid,
             params,
             cells,
+            log: tempfile::tempfile().ok().map(std::io::BufWriter::new),
             sum: vec![0; n],
             best: vec![0; n],
             at: vec![0; n],
@@ -100,22 +114,13 @@ impl Arrival {
     }
 
     /// One frame rectified to the grid (`grey`) and its local paper brightness (`paper`),
-    /// both row-major grid-sized; 0 in `grey` means "not seen in this frame".
+    /// both row-major grid-sized; 0 in `grey` means "not seen in this frame". A dark ink cell
+    /// near something dark on bare paper (a hand, a sleeve, a shadow) is not counted: it may be
+    /// the occluder. So a cell painted under the brush arrives right after its last light frame.
     pub fn push(&mut self, grey: &[u8], paper: &[u8]) {
         let k = 1.0 - self.params.dark_fraction;
         let dark = |i: usize| f32::from(grey[i]) < f32::from(paper[i]) * k;
         let t = self.frames + 1;
-        for (j, &i) in self.cells.iter().enumerate() {
-            let i = i as usize;
-            if grey[i] == 0 {
-                continue;
-            }
-            self.sum[j] += if dark(i) { 1 } else { -1 };
-            if self.sum[j] < self.best[j] {
-                self.best[j] = self.sum[j];
-                self.at[j] = t;
-            }
-        }
         let c = self.params.occlusion_cell.max(1);
         let mut occ = vec![0u8; self.occ_cols * self.occ_rows];
         for &i in &self.bare {
@@ -126,13 +131,77 @@ impl Arrival {
                 *o = o.saturating_add(1);
             }
         }
+        // Occluded: an occlusion cell (or a neighbour) holds more than a few dark bare pixels.
+        let blocked: Vec<bool> = (0..occ.len())
+            .map(|j| {
+                let (cx, cy) = (j % self.occ_cols, j / self.occ_cols);
+                (cy.saturating_sub(1)..=(cy + 1).min(self.occ_rows - 1)).any(|yy| {
+                    (cx.saturating_sub(1)..=(cx + 1).min(self.occ_cols - 1))
+                        .any(|xx| occ[yy * self.occ_cols + xx] > self.params.occluded_px)
+                })
+            })
+            .collect();
+        for (j, &i) in self.cells.iter().enumerate() {
+            let i = i as usize;
+            let (x, y) = (i % self.grid.width, i / self.grid.width);
+            if grey[i] == 0 {
+                continue;
+            }
+            // Dark next to an occluder may be the occluder; light is light whatever is near.
+            let d = dark(i);
+            if d && blocked[(y / c) * self.occ_cols + x / c] {
+                continue;
+            }
+            self.sum[j] += if d { 1 } else { -1 };
+            if self.sum[j] < self.best[j] {
+                self.best[j] = self.sum[j];
+                self.at[j] = t;
+            }
+        }
+        if std::env::var_os("SUMIE_DEBUG").is_some() && self.frames == 690 {
+            let mut img = image::GrayImage::new(self.grid.width as u32, self.grid.height as u32);
+            for &i in &self.bare {
+                let i = i as usize;
+                img.put_pixel(
+                    (i % self.grid.width) as u32,
+                    (i / self.grid.width) as u32,
+                    image::Luma([if dark(i) { 255 } else { 90 }]),
+                );
+            }
+            let _ = img.save("/tmp/sumie-bare.png");
+            eprintln!(
+                "blocked cells {} of {}, occ sum {}, max {:?}",
+                blocked.iter().filter(|b| **b).count(),
+                blocked.len(),
+                occ.iter().map(|v| u32::from(*v)).sum::<u32>(),
+                occ.iter().max()
+            );
+        }
+        if let Some(log) = self.log.as_mut() {
+            use std::io::Write;
+            let rec: Vec<u8> = self
+                .cells
+                .iter()
+                .map(|&i| {
+                    let i = i as usize;
+                    if grey[i] == 0 || paper[i] == 0 {
+                        0
+                    } else {
+                        ((u32::from(grey[i]) * 255 / u32::from(paper[i])).clamp(1, 255)) as u8
+                    }
+                })
+                .collect();
+            if log.write_all(&rec).is_err() {
+                self.log = None;
+            }
+        }
         self.occlusion.push(occ);
         self.frames += 1;
     }
 
     /// Ends the stream: strokes, grouped into elements, with keyframes.
     #[must_use]
-    pub fn finish(self, fps: f64) -> Outcome {
+    pub fn finish(mut self, fps: f64) -> Outcome {
         let n = self.cells.len();
         let frames = self.frames as usize;
         // A cell that never settles dark (margin ≤ 0) has no trustworthy arrival.
@@ -142,6 +211,23 @@ impl Arrival {
                 f64::from(self.sum[j] - self.best[j]) / after > 0.2
             })
             .collect();
+        if std::env::var_os("SUMIE_DEBUG").is_some() {
+            let mut img = image::RgbImage::new(self.grid.width as u32, self.grid.height as u32);
+            for (j, &i) in self.cells.iter().enumerate() {
+                let v = (self.at[j] as f64 / frames.max(1) as f64 * 255.0) as u8;
+                let c = if reliable[j] {
+                    image::Rgb([v, 255 - v, 128])
+                } else {
+                    image::Rgb([255, 0, 0])
+                };
+                img.put_pixel(
+                    (i as usize % self.grid.width) as u32,
+                    (i as usize / self.grid.width) as u32,
+                    c,
+                );
+            }
+            let _ = img.save("/tmp/sumie-arrival.png");
+        }
         let mut hist = vec![0usize; frames + 1];
         for j in (0..n).filter(|&j| reliable[j]) {
             hist[self.at[j] as usize] += 1;
@@ -156,6 +242,16 @@ impl Arrival {
             gap,
             (total as f64 * self.params.min_stroke_fraction) as usize,
         );
+        if std::env::var_os("SUMIE_DEBUG").is_some() {
+            eprintln!("bursts {bursts:?}");
+            eprintln!(
+                "hist {:?}",
+                hist.iter()
+                    .enumerate()
+                    .filter(|(_, c)| **c > 0)
+                    .collect::<Vec<_>>()
+            );
+        }
 
         // Label each cell with its burst; cells outside any burst take a neighbour's later.
         let mut label = vec![u32::MAX; self.grid.len()];
@@ -226,8 +322,126 @@ impl Arrival {
             out.elements.push(e);
         }
         fill_crossings(&mut out.elements);
+        self.add_darkened(&mut out.elements);
         out
     }
+}
+
+impl Arrival {
+    /// One logged frame, if the log has it.
+    fn record(file: &mut std::fs::File, n: usize, frame: u64) -> Option<Vec<u8>> {
+        use std::io::{Read, Seek, SeekFrom};
+        file.seek(SeekFrom::Start(frame * n as u64)).ok()?;
+        let mut buf = vec![0; n];
+        file.read_exact(&mut buf).ok()?;
+        Some(buf)
+    }
+
+    /// Whether the occlusion cell holding grid index `i` (or a neighbour) was occluded at `frame`.
+    fn blocked_at(&self, frame: u64, i: usize) -> bool {
+        let Some(occ) = self.occlusion.get(frame as usize) else {
+            return true;
+        };
+        let c = self.params.occlusion_cell.max(1);
+        let (cx, cy) = ((i % self.grid.width) / c, (i / self.grid.width) / c);
+        (cy.saturating_sub(1)..=(cy + 1).min(self.occ_rows - 1)).any(|yy| {
+            (cx.saturating_sub(1)..=(cx + 1).min(self.occ_cols - 1))
+                .any(|xx| occ[yy * self.occ_cols + xx] > self.params.occluded_px)
+        })
+    }
+
+    /// Older ink that an element painted over: darker at its keyframe than at the previous
+    /// element's (only this element was painted in between), next to the element's own ink.
+    /// This is the paper's differencing between keyframes, done on brightness inside the
+    /// scan's ink, so overlaps along a stroke and joins at a base are found, not just crossings.
+    fn add_darkened(&mut self, elements: &mut [GridElement]) {
+        let Some(log) = self.log.take() else { return };
+        let Ok(mut file) = log.into_inner() else {
+            return;
+        };
+        let n = self.cells.len();
+        let (w, h) = (self.grid.width, self.grid.height);
+        let mut older = vec![false; w * h];
+        for k in 0..elements.len() {
+            if k > 0 {
+                let (before_f, after_f) = (elements[k - 1].keyframe, elements[k].keyframe);
+                let (Some(before), Some(after)) = (
+                    Self::record(&mut file, n, before_f),
+                    Self::record(&mut file, n, after_f),
+                ) else {
+                    return;
+                };
+                let mut dark = vec![false; w * h];
+                for (j, &i) in self.cells.iter().enumerate() {
+                    let i = i as usize;
+                    let (b, a) = (f32::from(before[j]), f32::from(after[j]));
+                    if older[i]
+                        && elements[k].mask.data[i] == 0
+                        && b > 0.0
+                        && a > 0.0
+                        && a < 0.7 * b
+                        && b - a >= 8.0
+                    {
+                        dark[i] = !self.blocked_at(before_f, i) && !self.blocked_at(after_f, i);
+                    }
+                }
+                for i in touching_components(&dark, &elements[k].mask, w, h, 3) {
+                    elements[k].mask.data[i] = 255;
+                }
+            }
+            for (o, v) in older.iter_mut().zip(&elements[k].mask.data) {
+                *o |= *v != 0;
+            }
+        }
+    }
+}
+
+/// Cells of `set`'s 8-connected components that have at least `min` cells and touch `mask`.
+fn touching_components(
+    set: &[bool],
+    mask: &GridMask,
+    w: usize,
+    h: usize,
+    min: usize,
+) -> Vec<usize> {
+    let mut seen = vec![false; w * h];
+    let mut out = Vec::new();
+    for start in 0..w * h {
+        if !set[start] || seen[start] {
+            continue;
+        }
+        let mut comp = vec![start];
+        seen[start] = true;
+        let mut k = 0;
+        let mut touches = false;
+        while k < comp.len() {
+            let i = comp[k];
+            k += 1;
+            let (x, y) = (i % w, i / w);
+            for yy in y.saturating_sub(1)..=(y + 1).min(h - 1) {
+                for xx in x.saturating_sub(1)..=(x + 1).min(w - 1) {
+                    let j = yy * w + xx;
+                    touches |= mask.data[j] != 0;
+                    if set[j] && !seen[j] {
+                        seen[j] = true;
+                        comp.push(j);
+                    }
+                }
+            }
+        }
+        if touches && comp.len() >= min {
+            out.extend(comp);
+        }
+    }
+    out
+}
+
+/// Whether any cell within `r` cells of `i` (a square) satisfies `hit`.
+fn near(grid: Grid, i: usize, r: usize, hit: impl Fn(usize) -> bool) -> bool {
+    let (x, y) = (i % grid.width, i / grid.width);
+    (y.saturating_sub(r)..=(y + r).min(grid.height - 1)).any(|yy| {
+        (x.saturating_sub(r)..=(x + r).min(grid.width - 1)).any(|xx| hit(yy * grid.width + xx))
+    })
 }
 
 /// What the arrival method proposes.

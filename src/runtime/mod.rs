@@ -63,6 +63,11 @@ fn synth(a: SynthArgs) -> Result<ExitCode> {
 
 fn score(a: &ScoreArgs) -> ExitCode {
     let s = crate::score::score(&a.session, &a.truth);
+    if let Some(o) = &a.overlay {
+        if let Err(e) = crate::score::overlay(&a.session, &a.truth, o) {
+            eprintln!("sumie score: no overlay: {e}");
+        }
+    }
     println!(
         "{}",
         serde_json::to_string_pretty(&s).expect("a score serialises")
