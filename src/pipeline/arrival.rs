@@ -205,6 +205,13 @@ impl Arrival {
         let n = self.cells.len();
         let frames = self.frames as usize;
         // A cell that never settles dark (margin ≤ 0) has no trustworthy arrival.
+        let is_ink = {
+            let mut v = vec![false; self.grid.len()];
+            for &i in &self.cells {
+                v[i as usize] = true;
+            }
+            v
+        };
         let reliable: Vec<bool> = (0..n)
             .map(|j| {
                 let after = frames.saturating_sub(self.at[j] as usize).max(1) as f64;
@@ -265,14 +272,7 @@ impl Arrival {
                 label[i as usize] = b as u32;
             }
         }
-        let ink: Vec<bool> = {
-            let mut v = vec![false; self.grid.len()];
-            for &i in &self.cells {
-                v[i as usize] = true;
-            }
-            v
-        };
-        fill_labels(&mut label, &ink, self.grid.width, self.grid.height);
+        fill_labels(&mut label, &is_ink, self.grid.width, self.grid.height);
 
         let mut strokes: Vec<Stroke> = bursts
             .iter()
@@ -315,26 +315,51 @@ impl Arrival {
             .map(|(e, _)| e.first_frame)
             .chain(std::iter::once(frames as u64))
             .collect();
+        // Each element's quiet window: complete, and the next not yet begun.
+        let mut windows = Vec::with_capacity(keyed.len());
         for ((mut e, window), next) in keyed.into_iter().zip(next_first) {
+            let done = window.first().map_or(e.keyframe, |w| w.0);
+            windows.push((done, next.max(done + 1) - 1));
             let (kf, cands) = pick_keyframe(&window, next);
             e.keyframe = kf;
             out.candidates.extend(cands);
             out.elements.push(e);
         }
         fill_crossings(&mut out.elements);
-        self.add_darkened(&mut out.elements);
+        self.add_darkened(&mut out.elements, &windows);
         out
     }
 }
 
 impl Arrival {
-    /// One logged frame, if the log has it.
-    fn record(file: &mut std::fs::File, n: usize, frame: u64) -> Option<Vec<u8>> {
+    /// Per ink cell, the median of its unoccluded readings over `frames` (0: never seen).
+    fn quiet_level(&self, file: &mut std::fs::File, frames: (u64, u64)) -> Vec<u8> {
         use std::io::{Read, Seek, SeekFrom};
-        file.seek(SeekFrom::Start(frame * n as u64)).ok()?;
+        let n = self.cells.len();
+        let mut readings: Vec<Vec<u8>> = vec![Vec::new(); n];
         let mut buf = vec![0; n];
-        file.read_exact(&mut buf).ok()?;
-        Some(buf)
+        for f in frames.0..=frames.1.min(u64::from(self.frames.saturating_sub(1))) {
+            if file.seek(SeekFrom::Start(f * n as u64)).is_err()
+                || file.read_exact(&mut buf).is_err()
+            {
+                break;
+            }
+            for (j, &i) in self.cells.iter().enumerate() {
+                if buf[j] != 0 && !self.blocked_at(f, i as usize) {
+                    readings[j].push(buf[j]);
+                }
+            }
+        }
+        readings
+            .into_iter()
+            .map(|mut r| {
+                if r.is_empty() {
+                    return 0;
+                }
+                let mid = r.len() / 2;
+                *r.select_nth_unstable(mid).1
+            })
+            .collect()
     }
 
     /// Whether the occlusion cell holding grid index `i` (or a neighbour) was occluded at `frame`.
@@ -350,40 +375,32 @@ impl Arrival {
         })
     }
 
-    /// Older ink that an element painted over: darker at its keyframe than at the previous
-    /// element's (only this element was painted in between), next to the element's own ink.
-    /// This is the paper's differencing between keyframes, done on brightness inside the
-    /// scan's ink, so overlaps along a stroke and joins at a base are found, not just crossings.
-    fn add_darkened(&mut self, elements: &mut [GridElement]) {
+    /// Older ink that an element painted over: darker in the element's quiet window than in
+    /// the previous element's (only this element was painted in between), next to the
+    /// element's own ink. This is the paper's differencing between keyframes, done on the
+    /// median unoccluded brightness inside the scan's ink, so overlaps along a stroke and joins
+    /// at a base are found, not just crossings.
+    fn add_darkened(&mut self, elements: &mut [GridElement], windows: &[(u64, u64)]) {
         let Some(log) = self.log.take() else { return };
         let Ok(mut file) = log.into_inner() else {
             return;
         };
-        let n = self.cells.len();
         let (w, h) = (self.grid.width, self.grid.height);
         let mut older = vec![false; w * h];
+        let mut before = Vec::new();
         for k in 0..elements.len() {
+            let after = self.quiet_level(&mut file, windows[k]);
             if k > 0 {
-                let (before_f, after_f) = (elements[k - 1].keyframe, elements[k].keyframe);
-                let (Some(before), Some(after)) = (
-                    Self::record(&mut file, n, before_f),
-                    Self::record(&mut file, n, after_f),
-                ) else {
-                    return;
-                };
                 let mut dark = vec![false; w * h];
                 for (j, &i) in self.cells.iter().enumerate() {
                     let i = i as usize;
                     let (b, a) = (f32::from(before[j]), f32::from(after[j]));
-                    if older[i]
+                    dark[i] = older[i]
                         && elements[k].mask.data[i] == 0
                         && b > 0.0
                         && a > 0.0
                         && a < 0.7 * b
-                        && b - a >= 8.0
-                    {
-                        dark[i] = !self.blocked_at(before_f, i) && !self.blocked_at(after_f, i);
-                    }
+                        && b - a >= 8.0;
                 }
                 for i in touching_components(&dark, &elements[k].mask, w, h, 3) {
                     elements[k].mask.data[i] = 255;
@@ -392,6 +409,7 @@ impl Arrival {
             for (o, v) in older.iter_mut().zip(&elements[k].mask.data) {
                 *o |= *v != 0;
             }
+            before = after;
         }
     }
 }

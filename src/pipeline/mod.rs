@@ -159,6 +159,45 @@ impl Segment {
     }
 }
 
+/// Where registered frames go: rectified into the grid and handed to the method's stage.
+struct Sink {
+    grid: Grid,
+    arrival: Option<arrival::Arrival>,
+    paper: Option<PaperStub>,
+    /// The last frame rectified, for checking the scan against the video.
+    last: Mat,
+}
+
+impl Sink {
+    fn push(&mut self, index: u64, grey: &Mat, to_grid: &Mat3) -> Result<(), PipelineError> {
+        let cv = |what| move |e| PipelineError::cv(what, e);
+        let mut rect = Mat::default();
+        opencv::imgproc::warp_perspective(
+            grey,
+            &mut rect,
+            &Mat::from_slice_2d(to_grid).map_err(cv("building the warp"))?,
+            Size::new(self.grid.width as i32, self.grid.height as i32),
+            opencv::imgproc::INTER_LINEAR,
+            opencv::core::BORDER_CONSTANT,
+            Scalar::all(0.0),
+        )
+        .map_err(cv("rectifying a frame"))?;
+        if let Some(a) = self.arrival.as_mut() {
+            let light = paper_light(&rect).map_err(cv("estimating the paper's light"))?;
+            a.push(
+                rect.data_bytes().map_err(cv("reading a frame"))?,
+                light.data_bytes().map_err(cv("reading a frame"))?,
+            );
+        }
+        if let Some(p) = self.paper.as_mut() {
+            p.push(index, &rect)
+                .map_err(cv("detecting ink (paper method)"))?;
+        }
+        self.last = rect;
+        Ok(())
+    }
+}
+
 /// The homography taking `from`'s corners to `to`'s.
 fn quad_homography(from: &Quad, to: &Quad) -> Result<Mat3, PipelineError> {
     let pts = |q: &Quad| -> opencv::core::Vector<opencv::core::Point2f> {
@@ -287,14 +326,22 @@ pub fn run(
         .ink_on(grid)
         .map_err(cv("putting the scan's ink on the grid"))?;
     let sheet = scan.sheet_on(grid);
-    let mut arrival = (params.method == Method::Arrival)
+    let arrival = (params.method == Method::Arrival)
         .then(|| arrival::Arrival::new(grid, &ink, &sheet, params.arrival));
-    let mut paper: Option<PaperStub> = None; // PAPER: (params.method == Method::Paper).then(|| paper::PaperMethod::new(grid, &sheet, params.paper));
+    let paper: Option<PaperStub> = None; // PAPER: (params.method == Method::Paper).then(|| paper::PaperMethod::new(grid, &sheet, params.paper));
 
     let mut segments = vec![Segment::new(0, quad)];
     let mut to_grid = mul(&grid.from_scan(), &quad_homography(&quad, &scan.sheet)?);
     let mut moved_for = 0usize;
-    let mut last_grid = Mat::default();
+    let mut sink = Sink {
+        grid,
+        arrival,
+        paper,
+        last: Mat::default(),
+    };
+    // Frames wait here until they are known not to belong to a bump still being confirmed,
+    // so no frame is ever rectified with the wrong homography.
+    let mut delay: std::collections::VecDeque<(u64, Mat)> = std::collections::VecDeque::new();
     let mut pending = Some((0u64, first));
     let total = info.frames.max(1);
     loop {
@@ -305,7 +352,6 @@ pub fn run(
                 None => break,
             },
         };
-        let seen = index + 1;
         let img = Grey::of(&grey).map_err(cv("reading a frame"))?;
         let seg = segments.last_mut().expect("there is always a segment");
         // Has the sheet moved? Three edges seen and all shifted means a bump, not a hand.
@@ -337,34 +383,27 @@ pub fn run(
                 }
             }
         }
-        let seg = segments.last_mut().expect("there is always a segment");
-        seg.last = index;
-
-        let mut rect = Mat::default();
-        opencv::imgproc::warp_perspective(
-            &grey,
-            &mut rect,
-            &Mat::from_slice_2d(&to_grid).map_err(cv("building the warp"))?,
-            Size::new(grid.width as i32, grid.height as i32),
-            opencv::imgproc::INTER_LINEAR,
-            opencv::core::BORDER_CONSTANT,
-            Scalar::all(0.0),
-        )
-        .map_err(cv("rectifying a frame"))?;
-        if let Some(a) = arrival.as_mut() {
-            let light = paper_light(&rect).map_err(cv("estimating the paper's light"))?;
-            a.push(
-                rect.data_bytes().map_err(cv("reading a frame"))?,
-                light.data_bytes().map_err(cv("reading a frame"))?,
-            );
+        segments.last_mut().expect("there is always a segment").last = index;
+        delay.push_back((index, grey));
+        // Frames before a suspected bump go out with the old homography; a confirmed bump's
+        // frames stay queued and go out with the new one.
+        while delay.len() > params.register.bump_frames.max(1)
+            || (moved_for == 0 && delay.len() > 1)
+        {
+            let (i, g) = delay.pop_front().expect("the queue is not empty");
+            sink.push(i, &g, &to_grid)?;
         }
-        if let Some(p) = paper.as_mut() {
-            p.push(index, &rect)
-                .map_err(cv("detecting ink (paper method)"))?;
-        }
-        last_grid = rect;
-        progress("frames", seen, total);
+        progress("frames", index + 1, total);
     }
+    while let Some((i, g)) = delay.pop_front() {
+        sink.push(i, &g, &to_grid)?;
+    }
+    let Sink {
+        arrival,
+        paper,
+        last: last_grid,
+        ..
+    } = sink;
     let decoded = frames.finish()?;
     if decoded == 0 {
         return Err(PipelineError::EmptyVideo(video_path.to_owned()));
