@@ -38,7 +38,7 @@ impl Default for ArrivalParams {
             stroke_gap_s: 0.15,
             min_burst_fraction: 0.0005,
             min_burst_cells: 2,
-            min_stroke_fraction: 0.003,
+            min_stroke_fraction: 0.006,
             merge: true,
             merge_gap_s: 0.7,
             merge_reach: 2.0,
@@ -222,7 +222,13 @@ impl Arrival {
             let mut img = image::RgbImage::new(self.grid.width as u32, self.grid.height as u32);
             for (j, &i) in self.cells.iter().enumerate() {
                 let v = (self.at[j] as f64 / frames.max(1) as f64 * 255.0) as u8;
-                let c = if reliable[j] {
+                let c = if std::env::var("SUMIE_DEBUG_T")
+                    .ok()
+                    .and_then(|v| v.parse::<u32>().ok())
+                    .is_some_and(|t| self.at[j].abs_diff(t) <= 2)
+                {
+                    image::Rgb([255, 255, 255])
+                } else if reliable[j] {
                     image::Rgb([v, 255 - v, 128])
                 } else {
                     image::Rgb([255, 0, 0])

@@ -370,6 +370,9 @@ pub fn run(
             {
                 let start = index + 1 - params.register.bump_frames as u64;
                 seg.last = start.saturating_sub(1);
+                if std::env::var_os("SUMIE_DEBUG").is_some() {
+                    eprintln!("bump at {start}: {q:?}");
+                }
                 segments.push(Segment::new(start, q));
                 to_grid = mul(&grid.from_scan(), &quad_homography(&q, &scan.sheet)?);
                 moved_for = 0;
