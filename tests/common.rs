@@ -2,29 +2,31 @@
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::sync::{Mutex, OnceLock};
+use std::sync::{Arc, Mutex, OnceLock};
 
 use opencv::prelude::*;
 use sumie::synth::truth::Truth;
 
 /// The folder of a synthetic capture for `preset`/`seed`, made on first use in this test run.
+/// Different captures are made in parallel; the same one only once.
 pub fn capture(preset: &str, seed: u64) -> PathBuf {
-    static MADE: OnceLock<Mutex<HashMap<(String, u64), PathBuf>>> = OnceLock::new();
+    type Slot = Arc<OnceLock<PathBuf>>;
+    static SLOTS: OnceLock<Mutex<HashMap<(String, u64), Slot>>> = OnceLock::new();
     static ROOT: OnceLock<tempfile::TempDir> = OnceLock::new();
     let root = ROOT.get_or_init(|| tempfile::tempdir().expect("a temp dir"));
-    // One lock per capture would let two tests make the same capture at once; one lock for all
-    // is simpler and captures are made in seconds.
-    let mut made = MADE
-        .get_or_init(Default::default)
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
-    made.entry((preset.to_owned(), seed))
-        .or_insert_with(|| {
-            let dir = root.path().join(format!("{preset}-{seed}"));
-            sumie::synth::synthesize(preset, seed, &dir, &mut |_, _, _| {}).expect("synth works");
-            dir
-        })
-        .clone()
+    let slot = {
+        let mut slots = SLOTS
+            .get_or_init(Default::default)
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        slots.entry((preset.to_owned(), seed)).or_default().clone()
+    };
+    slot.get_or_init(|| {
+        let dir = root.path().join(format!("{preset}-{seed}"));
+        sumie::synth::synthesize(preset, seed, &dir, &mut |_, _, _| {}).expect("synth works");
+        dir
+    })
+    .clone()
 }
 
 pub fn read_truth(dir: &Path) -> Truth {

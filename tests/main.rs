@@ -1,5 +1,7 @@
 //! The one integration-test binary: each module drives the real library or binary.
 
 mod common;
+mod pipeline;
+mod quality;
 mod score;
 mod synth;

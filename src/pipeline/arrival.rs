@@ -35,7 +35,7 @@ impl Default for ArrivalParams {
     fn default() -> Self {
         Self {
             dark_fraction: 0.12,
-            stroke_gap_s: 0.15,
+            stroke_gap_s: 0.25,
             min_burst_fraction: 0.0005,
             min_burst_cells: 2,
             min_stroke_fraction: 0.006,
@@ -292,6 +292,7 @@ impl Arrival {
                     e as u64,
                     &self.cells,
                     &self.at,
+                    gap as u64 * 3,
                 )
             })
             .collect();
@@ -548,6 +549,7 @@ impl Stroke {
         last: u64,
         cells: &[u32],
         at: &[u32],
+        slack: u64,
     ) -> Self {
         let mut mask = GridMask::empty(grid);
         for (i, l) in label.iter().enumerate() {
@@ -575,6 +577,18 @@ impl Stroke {
             let (a, b) = (centroid(&timed[..k]), centroid(&timed[timed.len() - k..]));
             (a.0 - b.0).hypot(a.1 - b.1).max(1.0)
         };
+        // A burst ends when too few cells arrive per frame, which is too early for a tapering
+        // tip; the stroke's own cells that arrived soon after say when it really ended.
+        let own: Vec<u64> = timed
+            .iter()
+            .map(|t| u64::from(t.0))
+            .filter(|t| (first..=last + slack).contains(t))
+            .collect();
+        let last = own
+            .get(own.len().saturating_sub(1) * 97 / 100)
+            .copied()
+            .unwrap_or(last)
+            .max(last);
         Self {
             start: centroid(&timed[..k]),
             end: centroid(&timed[timed.len() - k..]),
@@ -614,6 +628,17 @@ fn group(strokes: &[Stroke], p: &ArrivalParams, fps: f64) -> Vec<Group> {
             let soon = (s.first.saturating_sub(prev.last) as f64) <= p.merge_gap_s * fps;
             let reach = p.merge_reach * 2.0 * prev.half_width.max(s.half_width);
             let near = (s.start.0 - prev.end.0).hypot(s.start.1 - prev.end.1) <= reach;
+            if std::env::var_os("SUMIE_DEBUG").is_some() {
+                eprintln!(
+                    "merge? {}-{} after {}-{}: soon {soon} near {near} ({:.1} vs {reach:.1}) touches {}",
+                    s.first,
+                    s.last,
+                    prev.first,
+                    prev.last,
+                    (s.start.0 - prev.end.0).hypot(s.start.1 - prev.end.1),
+                    prev.touches(s)
+                );
+            }
             if p.merge && soon && near && prev.touches(s) {
                 g.strokes.push(s.clone());
                 continue;

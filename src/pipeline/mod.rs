@@ -82,7 +82,7 @@ pub struct Params {
     pub register: RegisterParams,
     pub scan: scan::ScanParams,
     pub arrival: arrival::ArrivalParams,
-    // PAPER: pub paper: paper::PaperParams,
+    pub paper: paper::PaperParams,
 }
 
 impl Params {
@@ -91,7 +91,7 @@ impl Params {
     pub fn with_merge(merge: bool) -> Self {
         let mut p = Self::default();
         p.arrival.merge = merge;
-        // PAPER: p.paper.merge = merge;
+        p.paper.merge = merge;
         p
     }
 }
@@ -163,7 +163,7 @@ impl Segment {
 struct Sink {
     grid: Grid,
     arrival: Option<arrival::Arrival>,
-    paper: Option<PaperStub>,
+    paper: Option<paper::PaperMethod>,
     /// The last frame rectified, for checking the scan against the video.
     last: Mat,
 }
@@ -267,24 +267,6 @@ fn paper_light(grey: &Mat) -> opencv::Result<Mat> {
     Ok(big)
 }
 
-// PAPER: temporary until paper.rs lands.
-struct PaperStub;
-struct PaperStubOut {
-    elements: Vec<GridElement>,
-    candidates: Vec<KeyframeCandidate>,
-}
-impl PaperStub {
-    fn push(&mut self, _: u64, _: &Mat) -> opencv::Result<()> {
-        Ok(())
-    }
-    fn finish(self) -> opencv::Result<PaperStubOut> {
-        Ok(PaperStubOut {
-            elements: Vec::new(),
-            candidates: Vec::new(),
-        })
-    }
-}
-
 /// Runs the whole pipeline on `video_path` and `scan_path`.
 pub fn run(
     video_path: &Path,
@@ -328,7 +310,8 @@ pub fn run(
     let sheet = scan.sheet_on(grid);
     let arrival = (params.method == Method::Arrival)
         .then(|| arrival::Arrival::new(grid, &ink, &sheet, params.arrival));
-    let paper: Option<PaperStub> = None; // PAPER: (params.method == Method::Paper).then(|| paper::PaperMethod::new(grid, &sheet, params.paper));
+    let paper = (params.method == Method::Paper)
+        .then(|| paper::PaperMethod::new(grid, &sheet, params.paper));
 
     let mut segments = vec![Segment::new(0, quad)];
     let mut to_grid = mul(&grid.from_scan(), &quad_homography(&quad, &scan.sheet)?);

@@ -1,0 +1,278 @@
+//! The main job end to end through the real binary: a good capture makes a session folder in
+//! the contract, and every kind of bad input gets a clear message naming the file, a non-zero
+//! exit, and nothing left behind that looks complete.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use opencv::core::{Mat, Scalar, Size};
+use opencv::prelude::*;
+use opencv::videoio::VideoWriter;
+
+use crate::common::capture;
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("fixtures")
+        .join(name)
+}
+
+fn sumie(args: &[&std::ffi::OsStr]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_sumie"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn auto(video: &Path, scan: &Path, out: &Path) -> Output {
+    sumie(&[
+        "--auto".as_ref(),
+        video.as_os_str(),
+        scan.as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+    ])
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Asserts the run failed with a message holding every `needle`, and left no folder behind.
+fn fails_cleanly(o: &Output, out: &Path, needles: &[&str]) {
+    let err = stderr(o);
+    assert!(!o.status.success(), "expected failure, got success: {err}");
+    for n in needles {
+        assert!(err.contains(n), "{n:?} not in: {err}");
+    }
+    assert!(!out.exists(), "{} was left behind", out.display());
+    let parent = out.parent().unwrap();
+    let partial = std::fs::read_dir(parent)
+        .unwrap()
+        .flatten()
+        .any(|e| e.file_name().to_string_lossy().contains(".partial-"));
+    assert!(
+        !partial,
+        "a partial folder was left in {}",
+        parent.display()
+    );
+}
+
+/// Writes a short MJPG video of `frames` copies of a picture made by `paint`.
+fn write_video(path: &Path, frames: usize, paint: impl Fn(&mut Mat)) {
+    let fourcc = VideoWriter::fourcc('M', 'J', 'P', 'G').unwrap();
+    let mut w = VideoWriter::new(path, fourcc, 30.0, Size::new(640, 480), true).unwrap();
+    assert!(w.is_opened().unwrap());
+    for _ in 0..frames {
+        let mut m =
+            Mat::new_rows_cols_with_default(480, 640, opencv::core::CV_8UC3, Scalar::all(90.0))
+                .unwrap();
+        paint(&mut m);
+        w.write(&m).unwrap();
+    }
+    w.release().unwrap();
+}
+
+#[test]
+fn the_bundled_fixture_makes_a_session_folder_in_the_contract() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("orchid.sumie");
+    let o = auto(
+        &fixture("orchid/capture.mp4"),
+        &fixture("orchid/scan.jpg"),
+        &out,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("elements"),
+        "a summary line: {}",
+        stderr(&o)
+    );
+    for f in ["session.json", "registration.json", "elements.json"] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let el: sumie::scene::ElementsFile =
+        serde_json::from_str(&std::fs::read_to_string(out.join("elements.json")).unwrap()).unwrap();
+    assert_eq!(el.format, "sumie-elements");
+    assert_eq!(el.version, 1);
+    assert_eq!((el.scan.width, el.scan.height), (1500, 2000));
+    assert!(el.elements.len() >= 8, "{} elements", el.elements.len());
+    for (k, e) in el.elements.iter().enumerate() {
+        assert_eq!(e.order as usize, k);
+        let img = image::open(out.join(&e.image)).unwrap();
+        assert_eq!(
+            (img.width(), img.height()),
+            (e.bbox_px.width, e.bbox_px.height),
+            "{}",
+            e.image
+        );
+        assert!(img.color().has_alpha(), "{} has no alpha", e.image);
+        let b = e.bbox_px.normalised(1500, 2000);
+        assert!((b.x - e.bbox.x).abs() < 1e-12 && (b.width - e.bbox.width).abs() < 1e-12);
+    }
+    assert!((0.0..=1.0).contains(&el.anchor.x) && (0.0..=1.0).contains(&el.anchor.y));
+    let reg: sumie::scene::RegistrationFile =
+        serde_json::from_str(&std::fs::read_to_string(out.join("registration.json")).unwrap())
+            .unwrap();
+    assert_eq!(reg.segments.first().unwrap().first_frame, 0);
+    let s = sumie::score::score(&out, &fixture("orchid"));
+    assert!(s.recall >= 0.9 && s.precision >= 0.9, "{s:?}");
+    // Running again over the same folder keeps the first session as .previous.
+    let again = auto(
+        &fixture("orchid/capture.mp4"),
+        &fixture("orchid/scan.jpg"),
+        &out,
+    );
+    assert!(again.status.success(), "{}", stderr(&again));
+    assert!(
+        tmp.path()
+            .join("orchid.sumie.previous/session.json")
+            .is_file()
+    );
+}
+
+#[test]
+fn a_missing_video_or_scan_is_named() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("o.sumie");
+    let o = auto(
+        &tmp.path().join("nope.mp4"),
+        &fixture("orchid/scan.jpg"),
+        &out,
+    );
+    fails_cleanly(&o, &out, &["nope.mp4", "does not exist"]);
+    let o = auto(
+        &fixture("orchid/capture.mp4"),
+        &tmp.path().join("nope.png"),
+        &out,
+    );
+    fails_cleanly(&o, &out, &["nope.png", "does not exist"]);
+}
+
+#[test]
+fn a_file_that_is_not_a_video_is_named() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bad = tmp.path().join("notes.mp4");
+    std::fs::write(&bad, "these are not frames").unwrap();
+    let out = tmp.path().join("o.sumie");
+    fails_cleanly(
+        &auto(&bad, &fixture("orchid/scan.jpg"), &out),
+        &out,
+        &["notes.mp4", "cannot use the video"],
+    );
+}
+
+#[test]
+fn a_video_cut_in_half_is_called_truncated() {
+    let tmp = tempfile::tempdir().unwrap();
+    let bytes = std::fs::read(fixture("orchid/capture.mp4")).unwrap();
+    let cut = tmp.path().join("cut.mp4");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let out = tmp.path().join("o.sumie");
+    fails_cleanly(
+        &auto(&cut, &fixture("orchid/scan.jpg"), &out),
+        &out,
+        &["cut.mp4", "truncated"],
+    );
+}
+
+#[test]
+fn a_video_with_no_frames_is_named() {
+    let tmp = tempfile::tempdir().unwrap();
+    let empty = tmp.path().join("empty.avi");
+    write_video(&empty, 0, |_| {});
+    let out = tmp.path().join("o.sumie");
+    let o = auto(&empty, &fixture("orchid/scan.jpg"), &out);
+    // OpenCV either refuses an empty container or opens it and delivers nothing.
+    fails_cleanly(&o, &out, &["empty.avi"]);
+    let err = stderr(&o);
+    assert!(
+        err.contains("no frames") || err.contains("cannot use the video"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_video_without_a_sheet_of_paper_says_so() {
+    let tmp = tempfile::tempdir().unwrap();
+    let table = tmp.path().join("table.avi");
+    write_video(&table, 20, |m| {
+        // A textured table and nothing else.
+        opencv::imgproc::circle(
+            m,
+            opencv::core::Point::new(300, 200),
+            60,
+            Scalar::new(60.0, 80.0, 110.0, 0.0),
+            -1,
+            opencv::imgproc::LINE_8,
+            0,
+        )
+        .unwrap();
+    });
+    let out = tmp.path().join("o.sumie");
+    fails_cleanly(
+        &auto(&table, &fixture("orchid/scan.jpg"), &out),
+        &out,
+        &["table.avi", "no sheet of paper"],
+    );
+}
+
+#[test]
+fn the_scan_of_another_painting_is_refused_with_the_figure() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("o.sumie");
+    let other = capture("calligraphy", 1).join("scan.png");
+    let o = auto(&fixture("orchid/capture.mp4"), &other, &out);
+    fails_cleanly(&o, &out, &["does not match", "scan.png", "%"]);
+}
+
+#[test]
+fn a_tiny_or_huge_scan_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("o.sumie");
+    let tiny = tmp.path().join("tiny.png");
+    image::GrayImage::from_pixel(120, 90, image::Luma([240]))
+        .save(&tiny)
+        .unwrap();
+    fails_cleanly(
+        &auto(&fixture("orchid/capture.mp4"), &tiny, &out),
+        &out,
+        &["tiny.png", "120×90"],
+    );
+    let huge = tmp.path().join("huge.png");
+    image::GrayImage::from_pixel(31_000, 400, image::Luma([240]))
+        .save(&huge)
+        .unwrap();
+    fails_cleanly(
+        &auto(&fixture("orchid/capture.mp4"), &huge, &out),
+        &out,
+        &["huge.png", "31000×400"],
+    );
+    let text = tmp.path().join("scan.png");
+    std::fs::write(&text, "not an image").unwrap();
+    fails_cleanly(
+        &auto(&fixture("orchid/capture.mp4"), &text, &out),
+        &out,
+        &["scan.png", "not an image"],
+    );
+}
+
+#[test]
+fn an_out_folder_that_is_not_a_session_is_left_alone() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("photos");
+    std::fs::create_dir(&out).unwrap();
+    std::fs::write(out.join("holiday.jpg"), "precious").unwrap();
+    let o = auto(
+        &fixture("orchid/capture.mp4"),
+        &fixture("orchid/scan.jpg"),
+        &out,
+    );
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("not a sumie session"), "{}", stderr(&o));
+    assert_eq!(
+        std::fs::read_to_string(out.join("holiday.jpg")).unwrap(),
+        "precious"
+    );
+    assert_eq!(std::fs::read_dir(&out).unwrap().count(), 1);
+}
