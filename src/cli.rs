@@ -76,6 +76,17 @@ pub enum Command {
     /// scores zero and says why.
     #[command(after_help = "Example:\n  sumie score /tmp/orchid.sumie /tmp/orchid")]
     Score(ScoreArgs),
+
+    /// Decode a whole video as the pipeline does and report its frames and decoding speed.
+    ///
+    /// Checks a capture is readable end to end before a long run, and is the baseline the
+    /// pipeline's speed is measured against (scripts/bench).
+    #[command(after_help = "Example:\n  sumie probe painting.mp4")]
+    Probe {
+        /// The video to decode.
+        #[arg(value_name = "VIDEO")]
+        video: PathBuf,
+    },
 }
 
 #[derive(Debug, Args)]
@@ -95,6 +106,11 @@ pub struct SynthArgs {
     /// How to store the scan: png (lossless) or jpg (small, for committed fixtures).
     #[arg(long, value_enum, default_value_t = crate::synth::ScanFormat::Png)]
     pub scan_format: crate::synth::ScanFormat,
+
+    /// Stretch the capture to at least this many seconds with rests between elements (for
+    /// benchmarks: `--duration 600` makes a 10-minute video).
+    #[arg(long, value_name = "SECS")]
+    pub duration: Option<f64>,
 
     /// Also write a contact sheet (frames + scan) to this PNG file.
     #[arg(long, value_name = "FILE")]

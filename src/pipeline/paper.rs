@@ -83,7 +83,7 @@ impl Default for PaperParams {
             block_fraction: 0.5,
             offset: 12.0,
             margin: 3,
-            window: 2,
+            window: 20,
             hu_threshold: 0.1,
             min_contour_area: 12.0,
             progression_gap: 15,
@@ -109,8 +109,9 @@ pub struct PaperOutcome {
 
 /// Below this a raw Hu moment counts as zero, as in OpenCV's `matchShapes` (its `eps`).
 const HU_ZERO: f64 = 1e-5;
-/// Below this `|mA|` counts as zero: eq. 1 divides by it.
-const LOG_ZERO: f64 = 1e-9;
+/// Below this `|mA|` counts as zero: eq. 1 divides by it, and this close to 0 (|h| within a
+/// factor 1.26 of 1) a 2 % change of h alone would reach T, so the term says nothing.
+const LOG_ZERO: f64 = 0.1;
 
 /// Equation 1: S = Σᵢ |mAᵢ − mBᵢ| / |mAᵢ| over the 7 Hu moments, with m = sign(h)·log₁₀|h|.
 ///

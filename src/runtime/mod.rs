@@ -18,6 +18,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
         Some(Command::Synth(a)) => synth(a),
         Some(Command::Score(a)) => Ok(score(&a)),
+        Some(Command::Probe { video }) => probe(&video),
         None => main_job(&cli),
     }
 }
@@ -38,6 +39,7 @@ fn synth(a: SynthArgs) -> Result<ExitCode> {
         &preset,
         a.seed,
         a.scan_format,
+        a.duration,
         &out,
         &mut |step, done, total| {
             reporter.update(step, done, total);
@@ -57,6 +59,30 @@ fn synth(a: SynthArgs) -> Result<ExitCode> {
         truth.segments.len(),
         if truth.segments.len() == 1 { "" } else { "s" },
         started.elapsed().as_secs_f64()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+fn probe(video: &std::path::Path) -> Result<ExitCode> {
+    let info = crate::pipeline::video::probe(video)?;
+    let started = std::time::Instant::now();
+    let mut frames = crate::pipeline::video::Frames::start(video, false)?;
+    let mut reporter = Reporter::new("probe");
+    while let Some((i, _, _)) = frames.next_frame() {
+        reporter.update("decode", i + 1, info.frames.max(1));
+    }
+    let n = frames.finish()?;
+    reporter.finish();
+    let secs = started.elapsed().as_secs_f64();
+    println!(
+        "{}: {n} frames ({} in the header), {}×{} at {:.2} fps, {:.1} s of video; decoded in {secs:.2} s ({:.0} frames/s)",
+        video.display(),
+        info.frames,
+        info.width,
+        info.height,
+        info.fps,
+        n as f64 / info.fps.max(1e-9),
+        n as f64 / secs.max(1e-9)
     );
     Ok(ExitCode::SUCCESS)
 }

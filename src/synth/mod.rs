@@ -99,20 +99,28 @@ pub fn synthesize(
     out: &Path,
     progress: Progress,
 ) -> Result<Truth, SynthError> {
-    synthesize_as(preset, seed, ScanFormat::Png, out, progress)
+    synthesize_as(preset, seed, ScanFormat::Png, None, out, progress)
 }
 
-/// [`synthesize`] with the scan stored as `format`.
+/// [`synthesize`] with the scan stored as `format`, and the capture stretched to at least
+/// `duration` seconds by rests between elements.
 pub fn synthesize_as(
     preset: &str,
     seed: u64,
     format: ScanFormat,
+    duration: Option<f64>,
     out: &Path,
     progress: Progress,
 ) -> Result<Truth, SynthError> {
-    let plan =
+    let mut plan =
         preset::plan(preset, seed).ok_or_else(|| SynthError::UnknownPreset(preset.to_owned()))?;
-    let timeline = Timeline::new(&plan);
+    let mut timeline = Timeline::new(&plan);
+    if let Some(d) = duration.filter(|d| *d > timeline.duration) {
+        let travel = plan.timing.travel * 2.0;
+        plan.timing.rest_after_element =
+            ((d - timeline.duration) / plan.elements.len().max(1) as f64 - travel).max(0.0);
+        timeline = Timeline::new(&plan);
+    }
     std::fs::create_dir_all(out.join("truth")).map_err(io(out))?;
 
     let strokes: Vec<&stroke::Stroke> = plan.elements.iter().flat_map(|e| &e.strokes).collect();

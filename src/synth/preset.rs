@@ -119,6 +119,9 @@ pub struct Timing {
     pub dip: f64,
     /// After these elements the hand hovers (seconds) over the given point before the dish.
     pub hovers: Vec<(usize, f64, Mm)>,
+    /// After each element the painter rests this long, hand out of frame (stretches a capture
+    /// to a given length for benchmarks).
+    pub rest_after_element: f64,
 }
 
 /// Everything a capture needs, as data.
@@ -185,6 +188,7 @@ pub fn plan(name: &str, seed: u64) -> Option<Plan> {
             travel: 0.5,
             dip: 0.45,
             hovers: Vec::new(),
+            rest_after_element: 0.0,
         },
         texture_seed: (seed as u32).wrapping_mul(2_654_435_761) ^ 0x5EED,
     };

@@ -134,6 +134,25 @@ impl Timeline {
                 push(&mut tl, &mut t, secs, Motion::Hold(hover.0, hover.1));
                 at = hover;
             }
+            if tm.rest_after_element > 0.0 {
+                push(
+                    &mut tl,
+                    &mut t,
+                    tm.travel * 2.0,
+                    Motion::Travel {
+                        from: at,
+                        to: REST,
+                        arc: 30.0,
+                    },
+                );
+                push(
+                    &mut tl,
+                    &mut t,
+                    tm.rest_after_element,
+                    Motion::Hold(REST.0, REST.1),
+                );
+                at = REST;
+            }
             // A bump happens while the hand is away at the dish, between elements.
             for (i, pose) in plan.poses.iter().enumerate() {
                 if pose.after_element == Some(e) {
