@@ -87,6 +87,20 @@ pub enum Command {
         #[arg(value_name = "VIDEO")]
         video: PathBuf,
     },
+
+    /// Draw a session's elements side by side on a checkerboard (alpha shows) into a PNG.
+    #[command(after_help = "Example:\n  sumie sheet /tmp/orchid.sumie /tmp/orchid-elements.png")]
+    Sheet {
+        /// The session folder (holds elements.json and elements/).
+        #[arg(value_name = "SESSION_DIR")]
+        session: PathBuf,
+        /// The PNG to write.
+        #[arg(value_name = "OUT")]
+        out: PathBuf,
+        /// Tiles per row.
+        #[arg(long, default_value_t = 5)]
+        cols: u32,
+    },
 }
 
 #[derive(Debug, Args)]

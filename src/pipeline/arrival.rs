@@ -158,25 +158,6 @@ impl Arrival {
                 self.at[j] = t;
             }
         }
-        if std::env::var_os("SUMIE_DEBUG").is_some() && self.frames == 690 {
-            let mut img = image::GrayImage::new(self.grid.width as u32, self.grid.height as u32);
-            for &i in &self.bare {
-                let i = i as usize;
-                img.put_pixel(
-                    (i % self.grid.width) as u32,
-                    (i / self.grid.width) as u32,
-                    image::Luma([if dark(i) { 255 } else { 90 }]),
-                );
-            }
-            let _ = img.save("/tmp/sumie-bare.png");
-            eprintln!(
-                "blocked cells {} of {}, occ sum {}, max {:?}",
-                blocked.iter().filter(|b| **b).count(),
-                blocked.len(),
-                occ.iter().map(|v| u32::from(*v)).sum::<u32>(),
-                occ.iter().max()
-            );
-        }
         if let Some(log) = self.log.as_mut() {
             use std::io::Write;
             let rec: Vec<u8> = self
@@ -218,29 +199,6 @@ impl Arrival {
                 f64::from(self.sum[j] - self.best[j]) / after > 0.2
             })
             .collect();
-        if std::env::var_os("SUMIE_DEBUG").is_some() {
-            let mut img = image::RgbImage::new(self.grid.width as u32, self.grid.height as u32);
-            for (j, &i) in self.cells.iter().enumerate() {
-                let v = (self.at[j] as f64 / frames.max(1) as f64 * 255.0) as u8;
-                let c = if std::env::var("SUMIE_DEBUG_T")
-                    .ok()
-                    .and_then(|v| v.parse::<u32>().ok())
-                    .is_some_and(|t| self.at[j].abs_diff(t) <= 2)
-                {
-                    image::Rgb([255, 255, 255])
-                } else if reliable[j] {
-                    image::Rgb([v, 255 - v, 128])
-                } else {
-                    image::Rgb([255, 0, 0])
-                };
-                img.put_pixel(
-                    (i as usize % self.grid.width) as u32,
-                    (i as usize / self.grid.width) as u32,
-                    c,
-                );
-            }
-            let _ = img.save("/tmp/sumie-arrival.png");
-        }
         let mut hist = vec![0usize; frames + 1];
         for j in (0..n).filter(|&j| reliable[j]) {
             hist[self.at[j] as usize] += 1;
@@ -255,16 +213,6 @@ impl Arrival {
             gap,
             (total as f64 * self.params.min_stroke_fraction) as usize,
         );
-        if std::env::var_os("SUMIE_DEBUG").is_some() {
-            eprintln!("bursts {bursts:?}");
-            eprintln!(
-                "hist {:?}",
-                hist.iter()
-                    .enumerate()
-                    .filter(|(_, c)| **c > 0)
-                    .collect::<Vec<_>>()
-            );
-        }
 
         // Label each cell with its burst; cells outside any burst take a neighbour's later.
         let mut label = vec![u32::MAX; self.grid.len()];
@@ -628,17 +576,6 @@ fn group(strokes: &[Stroke], p: &ArrivalParams, fps: f64) -> Vec<Group> {
             let soon = (s.first.saturating_sub(prev.last) as f64) <= p.merge_gap_s * fps;
             let reach = p.merge_reach * 2.0 * prev.half_width.max(s.half_width);
             let near = (s.start.0 - prev.end.0).hypot(s.start.1 - prev.end.1) <= reach;
-            if std::env::var_os("SUMIE_DEBUG").is_some() {
-                eprintln!(
-                    "merge? {}-{} after {}-{}: soon {soon} near {near} ({:.1} vs {reach:.1}) touches {}",
-                    s.first,
-                    s.last,
-                    prev.first,
-                    prev.last,
-                    (s.start.0 - prev.end.0).hypot(s.start.1 - prev.end.1),
-                    prev.touches(s)
-                );
-            }
             if p.merge && soon && near && prev.touches(s) {
                 g.strokes.push(s.clone());
                 continue;

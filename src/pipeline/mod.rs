@@ -166,24 +166,75 @@ struct Sink {
     paper: Option<paper::PaperMethod>,
     /// The last frame rectified, for checking the scan against the video.
     last: Mat,
+    /// The warp of the current segment as remap tables.
+    maps: Option<(Mat3, Mat, Mat)>,
+    /// The paper's brightness, refreshed every few frames.
+    light: Mat,
+}
+
+/// Remap tables for warping a frame into the grid with `to_grid` (frame px → grid px).
+fn warp_maps(to_grid: &Mat3, grid: Grid) -> opencv::Result<(Mat3, Mat, Mat)> {
+    let inv = invert(to_grid).unwrap_or(crate::scene::IDENTITY);
+    let (w, h) = (grid.width, grid.height);
+    let mut xy = Mat::new_rows_cols_with_default(
+        h as i32,
+        w as i32,
+        opencv::core::CV_32FC2,
+        Scalar::all(0.0),
+    )?;
+    {
+        let d: &mut [opencv::core::Vec2f] = xy.data_typed_mut()?;
+        for y in 0..h {
+            for x in 0..w {
+                let p = apply(
+                    &inv,
+                    Point {
+                        x: x as f64,
+                        y: y as f64,
+                    },
+                );
+                d[y * w + x] = opencv::core::Vec2f::from([p.x as f32, p.y as f32]);
+            }
+        }
+    }
+    let (mut m1, mut m2) = (Mat::default(), Mat::default());
+    opencv::imgproc::convert_maps(
+        &xy,
+        &opencv::core::no_array(),
+        &mut m1,
+        &mut m2,
+        opencv::core::CV_16SC2,
+        false,
+    )?;
+    Ok((*to_grid, m1, m2))
 }
 
 impl Sink {
     fn push(&mut self, index: u64, grey: &Mat, to_grid: &Mat3) -> Result<(), PipelineError> {
         let cv = |what| move |e| PipelineError::cv(what, e);
+        // The warp's per-pixel source coordinates change only with the segment: compute them
+        // once as fixed-point maps and remap every frame.
+        if self.maps.as_ref().is_none_or(|m| m.0 != *to_grid) {
+            self.maps = Some(warp_maps(to_grid, self.grid).map_err(cv("building the warp"))?);
+        }
+        let (_, m1, m2) = self.maps.as_ref().expect("maps were just built");
         let mut rect = Mat::default();
-        opencv::imgproc::warp_perspective(
+        opencv::imgproc::remap(
             grey,
             &mut rect,
-            &Mat::from_slice_2d(to_grid).map_err(cv("building the warp"))?,
-            Size::new(self.grid.width as i32, self.grid.height as i32),
+            m1,
+            m2,
             opencv::imgproc::INTER_LINEAR,
             opencv::core::BORDER_CONSTANT,
             Scalar::all(0.0),
         )
         .map_err(cv("rectifying a frame"))?;
         if let Some(a) = self.arrival.as_mut() {
-            let light = paper_light(&rect).map_err(cv("estimating the paper's light"))?;
+            // Room light drifts over seconds: re-estimating it every third frame is plenty.
+            if index % 3 == 0 || self.light.empty() || self.light.size().ok() != rect.size().ok() {
+                self.light = paper_light(&rect).map_err(cv("estimating the paper's light"))?;
+            }
+            let light = &self.light;
             a.push(
                 rect.data_bytes().map_err(cv("reading a frame"))?,
                 light.data_bytes().map_err(cv("reading a frame"))?,
@@ -291,12 +342,6 @@ pub fn run(
     let (quad, _) = register::find_paper(&first, &params.register, None)
         .map_err(cv("finding the sheet"))?
         .ok_or_else(|| no_paper("no bright four-sided region with straight edges"))?;
-    if std::env::var_os("SUMIE_DEBUG").is_some() {
-        eprintln!(
-            "frame quad {quad:?}\nscan sheet {:?} found {}",
-            scan.sheet, scan.sheet_found
-        );
-    }
     let scale = {
         let frame_w = (quad.0[1].x - quad.0[0].x).hypot(quad.0[1].y - quad.0[0].y);
         let scan_w =
@@ -316,11 +361,31 @@ pub fn run(
     let mut segments = vec![Segment::new(0, quad)];
     let mut to_grid = mul(&grid.from_scan(), &quad_homography(&quad, &scan.sheet)?);
     let mut moved_for = 0usize;
-    let mut sink = Sink {
+    let sink = Sink {
         grid,
         arrival,
         paper,
         last: Mat::default(),
+        maps: None,
+        light: Mat::default(),
+    };
+    // Rectifying and the method's per-frame work run on a thread of their own, beside the
+    // decoder's and this one's registration, so both cores stay busy.
+    let (to_sink, sink_rx) = std::sync::mpsc::sync_channel::<(u64, Mat, Mat3)>(8);
+    let worker = std::thread::spawn(move || -> Result<Sink, PipelineError> {
+        let mut sink = sink;
+        for (i, g, h) in sink_rx {
+            sink.push(i, &g, &h)?;
+        }
+        Ok(sink)
+    });
+    let join = |worker: std::thread::JoinHandle<Result<Sink, PipelineError>>| {
+        worker.join().unwrap_or_else(|_| {
+            Err(PipelineError::cv(
+                "processing frames",
+                opencv::Error::new(opencv::core::StsError, "the worker thread panicked"),
+            ))
+        })
     };
     // Frames wait here until they are known not to belong to a bump still being confirmed,
     // so no frame is ever rectified with the wrong homography.
@@ -353,9 +418,6 @@ pub fn run(
             {
                 let start = index + 1 - params.register.bump_frames as u64;
                 seg.last = start.saturating_sub(1);
-                if std::env::var_os("SUMIE_DEBUG").is_some() {
-                    eprintln!("bump at {start}: {q:?}");
-                }
                 segments.push(Segment::new(start, q));
                 to_grid = mul(&grid.from_scan(), &quad_homography(&q, &scan.sheet)?);
                 moved_for = 0;
@@ -377,13 +439,19 @@ pub fn run(
             || (moved_for == 0 && delay.len() > 1)
         {
             let (i, g) = delay.pop_front().expect("the queue is not empty");
-            sink.push(i, &g, &to_grid)?;
+            if to_sink.send((i, g, to_grid)).is_err() {
+                break;
+            }
         }
         progress("frames", index + 1, total);
     }
     while let Some((i, g)) = delay.pop_front() {
-        sink.push(i, &g, &to_grid)?;
+        if to_sink.send((i, g, to_grid)).is_err() {
+            break;
+        }
     }
+    drop(to_sink);
+    let sink = join(worker)?;
     let Sink {
         arrival,
         paper,

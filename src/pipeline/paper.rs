@@ -4,7 +4,7 @@
 //! baseline the default method is measured against, so it follows the paper rather than fixing
 //! it, and it streams: it keeps a window of frames and the keyframes' masks, never the video.
 
-use std::collections::{HashSet, VecDeque};
+use std::collections::VecDeque;
 
 use opencv::core::{self, Mat, Point, Scalar, Size, Vector};
 use opencv::imgproc;
@@ -22,16 +22,21 @@ pub struct PaperParams {
     pub block_fraction: f64,
     /// The constant C subtracted from the Gaussian-weighted mean: a cell is ink when it is more
     /// than C grey levels darker than its neighbourhood. The paper does not give it. 12 clears
-    /// the sensor noise (σ ≈ 2) and paper fibre (±3 levels) with margin, while the palest
-    /// strokes we render are still 25+ levels below the paper.
+    /// sensor noise (σ ≈ 2) and paper fibre (±3 levels) several times over, and stays well
+    /// short of the palest washes (their lightest tenth lies ~45 levels below the paper in our
+    /// captures' video).
     pub offset: f64,
     /// Cells along the sheet's edge that are ignored too, since rectifying blends the table into
     /// them and the threshold outlines the sheet there (the paper's "paper margin artifacts",
     /// §3.2 step 1). Not in the paper's numbers; 3 cells is about 2.6 mm at the usual grid.
     pub margin: i32,
     /// Thresholded frames ANDed into the stable mask: the current one and `window − 1` before
-    /// it. Paper §3.2 step 2 ANDs the current and the last frame, so 2. Values below 2 make
-    /// everything stable.
+    /// it; values below 2 make everything stable. Paper §3.2 step 2 ANDs the current and the
+    /// last frame (2), but at 30 fps a hand that rests to dip, hovers or moves slowly barely
+    /// changes in 33 ms, so its AND keeps its shape and eq. 1 takes it for ink; one such mask
+    /// then outweighs every later one in stage 2. On our synthetic captures a window of 2 finds
+    /// almost nothing (mean recall 0.01 over ten); 20 frames (⅔ s at 30 fps) asks a contour to
+    /// hold still longer than the painting hand does, and was the best of 2–24 (0.69).
     pub window: usize,
     /// Equation 1's threshold T: a current contour is ink when S < T against a stable contour.
     /// Paper §3.2: "We then threshold the value of S with T = 0.1".
@@ -56,8 +61,9 @@ pub struct PaperParams {
     /// flicker everywhere along their outline. Not in the paper; 0.99 still lets a small
     /// petal (~1.5 % of a finished orchid) through as new.
     pub duplicate_iou: f64,
-    /// Gap filling: older ink within this many cells of a new element is where it may be cut.
-    /// Not in the paper; 8 cells reaches across half of the widest leaf at the usual grid.
+    /// Gap filling: older ink within this many cells of a new element is where it may be cut
+    /// and is inpainted. Not in the paper; 8 cells reaches the middle of a cut by the widest
+    /// leaf (~12 cells) crossed at 45° at the usual grid (a 17-cell cut) from both sides.
     pub gap_radius: i32,
     /// Gap filling: the radius of Telea's neighbourhood (`cv::inpaint`'s `inpaintRadius`).
     /// OpenCV's samples use 3; the paper names only the method.
@@ -71,9 +77,9 @@ pub struct PaperParams {
     /// `--no-merge` turns it off.
     pub merge: bool,
     /// "Right after each other": the later element's first ink shows at most this many frames
-    /// after the earlier element's keyframe. Not in the paper; 40 frames (1.3 s at 30 fps)
-    /// covers a lift between a leaf's two strokes plus the second stroke's own occlusion,
-    /// and is shorter than a trip to the ink dish plus a stroke.
+    /// after the earlier element's keyframe. Not in the paper; 30 frames (1 s at 30 fps)
+    /// covers a leaf's two strokes (a 0.3 s lift, then a second stroke of about half a
+    /// second), while between elements the trip to the ink dish alone takes over 1.1 s.
     pub merge_gap: u64,
 }
 
@@ -93,7 +99,7 @@ impl Default for PaperParams {
             inpaint_radius: 3.0,
             first_ink_quantile: 0.1,
             merge: true,
-            merge_gap: 40,
+            merge_gap: 30,
         }
     }
 }
@@ -107,19 +113,24 @@ pub struct PaperOutcome {
     pub elements: Vec<GridElement>,
 }
 
-/// Below this a raw Hu moment counts as zero, as in OpenCV's `matchShapes` (its `eps`).
+/// At or below this a raw Hu moment counts as zero, as in OpenCV's `matchShapes` (its `eps`).
 const HU_ZERO: f64 = 1e-5;
-/// Below this `|mA|` counts as zero: eq. 1 divides by it, and this close to 0 (|h| within a
-/// factor 1.26 of 1) a 2 % change of h alone would reach T, so the term says nothing.
+/// Below this `|mA|` (in decades) counts as zero.
 const LOG_ZERO: f64 = 0.1;
 
 /// Equation 1: S = Σᵢ |mAᵢ − mBᵢ| / |mAᵢ| over the 7 Hu moments, with m = sign(h)·log₁₀|h|.
+/// A is the first argument (the method passes the current frame's contour); S is not
+/// symmetric. S = 0 is a perfect match.
 ///
 /// The base cancels in the ratio; log₁₀ is pinned anyway, as OpenCV's `matchShapes` I1–I3 use
-/// it. A term is skipped when either raw moment is not finite or |h| ≤ 1e-5 (the log is
-/// undefined at 0 and, as `matchShapes` judges, meaningless noise just above it), or when
-/// |mAᵢ| < 1e-9 (|hAᵢ| = 1, where the ratio divides by zero). S = 0 is a perfect match; with
-/// every term skipped S is 0 too, as `matchShapes` returns.
+/// it, and the guard below is in its decades. A term is skipped when
+/// - either raw moment is not finite, or |h| ≤ 1e-5 (the log is undefined at 0, and just
+///   above it the moment is noise: `matchShapes` skips the same terms), or
+/// - |mAᵢ| < 0.1, i.e. |hAᵢ| within a factor 1.26 of 1: eq. 1 divides by |mAᵢ|, and this
+///   close to 0 a 2 % change of h alone reaches T = 0.1. The contour moments of thin leaves
+///   often sit there; without this guard mean recall on our captures drops from 0.75 to 0.69.
+///
+/// With every term skipped S is 0, as `matchShapes` returns.
 #[must_use]
 pub fn hu_similarity(a: &[f64; 7], b: &[f64; 7]) -> f64 {
     let m = |h: f64| h.signum() * h.abs().log10();
@@ -283,11 +294,10 @@ impl PaperMethod {
 fn erode(m: &GridMask, r: i32) -> GridMask {
     let mut out = m.clone();
     for _ in 0..r.max(0) {
-        let prev = out.clone();
         let off = GridMask {
             width: m.width,
             height: m.height,
-            data: prev.data.iter().map(|&v| 255 - v).collect(),
+            data: out.data.iter().map(|&v| 255 - v).collect(),
         };
         for (i, v) in out.data.iter_mut().enumerate() {
             let (x, y) = (i % m.width, i / m.width);
@@ -300,9 +310,9 @@ fn erode(m: &GridMask, r: i32) -> GridMask {
     out
 }
 
-/// `fraction`·min(w, h), rounded and made odd (OpenCV wants an odd block of at least 3).
+/// `fraction`·min(w, h), rounded down and made odd (OpenCV wants an odd block of at least 3).
 fn block_size(grid: Grid, fraction: f64) -> i32 {
-    let b = (fraction * grid.width.min(grid.height) as f64).round() as i32;
+    let b = (fraction * grid.width.min(grid.height) as f64) as i32;
     let odd = if b % 2 == 0 { b + 1 } else { b };
     odd.max(3)
 }
@@ -312,7 +322,6 @@ struct Detection {
     mask: Mat,
     /// Contours of the current frame big enough to have a shape.
     tried: usize,
-    kept: usize,
     /// The lowest S any of them reached.
     best: f64,
 }
@@ -380,11 +389,9 @@ fn detect_ink(current: &Mat, stable: &Mat, p: &PaperParams) -> opencv::Result<De
         core::CV_8UC1,
         Scalar::all(0.0),
     )?;
-    let mut kept = 0;
     for (i, s) in best.iter().enumerate() {
         if *s < p.hu_threshold {
             draw_filled(&mut filled, &ours, i, 255.0)?;
-            kept += 1;
         }
     }
     // Filling a contour would also fill the paper a ring of strokes encloses (two crossing
@@ -394,7 +401,6 @@ fn detect_ink(current: &Mat, stable: &Mat, p: &PaperParams) -> opencv::Result<De
     Ok(Detection {
         mask,
         tried: hu.iter().filter(|h| h.is_some()).count(),
-        kept,
         best: best.iter().copied().fold(f64::INFINITY, f64::min),
     })
 }
@@ -430,8 +436,9 @@ fn draw_filled(
     )
 }
 
-/// The contour's 7 Hu moments, or `None` when it encloses no area (a line of pixels), where
-/// they are undefined.
+/// The contour's 7 Hu moments, from the moments of its polygon (Green's theorem) as
+/// `matchShapes` computes them for contours, or `None` when it encloses no area (a line of
+/// pixels), where they are undefined.
 fn hu_of(contour: &Vector<Point>) -> opencv::Result<Option<[f64; 7]>> {
     let m = imgproc::moments(contour, false)?;
     if m.m00.abs() < 1e-9 {
@@ -649,6 +656,19 @@ fn minus(a: &GridMask, b: &GridMask) -> GridMask {
     }
 }
 
+fn intersection(a: &GridMask, b: &GridMask) -> GridMask {
+    GridMask {
+        width: a.width,
+        height: a.height,
+        data: a
+            .data
+            .iter()
+            .zip(&b.data)
+            .map(|(&x, &y)| if x != 0 && y != 0 { 255 } else { 0 })
+            .collect(),
+    }
+}
+
 fn union(a: &GridMask, b: &GridMask) -> GridMask {
     GridMask {
         width: a.width,
@@ -771,11 +791,12 @@ fn components(mask: &Mat) -> opencv::Result<(Vec<usize>, usize)> {
     Ok((labels, n.max(1) as usize))
 }
 
-/// Fills the gaps older ink cut into a new element (§3.4). Older ink near the element is
-/// inpainted (Telea) from the element's own mask image and thresholded at half; a filled
-/// patch is kept only where it bridges the element, touching it along at least two separate
-/// stretches (the two sides of a cut), since a patch touching one stretch is older ink lying
-/// alongside, not a gap.
+/// Fills the gaps older ink cut into a new element (§3.4), inpainting "using the previous
+/// elements that have caused the gap": the older ink within `gap_radius` of the element is
+/// the inpainting mask, Telea fills it from the element's own mask image, and the result is
+/// thresholded at half. A filled patch is kept only where it bridges the element, touching it
+/// along two or more separate stretches (the two sides of a cut); one touching a single
+/// stretch is older ink lying alongside, which Telea would otherwise half claim.
 fn fill_gaps(element: &GridMask, older: &GridMask, p: &PaperParams) -> opencv::Result<GridMask> {
     if older.count() == 0 || element.count() == 0 {
         return Ok(element.clone());
@@ -797,41 +818,37 @@ fn fill_gaps(element: &GridMask, older: &GridMask, p: &PaperParams) -> opencv::R
         core::BORDER_CONSTANT,
         Scalar::all(0.0),
     )?;
-    let mut region = Mat::default();
-    core::bitwise_and(&near, &to_mat(older)?, &mut region, &core::no_array())?;
-    let mut region_mask = from_mat(&region)?;
-    region_mask = minus(&region_mask, element);
-    if region_mask.count() == 0 {
+    let region = minus(&intersection(&from_mat(&near)?, older), element);
+    if region.count() == 0 {
         return Ok(element.clone());
     }
     let mut painted = Mat::default();
     opencv::photo::inpaint(
         &e,
-        &to_mat(&region_mask)?,
+        &to_mat(&region)?,
         &mut painted,
         p.inpaint_radius,
         opencv::photo::INPAINT_TELEA,
     )?;
-    let painted = painted.data_bytes()?;
     let patch = GridMask {
         width: element.width,
         height: element.height,
-        data: region_mask
+        data: region
             .data
             .iter()
-            .zip(painted)
+            .zip(painted.data_bytes()?)
             .map(|(&r, &v)| if r != 0 && v >= 128 { 255 } else { 0 })
             .collect(),
     };
     let (patches, n) = components(&to_mat(&patch)?)?;
-    let mut bridges = vec![false; n];
-    for (label, bridge) in bridges.iter_mut().enumerate().skip(1) {
-        *bridge = sides_touched(element, &patches, label) >= 2;
-    }
     let mut out = element.clone();
-    for (v, &l) in out.data.iter_mut().zip(&patches) {
-        if l != 0 && bridges[l] {
-            *v = 255;
+    for label in 1..n {
+        if sides_touched(element, &patches, label) >= 2 {
+            for (v, &l) in out.data.iter_mut().zip(&patches) {
+                if l == label {
+                    *v = 255;
+                }
+            }
         }
     }
     Ok(out)
@@ -849,28 +866,24 @@ fn sides_touched(element: &GridMask, patches: &[usize], label: usize) -> usize {
             .map(|&l| if l == label { 255 } else { 0 })
             .collect(),
     };
-    let rim: HashSet<usize> = (0..element.data.len())
-        .filter(|&i| element.data[i] != 0 && near_cell(&at_patch, i))
+    let mut rim: Vec<bool> = (0..element.data.len())
+        .map(|i| element.data[i] != 0 && near_cell(&at_patch, i))
         .collect();
-    // Flood the rim's 8-connected groups.
-    let mut seen = HashSet::new();
     let mut groups = 0;
-    for &start in &rim {
-        if !seen.insert(start) {
+    for start in 0..rim.len() {
+        if !rim[start] {
             continue;
         }
         groups += 1;
+        rim[start] = false;
         let mut stack = vec![start];
         while let Some(i) = stack.pop() {
-            let (x, y) = ((i % w) as isize, (i / w) as isize);
-            for dy in -1..=1 {
-                for dx in -1..=1 {
-                    let (nx, ny) = (x + dx, y + dy);
-                    if nx < 0 || ny < 0 || nx as usize >= w || ny as usize >= h {
-                        continue;
-                    }
-                    let j = ny as usize * w + nx as usize;
-                    if rim.contains(&j) && seen.insert(j) {
+            let (x, y) = (i % w, i / w);
+            for ny in y.saturating_sub(1)..=(y + 1).min(h - 1) {
+                for nx in x.saturating_sub(1)..=(x + 1).min(w - 1) {
+                    let j = ny * w + nx;
+                    if rim[j] {
+                        rim[j] = false;
                         stack.push(j);
                     }
                 }
@@ -909,4 +922,479 @@ fn from_mat(m: &Mat) -> opencv::Result<GridMask> {
             .map(|&v| if v == 0 { 0 } else { 255 })
             .collect(),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A mask from rows of 0/1, like the paper's figures: `mask![0, 1; 1, 1]`.
+    macro_rules! mask {
+        ($($($v:literal),+);+ $(;)?) => {{
+            let rows: &[&[u8]] = &[$(&[$($v),+]),+];
+            GridMask {
+                width: rows[0].len(),
+                height: rows.len(),
+                data: rows
+                    .iter()
+                    .flat_map(|r| r.iter().map(|&v| if v == 0 { 0 } else { 255 }))
+                    .collect(),
+            }
+        }};
+    }
+
+    fn show(m: &GridMask) -> String {
+        m.data
+            .chunks(m.width)
+            .map(|r| r.iter().map(|&v| if v == 0 { '.' } else { '#' }).collect())
+            .collect::<Vec<String>>()
+            .join("\n")
+    }
+
+    #[track_caller]
+    fn assert_masks_eq(got: &GridMask, want: &GridMask) {
+        assert!(got == want, "got\n{}\n\nwant\n{}", show(got), show(want));
+    }
+
+    /// Parameters sized for masks of a few cells.
+    fn tiny() -> PaperParams {
+        PaperParams {
+            min_contour_area: 1.0,
+            min_growth: 1,
+            gap_radius: 3,
+            ..PaperParams::default()
+        }
+    }
+
+    fn grid_of(m: &GridMask) -> Grid {
+        Grid {
+            width: m.width,
+            height: m.height,
+            scale: 1,
+        }
+    }
+
+    fn fates(s: &KeyframeSelector) -> Vec<(u64, Option<DropStage>)> {
+        s.candidates
+            .iter()
+            .map(|c| (c.frame, c.dropped_by))
+            .collect()
+    }
+
+    #[test]
+    fn identical_moments_are_perfectly_similar() {
+        let h = [0.21, 0.013, 4e-4, 2e-4, -3e-8, 1e-5, 7e-9];
+        assert!(hu_similarity(&h, &h).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_zero_moment_is_skipped_so_the_similarity_stays_finite() {
+        let a = [0.2, 0.01, 0.0, 1e-3, 1e-3, 1e-3, 1e-3];
+        let b = [0.2, 0.01, 1e-3, 1e-3, 1e-3, 1e-3, 0.0];
+        let s = hu_similarity(&a, &b);
+        assert!(s.is_finite() && s.abs() < 1e-15, "{s}");
+        let all_zero = [0.0; 7];
+        assert!(hu_similarity(&all_zero, &b).abs() < 1e-15);
+        assert!(hu_similarity(&b, &all_zero).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_known_pair_gives_the_hand_computed_similarity() {
+        // m(A) = −1, −2, −3, −4 and m(B) = −2, −2, −4, +4 (h < 0 flips the sign):
+        // S = 1/1 + 0/2 + 1/3 + 8/4.
+        let a = [1e-1, 1e-2, 1e-3, 1e-4, 0.0, 0.0, 0.0];
+        let b = [1e-2, 1e-2, 1e-4, -1e-4, 0.0, 0.0, 0.0];
+        let s = hu_similarity(&a, &b);
+        assert!((s - (1.0 + 1.0 / 3.0 + 2.0)).abs() < 1e-12, "{s}");
+        // Eq. 1 divides by |mA|: the measure is not symmetric.
+        let back = hu_similarity(&b, &a);
+        assert!((back - (0.5 + 0.25 + 2.0)).abs() < 1e-12, "{back}");
+    }
+
+    #[test]
+    fn a_moment_near_one_is_skipped_since_its_log_is_near_zero() {
+        let a = [1.05, 1e-2, 0.0, 0.0, 0.0, 0.0, 0.0];
+        let b = [0.9, 1e-2, 0.0, 0.0, 0.0, 0.0, 0.0];
+        assert!(hu_similarity(&a, &b).abs() < 1e-15);
+    }
+
+    #[test]
+    fn the_block_is_half_the_short_side_made_odd() {
+        assert_eq!(block_size(Grid::new(1500, 2000, 4), 0.5), 187);
+        assert_eq!(block_size(Grid::new(2000, 2000, 4), 0.5), 251);
+        assert_eq!(block_size(Grid::new(4, 4, 1), 0.5), 3);
+    }
+
+    #[test]
+    fn a_stable_blob_is_ink_and_a_moving_one_is_not() {
+        // Left: a square the window saw in every frame. Right: a hand-like L of which only a
+        // bar stayed put.
+        let current = mask![
+            0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0;
+            0, 1, 1, 1, 1, 0, 0, 1, 1, 0, 0, 0, 0;
+            0, 1, 1, 1, 1, 0, 0, 1, 1, 0, 0, 0, 0;
+            0, 1, 1, 1, 1, 0, 0, 1, 1, 0, 0, 0, 0;
+            0, 1, 1, 1, 1, 0, 0, 1, 1, 1, 1, 1, 0;
+            0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 1, 1, 0;
+            0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0;
+        ];
+        let stable = mask![
+            0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0;
+            0, 1, 1, 1, 1, 0, 0, 0, 0, 0, 0, 0, 0;
+            0, 1, 1, 1, 1, 0, 0, 0, 0, 0, 0, 0, 0;
+            0, 1, 1, 1, 1, 0, 0, 0, 0, 0, 0, 0, 0;
+            0, 1, 1, 1, 1, 0, 0, 0, 0, 1, 1, 1, 0;
+            0, 0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 1, 0;
+            0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0;
+        ];
+        let found = detect_ink(
+            &to_mat(&current).unwrap(),
+            &to_mat(&stable).unwrap(),
+            &tiny(),
+        )
+        .unwrap();
+        let want = mask![
+            0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0;
+            0, 1, 1, 1, 1, 0, 0, 0, 0, 0, 0, 0, 0;
+            0, 1, 1, 1, 1, 0, 0, 0, 0, 0, 0, 0, 0;
+            0, 1, 1, 1, 1, 0, 0, 0, 0, 0, 0, 0, 0;
+            0, 1, 1, 1, 1, 0, 0, 0, 0, 0, 0, 0, 0;
+            0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0;
+            0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0;
+        ];
+        assert_masks_eq(&from_mat(&found.mask).unwrap(), &want);
+        assert_eq!(found.tried, 2);
+    }
+
+    #[test]
+    fn nothing_stable_gives_an_empty_mask_that_says_why() {
+        let current = mask![0, 0, 0, 0; 0, 1, 1, 0; 0, 1, 1, 0; 0, 0, 0, 0];
+        let stable = GridMask::empty(grid_of(&current));
+        let found = detect_ink(
+            &to_mat(&current).unwrap(),
+            &to_mat(&stable).unwrap(),
+            &tiny(),
+        )
+        .unwrap();
+        assert_eq!(from_mat(&found.mask).unwrap().count(), 0);
+        assert!(found.why_empty().contains("overlaps the stable mask"));
+    }
+
+    #[test]
+    fn stage_one_drops_an_empty_mask() {
+        let mut s = KeyframeSelector::new(tiny());
+        s.consider(7, mask![0, 0; 0, 0], "0 px: no ink-sized contour".into());
+        assert_eq!(fates(&s), [(7, Some(DropStage::EmptyMask))]);
+        assert_eq!(s.candidates[0].reason, "0 px: no ink-sized contour");
+        let (_, keys) = s.finish();
+        assert!(keys.is_empty());
+    }
+
+    #[test]
+    fn stage_two_drops_a_mask_with_fewer_pixels_than_the_last_kept_one() {
+        let mut s = KeyframeSelector::new(tiny());
+        s.consider(1, mask![1, 1, 0; 1, 0, 0], String::new());
+        // A hand covers one cell.
+        s.consider(2, mask![1, 1, 0; 0, 0, 0], String::new());
+        assert_eq!(s.candidates[1].dropped_by, Some(DropStage::FewerPixels));
+        assert_eq!(s.candidates[1].reason, "2 px < 3 px of frame 1");
+    }
+
+    #[test]
+    fn stage_three_drops_the_states_of_a_stroke_still_growing() {
+        let mut s = KeyframeSelector::new(tiny());
+        s.consider(1, mask![1, 0, 0, 0, 0; 0, 0, 0, 0, 0], String::new());
+        s.consider(2, mask![1, 1, 1, 0, 0; 0, 0, 0, 0, 0], String::new());
+        s.consider(3, mask![1, 1, 1, 1, 1; 0, 0, 0, 0, 0], String::new());
+        let (c, keys) = s.finish();
+        let stages: Vec<_> = c.iter().map(|c| c.dropped_by).collect();
+        assert_eq!(
+            stages,
+            [
+                Some(DropStage::Intermediate),
+                Some(DropStage::Intermediate),
+                None
+            ]
+        );
+        assert_eq!(keys.iter().map(|k| k.frame).collect::<Vec<_>>(), [3]);
+        assert!(
+            c[0].reason.contains("still being painted"),
+            "{}",
+            c[0].reason
+        );
+    }
+
+    #[test]
+    fn stage_three_keeps_both_when_new_ink_appears_elsewhere_or_much_later() {
+        let mut s = KeyframeSelector::new(tiny());
+        s.consider(1, mask![1, 1, 0, 0, 0, 0, 0, 0], String::new());
+        // Far from the first stroke: a new element.
+        s.consider(2, mask![1, 1, 0, 0, 0, 0, 1, 1], String::new());
+        // Growing from the first, but after a pause longer than `progression_gap`.
+        s.consider(60, mask![1, 1, 1, 1, 1, 0, 1, 1], String::new());
+        let (c, keys) = s.finish();
+        assert!(c.iter().all(|c| c.dropped_by.is_none()), "{c:?}");
+        assert_eq!(keys.len(), 3);
+    }
+
+    #[test]
+    fn stage_four_drops_the_same_painting_uncovered_after_a_hover() {
+        let painting = mask![1, 1, 0; 0, 1, 1; 0, 0, 1];
+        let mut s = KeyframeSelector::new(tiny());
+        s.consider(10, painting.clone(), String::new());
+        s.consider(11, GridMask::empty(grid_of(&painting)), "hand".into());
+        s.consider(80, painting, String::new());
+        let (c, keys) = s.finish();
+        assert_eq!(
+            c.iter().map(|c| c.dropped_by).collect::<Vec<_>>(),
+            [None, Some(DropStage::EmptyMask), Some(DropStage::Duplicate)]
+        );
+        assert!(c[2].reason.contains("keyframe 10"), "{}", c[2].reason);
+        assert_eq!(keys.len(), 1);
+    }
+
+    #[test]
+    fn a_one_cell_shift_is_a_near_duplicate() {
+        let a = mask![1, 1, 0, 0, 0; 1, 1, 0, 0, 0; 0, 0, 0, 0, 0; 0, 0, 0, 0, 0];
+        let b = mask![0, 1, 1, 0, 0; 0, 1, 1, 0, 0; 0, 0, 0, 0, 0; 0, 0, 0, 0, 0];
+        assert!((tolerant_iou(&a, &b) - 1.0).abs() < 1e-12);
+        let far = mask![0, 0, 0, 0, 0; 0, 0, 0, 0, 0; 0, 0, 0, 0, 0; 0, 0, 0, 1, 1];
+        assert!(tolerant_iou(&a, &far) < 0.01);
+    }
+
+    /// The cells of a `w`×`h` grid within `half` cells of the line through (`cx`, `cy`) at
+    /// `deg` degrees: a straight brush stroke.
+    fn band(w: usize, h: usize, (cx, cy): (f64, f64), deg: f64, half: f64) -> GridMask {
+        let (s, c) = deg.to_radians().sin_cos();
+        GridMask {
+            width: w,
+            height: h,
+            data: (0..w * h)
+                .map(|i| {
+                    let (x, y) = ((i % w) as f64 - cx, (i / w) as f64 - cy);
+                    if (x * s - y * c).abs() < half { 255 } else { 0 }
+                })
+                .collect(),
+        }
+    }
+
+    fn pieces(m: &GridMask) -> usize {
+        components(&to_mat(m).unwrap()).unwrap().1 - 1
+    }
+
+    #[test]
+    fn gap_filling_joins_a_stroke_cut_by_an_older_one() {
+        // Leaf-wide strokes (12 cells) as the usual grid sees them, crossed at three angles.
+        for deg in [90.0, 60.0, 45.0] {
+            let older = band(60, 50, (30.0, 25.0), deg, 6.0);
+            let stroke = band(60, 50, (30.0, 25.0), 0.0, 6.0);
+            let cut = minus(&stroke, &older);
+            assert_eq!(
+                pieces(&cut),
+                2,
+                "{deg}°: the older stroke cuts it\n{}",
+                show(&cut)
+            );
+            let filled = fill_gaps(&cut, &older, &PaperParams::default()).unwrap();
+            assert_eq!(pieces(&filled), 1, "{deg}°: bridged\n{}", show(&filled));
+            let lost = minus(&stroke, &filled).count();
+            let claimed = minus(&filled, &stroke).count();
+            assert!(
+                lost * 10 < stroke.count() && claimed * 20 < stroke.count(),
+                "{deg}°: {lost} cells of the stroke missed, {claimed} of older ink claimed\n{}",
+                show(&filled)
+            );
+        }
+    }
+
+    #[test]
+    fn older_ink_alongside_a_stroke_is_not_claimed() {
+        let older = mask![
+            1, 1, 1, 1, 1, 1, 1, 1;
+            1, 1, 1, 1, 1, 1, 1, 1;
+            0, 0, 0, 0, 0, 0, 0, 0;
+            0, 0, 0, 0, 0, 0, 0, 0;
+            0, 0, 0, 0, 0, 0, 0, 0;
+        ];
+        let new = mask![
+            0, 0, 0, 0, 0, 0, 0, 0;
+            0, 0, 0, 0, 0, 0, 0, 0;
+            1, 1, 1, 1, 1, 1, 1, 1;
+            1, 1, 1, 1, 1, 1, 1, 1;
+            0, 0, 0, 0, 0, 0, 0, 0;
+        ];
+        assert_masks_eq(&fill_gaps(&new, &older, &tiny()).unwrap(), &new);
+    }
+
+    /// Two keyframes: a stroke at frame 10, then a second stroke touching its end, whose first
+    /// ink showed at `second_first` and which is complete 8 frames later.
+    fn two_strokes(second_first: u64, p: &PaperParams) -> Vec<GridElement> {
+        let first = mask![1, 1, 1, 0, 0, 0; 0, 0, 0, 0, 0, 0; 0, 0, 0, 0, 0, 0];
+        let both = mask![1, 1, 1, 1, 1, 1; 0, 0, 0, 0, 0, 0; 0, 0, 0, 0, 0, 0];
+        let mut first_on = vec![u64::MAX; 18];
+        first_on[..3].fill(8);
+        first_on[3..6].fill(second_first);
+        let keys = [
+            Keyframe {
+                frame: 10,
+                mask: first,
+            },
+            Keyframe {
+                frame: second_first + 8,
+                mask: both,
+            },
+        ];
+        extract_elements(grid_of(&keys[0].mask), &keys, &first_on, p).unwrap()
+    }
+
+    #[test]
+    fn touching_strokes_painted_right_after_each_other_are_one_element() {
+        let e = two_strokes(22, &tiny());
+        assert_eq!(e.len(), 1, "{e:?}");
+        assert_eq!((e[0].strokes, e[0].keyframe, e[0].first_frame), (2, 30, 8));
+        assert_eq!(e[0].mask.count(), 6);
+    }
+
+    #[test]
+    fn with_merge_off_touching_strokes_stay_two_elements() {
+        let p = PaperParams {
+            merge: false,
+            ..tiny()
+        };
+        let e = two_strokes(22, &p);
+        assert_eq!(
+            e.iter()
+                .map(|e| (e.strokes, e.keyframe, e.first_frame, e.mask.count()))
+                .collect::<Vec<_>>(),
+            [(1, 10, 8, 3), (1, 30, 22, 3)]
+        );
+    }
+
+    #[test]
+    fn touching_strokes_with_a_trip_to_the_dish_between_them_stay_two_elements() {
+        let e = two_strokes(10 + tiny().merge_gap + 1, &tiny());
+        assert_eq!(e.len(), 2, "{e:?}");
+    }
+
+    #[test]
+    fn strokes_that_do_not_touch_are_not_merged() {
+        let first = mask![1, 1, 0, 0, 0, 0];
+        let both = mask![1, 1, 0, 0, 1, 1];
+        let first_on = vec![5, 5, u64::MAX, u64::MAX, 12, 12];
+        let keys = [
+            Keyframe {
+                frame: 10,
+                mask: first,
+            },
+            Keyframe {
+                frame: 14,
+                mask: both,
+            },
+        ];
+        let e = extract_elements(grid_of(&keys[0].mask), &keys, &first_on, &tiny()).unwrap();
+        assert_eq!(e.iter().map(|e| e.strokes).collect::<Vec<_>>(), [1, 1]);
+    }
+
+    #[test]
+    fn an_element_dates_from_when_most_of_its_ink_first_showed() {
+        let m = mask![1, 1, 1, 1, 1, 1, 1, 1, 1, 1, 1];
+        // One cell was once a shadow taken for ink at frame 2.
+        let first_on = vec![2, 40, 40, 41, 41, 42, 42, 43, 43, 44, 44];
+        assert_eq!(first_ink(&m, &first_on, 0.1), Some(40));
+        assert_eq!(
+            first_ink(&GridMask::empty(grid_of(&m)), &first_on, 0.1),
+            None
+        );
+    }
+
+    /// A grey frame of paper (220) with dark ink (40) on `ink`.
+    fn frame(ink: &GridMask) -> Mat {
+        to_mat(&GridMask {
+            width: ink.width,
+            height: ink.height,
+            data: ink
+                .data
+                .iter()
+                .map(|&v| if v == 0 { 220 } else { 40 })
+                .collect(),
+        })
+        .unwrap()
+    }
+
+    fn square(grid: Grid, x0: usize, y0: usize, side: usize) -> GridMask {
+        let mut m = GridMask::empty(grid);
+        for y in y0..y0 + side {
+            m.data[y * grid.width + x0..y * grid.width + x0 + side].fill(255);
+        }
+        m
+    }
+
+    #[test]
+    fn a_blank_sheet_gives_empty_masks_and_no_elements() {
+        let grid = Grid::new(48, 40, 1);
+        let inside = square(grid, 0, 0, 40);
+        let mut m = PaperMethod::new(grid, &inside, PaperParams::default());
+        for i in 0..30 {
+            m.push(i, &frame(&GridMask::empty(grid))).unwrap();
+        }
+        let out = m.finish().unwrap();
+        assert_eq!(out.candidates.len(), 30);
+        assert!(
+            out.candidates
+                .iter()
+                .all(|c| c.dropped_by == Some(DropStage::EmptyMask))
+        );
+        assert!(out.elements.is_empty());
+    }
+
+    #[test]
+    fn a_blot_painted_and_left_alone_is_one_element_from_its_keyframe() {
+        let grid = Grid::new(48, 48, 1);
+        let inside = GridMask {
+            width: 48,
+            height: 48,
+            data: vec![255; 48 * 48],
+        };
+        let p = PaperParams {
+            window: 3,
+            ..PaperParams::default()
+        };
+        let mut m = PaperMethod::new(grid, &inside, p);
+        let blot = square(grid, 20, 20, 6);
+        for i in 0..40 {
+            let ink = if i < 10 {
+                GridMask::empty(grid)
+            } else {
+                blot.clone()
+            };
+            m.push(i, &frame(&ink)).unwrap();
+        }
+        let out = m.finish().unwrap();
+        let kept: Vec<_> = out
+            .candidates
+            .iter()
+            .filter(|c| c.dropped_by.is_none())
+            .map(|c| c.frame)
+            .collect();
+        // The blot is stable once the window has seen it in all 3 frames.
+        assert_eq!(kept, [12]);
+        assert_eq!(out.elements.len(), 1);
+        let e = &out.elements[0];
+        assert_eq!((e.keyframe, e.first_frame, e.strokes), (12, 12, 1));
+        assert_masks_eq(&e.mask, &blot);
+    }
+
+    #[test]
+    fn a_frame_of_the_wrong_size_or_type_is_an_error_not_a_panic() {
+        let grid = Grid::new(20, 20, 1);
+        let inside = square(grid, 0, 0, 20);
+        let mut m = PaperMethod::new(grid, &inside, PaperParams::default());
+        assert!(m.push(0, &Mat::default()).is_err());
+        let small = frame(&GridMask::empty(Grid::new(10, 20, 1)));
+        assert!(m.push(1, &small).is_err());
+        let colour =
+            Mat::new_rows_cols_with_default(20, 20, core::CV_8UC3, Scalar::all(0.0)).unwrap();
+        assert!(m.push(2, &colour).is_err());
+        assert!(m.finish().unwrap().elements.is_empty());
+    }
 }

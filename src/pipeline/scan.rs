@@ -82,13 +82,6 @@ pub fn load(path: &Path, params: &ScanParams, reg: &RegisterParams) -> Result<Sc
             y: f64::from(h) - 0.5,
         },
     ]);
-    if std::env::var_os("SUMIE_DEBUG").is_some() {
-        let _ = opencv::imgcodecs::imwrite(
-            "/tmp/sumie-contrast.png",
-            &contrast,
-            &opencv::core::Vector::new(),
-        );
-    }
     let found = register::find_paper(&contrast, reg, Some(40.0))
         .map_err(cv("finding the sheet in the scan"))?;
     let (sheet, sheet_found) = match found {

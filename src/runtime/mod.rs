@@ -3,6 +3,7 @@
 
 mod progress;
 pub mod session;
+mod sheet;
 
 use std::process::ExitCode;
 
@@ -19,6 +20,11 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Some(Command::Synth(a)) => synth(a),
         Some(Command::Score(a)) => Ok(score(&a)),
         Some(Command::Probe { video }) => probe(&video),
+        Some(Command::Sheet { session, out, cols }) => {
+            sheet::write(&session, &out, cols)?;
+            eprintln!("sumie sheet: wrote {}", out.display());
+            Ok(ExitCode::SUCCESS)
+        }
         None => main_job(&cli),
     }
 }
