@@ -60,15 +60,12 @@ pub struct Arrival {
     at: Vec<u32>,
     /// Non-ink cells, for occlusion counting.
     bare: Vec<u32>,
-    /// Per frame, per occlusion cell: dark bare-paper pixels (saturating at 255).
-    occlusion: Vec<Vec<u8>>,
+
     occ_cols: usize,
     occ_rows: usize,
     frames: u32,
-    /// Every frame's ink cells as brightness relative to the paper (0–255, 0 = unseen), on
-    /// disk so memory stays flat: read back at keyframes to see which old ink a new element
-    /// darkened.
-    log: Option<std::io::BufWriter<std::fs::File>>,
+    /// Every frame's readings, on disk so memory stays flat however long the video.
+    log: Log,
 }
 
 impl Arrival {
@@ -95,12 +92,11 @@ impl Arrival {
             grid,
             params,
             cells,
-            log: tempfile::tempfile().ok().map(std::io::BufWriter::new),
+            log: Log::new(n, grid.width.div_ceil(c) * grid.height.div_ceil(c)),
             sum: vec![0; n],
             best: vec![0; n],
             at: vec![0; n],
             bare,
-            occlusion: Vec::new(),
             occ_cols: grid.width.div_ceil(c),
             occ_rows: grid.height.div_ceil(c),
             frames: 0,
@@ -158,25 +154,19 @@ impl Arrival {
                 self.at[j] = t;
             }
         }
-        if let Some(log) = self.log.as_mut() {
-            use std::io::Write;
-            let rec: Vec<u8> = self
-                .cells
-                .iter()
-                .map(|&i| {
-                    let i = i as usize;
-                    if grey[i] == 0 || paper[i] == 0 {
-                        0
-                    } else {
-                        ((u32::from(grey[i]) * 255 / u32::from(paper[i])).clamp(1, 255)) as u8
-                    }
-                })
-                .collect();
-            if log.write_all(&rec).is_err() {
-                self.log = None;
-            }
-        }
-        self.occlusion.push(occ);
+        let rec: Vec<u8> = self
+            .cells
+            .iter()
+            .map(|&i| {
+                let i = i as usize;
+                if grey[i] == 0 || paper[i] == 0 {
+                    0
+                } else {
+                    (u32::from(grey[i]) * 255 / u32::from(paper[i])).clamp(1, 255) as u8
+                }
+            })
+            .collect();
+        self.log.append(&rec, &occ);
         self.frames += 1;
     }
 
@@ -246,36 +236,27 @@ impl Arrival {
             .collect();
         strokes.retain(|s| s.mask.count() > 0);
         let elements = group(&strokes, &self.params, fps);
-        let keyed = elements
+        self.log.seal();
+        let grouped: Vec<(GridElement, u64)> = elements
             .into_iter()
-            .enumerate()
-            .map(|(k, g)| {
-                g.into_element(
-                    k,
-                    self.grid,
-                    &self.occlusion,
-                    self.occ_cols,
-                    self.params.occlusion_cell,
-                    frames as u64,
-                )
-            })
-            .collect::<Vec<_>>();
+            .map(|g| g.into_element(self.grid))
+            .collect();
         let mut out = Outcome {
             elements: Vec::new(),
             candidates: Vec::new(),
         };
-        let next_first: Vec<u64> = keyed
+        let next_first: Vec<u64> = grouped
             .iter()
             .skip(1)
             .map(|(e, _)| e.first_frame)
             .chain(std::iter::once(frames as u64))
             .collect();
         // Each element's quiet window: complete, and the next not yet begun.
-        let mut windows = Vec::with_capacity(keyed.len());
-        for ((mut e, window), next) in keyed.into_iter().zip(next_first) {
-            let done = window.first().map_or(e.keyframe, |w| w.0);
+        let mut windows = Vec::with_capacity(grouped.len());
+        for ((mut e, done), next) in grouped.into_iter().zip(next_first) {
+            let window = self.occlusion_near(&e.mask, done, next);
             windows.push((done, next.max(done + 1) - 1));
-            let (kf, cands) = pick_keyframe(&window, next);
+            let (kf, cands) = pick_keyframe(&window, next, done);
             e.keyframe = kf;
             out.candidates.extend(cands);
             out.elements.push(e);
@@ -288,20 +269,16 @@ impl Arrival {
 
 impl Arrival {
     /// Per ink cell, the median of its unoccluded readings over `frames` (0: never seen).
-    fn quiet_level(&self, file: &mut std::fs::File, frames: (u64, u64)) -> Vec<u8> {
-        use std::io::{Read, Seek, SeekFrom};
+    fn quiet_level(&mut self, frames: (u64, u64)) -> Vec<u8> {
         let n = self.cells.len();
         let mut readings: Vec<Vec<u8>> = vec![Vec::new(); n];
-        let mut buf = vec![0; n];
         for f in frames.0..=frames.1.min(u64::from(self.frames.saturating_sub(1))) {
-            if file.seek(SeekFrom::Start(f * n as u64)).is_err()
-                || file.read_exact(&mut buf).is_err()
-            {
+            let Some((cells, occ)) = self.log.read(f) else {
                 break;
-            }
+            };
             for (j, &i) in self.cells.iter().enumerate() {
-                if buf[j] != 0 && !self.blocked_at(f, i as usize) {
-                    readings[j].push(buf[j]);
+                if cells[j] != 0 && !self.blocked(&occ, i as usize) {
+                    readings[j].push(cells[j]);
                 }
             }
         }
@@ -317,11 +294,8 @@ impl Arrival {
             .collect()
     }
 
-    /// Whether the occlusion cell holding grid index `i` (or a neighbour) was occluded at `frame`.
-    fn blocked_at(&self, frame: u64, i: usize) -> bool {
-        let Some(occ) = self.occlusion.get(frame as usize) else {
-            return true;
-        };
+    /// Whether the occlusion cell holding grid index `i` (or a neighbour) is occluded in `occ`.
+    fn blocked(&self, occ: &[u8], i: usize) -> bool {
         let c = self.params.occlusion_cell.max(1);
         let (cx, cy) = ((i % self.grid.width) / c, (i / self.grid.width) / c);
         (cy.saturating_sub(1)..=(cy + 1).min(self.occ_rows - 1)).any(|yy| {
@@ -330,21 +304,39 @@ impl Arrival {
         })
     }
 
+    /// For each frame in `from..to`, how many dark bare-paper pixels lie near `mask`.
+    fn occlusion_near(&mut self, mask: &GridMask, from: u64, to: u64) -> Window {
+        let c = self.params.occlusion_cell.max(1);
+        let mut near = std::collections::BTreeSet::new();
+        for (i, v) in mask.data.iter().enumerate() {
+            if *v != 0 {
+                let (cx, cy) = ((i % self.grid.width) / c, (i / self.grid.width) / c);
+                for yy in cy.saturating_sub(1)..=(cy + 1).min(self.occ_rows - 1) {
+                    for xx in cx.saturating_sub(1)..=(cx + 1).min(self.occ_cols - 1) {
+                        near.insert(yy * self.occ_cols + xx);
+                    }
+                }
+            }
+        }
+        (from..to.min(u64::from(self.frames)))
+            .map_while(|f| {
+                let (_, occ) = self.log.read(f)?;
+                Some((f, near.iter().map(|k| u32::from(occ[*k])).sum()))
+            })
+            .collect()
+    }
+
     /// Older ink that an element painted over: darker in the element's quiet window than in
     /// the previous element's (only this element was painted in between), next to the
     /// element's own ink. This is the paper's differencing between keyframes, done on the
     /// median unoccluded brightness inside the scan's ink, so overlaps along a stroke and joins
     /// at a base are found, not just crossings.
     fn add_darkened(&mut self, elements: &mut [GridElement], windows: &[(u64, u64)]) {
-        let Some(log) = self.log.take() else { return };
-        let Ok(mut file) = log.into_inner() else {
-            return;
-        };
         let (w, h) = (self.grid.width, self.grid.height);
         let mut older = vec![false; w * h];
         let mut before = Vec::new();
         for k in 0..elements.len() {
-            let after = self.quiet_level(&mut file, windows[k]);
+            let after = self.quiet_level(windows[k]);
             if k > 0 {
                 let mut dark = vec![false; w * h];
                 for (j, &i) in self.cells.iter().enumerate() {
@@ -407,6 +399,53 @@ fn touching_components(
         }
     }
     out
+}
+
+/// Per-frame records in a temporary file: each ink cell's brightness relative to the paper
+/// (0 = unseen), then each occlusion cell's count of dark bare-paper pixels. Without a
+/// temporary folder the method still runs, picking keyframes at completion and skipping the
+/// darkening step.
+struct Log {
+    writer: Option<std::io::BufWriter<std::fs::File>>,
+    file: Option<std::fs::File>,
+    cells: usize,
+    occ: usize,
+}
+
+impl Log {
+    fn new(cells: usize, occ: usize) -> Self {
+        Self {
+            writer: tempfile::tempfile().ok().map(std::io::BufWriter::new),
+            file: None,
+            cells,
+            occ,
+        }
+    }
+
+    fn append(&mut self, cells: &[u8], occ: &[u8]) {
+        use std::io::Write;
+        if let Some(w) = self.writer.as_mut() {
+            if w.write_all(cells).and_then(|()| w.write_all(occ)).is_err() {
+                self.writer = None;
+            }
+        }
+    }
+
+    /// Ends writing; from now on records can be read.
+    fn seal(&mut self) {
+        self.file = self.writer.take().and_then(|w| w.into_inner().ok());
+    }
+
+    fn read(&mut self, frame: u64) -> Option<(Vec<u8>, Vec<u8>)> {
+        use std::io::{Read, Seek, SeekFrom};
+        let f = self.file.as_mut()?;
+        let size = (self.cells + self.occ) as u64;
+        f.seek(SeekFrom::Start(frame * size)).ok()?;
+        let mut buf = vec![0; self.cells + self.occ];
+        f.read_exact(&mut buf).ok()?;
+        let occ = buf.split_off(self.cells);
+        Some((buf, occ))
+    }
 }
 
 /// Whether any cell within `r` cells of `i` (a square) satisfies `hit`.
@@ -592,15 +631,8 @@ fn group(strokes: &[Stroke], p: &ArrivalParams, fps: f64) -> Vec<Group> {
 type Window = Vec<(u64, u32)>;
 
 impl Group {
-    fn into_element(
-        self,
-        _k: usize,
-        grid: Grid,
-        occlusion: &[Vec<u8>],
-        cols: usize,
-        cell: usize,
-        frames: u64,
-    ) -> (GridElement, Window) {
+    /// The element and the frame in which its last stroke was complete.
+    fn into_element(self, grid: Grid) -> (GridElement, u64) {
         let mut mask = GridMask::empty(grid);
         for s in &self.strokes {
             for (m, v) in mask.data.iter_mut().zip(&s.mask.data) {
@@ -609,32 +641,6 @@ impl Group {
         }
         let first = self.strokes.first().map_or(0, |s| s.first);
         let done = self.strokes.last().map_or(0, |s| s.last);
-        // The occlusion cells the element covers, grown by one cell.
-        let cell = cell.max(1);
-        let mut cells = std::collections::BTreeSet::new();
-        for (i, v) in mask.data.iter().enumerate() {
-            if *v != 0 {
-                let (cx, cy) = ((i % grid.width) / cell, (i / grid.width) / cell);
-                for yy in cy.saturating_sub(1)..=cy + 1 {
-                    for xx in cx.saturating_sub(1)..=(cx + 1).min(cols - 1) {
-                        cells.insert(yy * cols + xx);
-                    }
-                }
-            }
-        }
-        let window = (done..frames)
-            .filter_map(|f| {
-                let occ = occlusion.get(f as usize)?;
-                Some((
-                    f,
-                    cells
-                        .iter()
-                        .filter_map(|c| occ.get(*c))
-                        .map(|v| u32::from(*v))
-                        .sum(),
-                ))
-            })
-            .collect();
         (
             GridElement {
                 mask,
@@ -642,7 +648,7 @@ impl Group {
                 strokes: self.strokes.len() as u32,
                 first_frame: first,
             },
-            window,
+            done,
         )
     }
 }
@@ -650,7 +656,11 @@ impl Group {
 /// The keyframe: the least occluded frame between the element's completion and the next
 /// element's first ink (the earliest of equals), and the other frames considered, as
 /// candidates with their reasons.
-fn pick_keyframe(window: &Window, next_first: u64) -> (u64, Vec<crate::scene::KeyframeCandidate>) {
+fn pick_keyframe(
+    window: &Window,
+    next_first: u64,
+    done: u64,
+) -> (u64, Vec<crate::scene::KeyframeCandidate>) {
     use crate::scene::{DropStage, KeyframeCandidate};
     let usable: Vec<&(u64, u32)> = window.iter().filter(|(f, _)| *f < next_first).collect();
     let Some(best) = usable
@@ -659,7 +669,7 @@ fn pick_keyframe(window: &Window, next_first: u64) -> (u64, Vec<crate::scene::Ke
         .copied()
         .copied()
     else {
-        let f = window.first().map_or(0, |w| w.0);
+        let f = window.first().map_or(done, |w| w.0);
         return (
             f,
             vec![KeyframeCandidate {
