@@ -57,6 +57,9 @@ pub struct Arrival {
     /// Per ink cell: running sum of (dark ? +1 : -1), its minimum, and where that minimum was.
     sum: Vec<i32>,
     best: Vec<i32>,
+    /// Readings counted so far, and when the minimum was reached.
+    counted: Vec<u32>,
+    counted_at_best: Vec<u32>,
     at: Vec<u32>,
     /// Non-ink cells, for occlusion counting.
     bare: Vec<u32>,
@@ -95,6 +98,8 @@ impl Arrival {
             log: Log::new(n, grid.width.div_ceil(c) * grid.height.div_ceil(c)),
             sum: vec![0; n],
             best: vec![0; n],
+            counted: vec![0; n],
+            counted_at_best: vec![0; n],
             at: vec![0; n],
             bare,
             occ_cols: grid.width.div_ceil(c),
@@ -149,9 +154,11 @@ impl Arrival {
                 continue;
             }
             self.sum[j] += if d { 1 } else { -1 };
+            self.counted[j] += 1;
             if self.sum[j] < self.best[j] {
                 self.best[j] = self.sum[j];
                 self.at[j] = t;
+                self.counted_at_best[j] = self.counted[j];
             }
         }
         let rec: Vec<u8> = self
@@ -185,7 +192,8 @@ impl Arrival {
         };
         let reliable: Vec<bool> = (0..n)
             .map(|j| {
-                let after = frames.saturating_sub(self.at[j] as usize).max(1) as f64;
+                // Mostly dark in the readings counted since arrival (skipped ones say nothing).
+                let after = f64::from(self.counted[j] - self.counted_at_best[j]).max(1.0);
                 f64::from(self.sum[j] - self.best[j]) / after > 0.2
             })
             .collect();
@@ -349,7 +357,10 @@ impl Arrival {
                         && a < 0.7 * b
                         && b - a >= 8.0;
                 }
-                for i in touching_components(&dark, &elements[k].mask, w, h, 3) {
+                // A leaf laid along an older one hides up to an eighth of the sheet's width of
+                // itself (~40 mm): reach that far and no further.
+                let reach = self.grid.width / 8;
+                for i in grow_into(&dark, &elements[k].mask, w, h, reach.max(4), 3) {
                     elements[k].mask.data[i] = 255;
                 }
             }
@@ -361,44 +372,48 @@ impl Arrival {
     }
 }
 
-/// Cells of `set`'s 8-connected components that have at least `min` cells and touch `mask`.
-fn touching_components(
+/// Cells of `set` reachable from `mask` through `set` (8-connected) in at most `reach` steps,
+/// if at least `min` are: the old ink an element darkened is next to its own ink, and a
+/// darkened run far from it (a pale neighbour's flicker) is not its.
+fn grow_into(
     set: &[bool],
     mask: &GridMask,
     w: usize,
     h: usize,
+    reach: usize,
     min: usize,
 ) -> Vec<usize> {
+    let neighbours = |i: usize| {
+        let (x, y) = (i % w, i / w);
+        (y.saturating_sub(1)..=(y + 1).min(h - 1)).flat_map(move |yy| {
+            (x.saturating_sub(1)..=(x + 1).min(w - 1)).map(move |xx| yy * w + xx)
+        })
+    };
     let mut seen = vec![false; w * h];
-    let mut out = Vec::new();
-    for start in 0..w * h {
-        if !set[start] || seen[start] {
-            continue;
-        }
-        let mut comp = vec![start];
-        seen[start] = true;
-        let mut k = 0;
-        let mut touches = false;
-        while k < comp.len() {
-            let i = comp[k];
-            k += 1;
-            let (x, y) = (i % w, i / w);
-            for yy in y.saturating_sub(1)..=(y + 1).min(h - 1) {
-                for xx in x.saturating_sub(1)..=(x + 1).min(w - 1) {
-                    let j = yy * w + xx;
-                    touches |= mask.data[j] != 0;
-                    if set[j] && !seen[j] {
-                        seen[j] = true;
-                        comp.push(j);
-                    }
+    let mut frontier: Vec<usize> = (0..w * h)
+        .filter(|&i| set[i] && neighbours(i).any(|j| mask.data[j] != 0))
+        .collect();
+    for &i in &frontier {
+        seen[i] = true;
+    }
+    let mut out = frontier.clone();
+    for _ in 1..reach {
+        let mut next = Vec::new();
+        for &i in &frontier {
+            for j in neighbours(i) {
+                if set[j] && !seen[j] {
+                    seen[j] = true;
+                    next.push(j);
                 }
             }
         }
-        if touches && comp.len() >= min {
-            out.extend(comp);
+        if next.is_empty() {
+            break;
         }
+        out.extend(&next);
+        frontier = next;
     }
-    out
+    if out.len() >= min { out } else { Vec::new() }
 }
 
 /// Per-frame records in a temporary file: each ink cell's brightness relative to the paper

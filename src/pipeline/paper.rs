@@ -34,9 +34,10 @@ pub struct PaperParams {
     /// it; values below 2 make everything stable. Paper §3.2 step 2 ANDs the current and the
     /// last frame (2), but at 30 fps a hand that rests to dip, hovers or moves slowly barely
     /// changes in 33 ms, so its AND keeps its shape and eq. 1 takes it for ink; one such mask
-    /// then outweighs every later one in stage 2. On our synthetic captures a window of 2 finds
-    /// almost nothing (mean recall 0.01 over ten); 20 frames (⅔ s at 30 fps) asks a contour to
-    /// hold still longer than the painting hand does, and was the best of 2–24 (0.69).
+    /// then outweighs every later one in stage 2. On ten of our synthetic captures a window of
+    /// 2 finds almost nothing (mean recall 0.01); 20 frames (⅔ s at 30 fps) asks a contour to
+    /// hold still longer than the painting hand does, and was the best we tried from 2 to 28
+    /// (mean recall 0.72, against 0.56 at 12 and 0.49 at 28).
     pub window: usize,
     /// Equation 1's threshold T: a current contour is ink when S < T against a stable contour.
     /// Paper §3.2: "We then threshold the value of S with T = 0.1".
@@ -48,7 +49,7 @@ pub struct PaperParams {
     /// Stage 3's temporal proximity: a later mask continues painting the open candidate's
     /// element only if it comes at most this many frames after it. Not in the paper; 15 frames
     /// is half a second at 30 fps, shorter than the painter's trip to the ink dish between
-    /// elements (1.5 s and more), longer than a brush lift's occlusion within a stroke.
+    /// elements (1.1 s and more), longer than a brush lift's occlusion within a stroke.
     pub progression_gap: u64,
     /// Stage 3's spatial proximity: the later mask must add at least this many cells, and they
     /// must touch the ink that is new since the last keyframe. Not in the paper; below it the
@@ -127,8 +128,9 @@ const LOG_ZERO: f64 = 0.1;
 /// - either raw moment is not finite, or |h| ≤ 1e-5 (the log is undefined at 0, and just
 ///   above it the moment is noise: `matchShapes` skips the same terms), or
 /// - |mAᵢ| < 0.1, i.e. |hAᵢ| within a factor 1.26 of 1: eq. 1 divides by |mAᵢ|, and this
-///   close to 0 a 2 % change of h alone reaches T = 0.1. The contour moments of thin leaves
-///   often sit there; without this guard mean recall on our captures drops from 0.75 to 0.69.
+///   close to 0 a 2.5 % change of h alone reaches T = 0.1. The contour moments of thin leaves
+///   often sit there; without this guard mean recall on seven of our captures drops from 0.75
+///   to 0.69.
 ///
 /// With every term skipped S is 0, as `matchShapes` returns.
 #[must_use]
