@@ -276,6 +276,20 @@ pub fn score(session_dir: &Path, truth_dir: &Path) -> Score {
     }
 }
 
+/// Colours of matched pairs in [`overlay`].
+const PALETTE: [[u8; 3]; 10] = [
+    [31, 119, 180],
+    [255, 127, 14],
+    [44, 160, 44],
+    [148, 103, 189],
+    [140, 86, 75],
+    [227, 119, 194],
+    [188, 189, 34],
+    [23, 190, 207],
+    [57, 59, 121],
+    [99, 121, 57],
+];
+
 /// A picture of a score: the truth's elements (left) and the session's (right) on the scan at
 /// a quarter size, each matched pair in the same colour, unmatched session elements in red
 /// and unmatched truth elements in grey.
@@ -293,18 +307,7 @@ pub fn overlay(session_dir: &Path, truth_dir: &Path, out: &Path) -> Result<(), S
         .into_iter()
         .filter(|&(t, s)| ious[t][s] >= MATCH_IOU)
         .collect();
-    const PALETTE: [[u8; 3]; 10] = [
-        [31, 119, 180],
-        [255, 127, 14],
-        [44, 160, 44],
-        [148, 103, 189],
-        [140, 86, 75],
-        [227, 119, 194],
-        [188, 189, 34],
-        [23, 190, 207],
-        [57, 59, 121],
-        [99, 121, 57],
-    ];
+
     let (w, h) = (
         (truth.scan.width / 4).max(1),
         (truth.scan.height / 4).max(1),
@@ -319,7 +322,7 @@ pub fn overlay(session_dir: &Path, truth_dir: &Path, out: &Path) -> Result<(), S
                         let p = img.get_pixel_mut(x + dx, y);
                         // Overlaps mix, so crossings stay visible.
                         for k in 0..3 {
-                            p[k] = ((u16::from(p[k]) + u16::from(c[k])) / 2) as u8;
+                            p[k] = u16::midpoint(u16::from(p[k]), u16::from(c[k])) as u8;
                         }
                     }
                 }

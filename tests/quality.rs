@@ -7,17 +7,10 @@ use std::path::Path;
 use sumie::pipeline::{Method, Params};
 use sumie::runtime::session::{self, Sources};
 use sumie::score::Score;
+use sumie::synth::preset::PRESETS;
 
 use crate::common::capture;
 
-const PRESETS: [&str; 6] = [
-    "orchid",
-    "bamboo",
-    "flower",
-    "bump",
-    "skewed-scan",
-    "calligraphy",
-];
 const SEEDS: [u64; 3] = [1, 2, 3];
 
 fn run(dir: &Path, method: Method, out: &Path) -> Score {
@@ -51,7 +44,7 @@ struct Row {
 fn table(method: Method) -> Vec<Row> {
     let jobs: Vec<(&str, u64)> = PRESETS
         .iter()
-        .flat_map(|p| SEEDS.iter().map(move |s| (*p, *s)))
+        .flat_map(|p| SEEDS.iter().map(move |s| (p.name, *s)))
         .collect();
     let out = tempfile::tempdir().unwrap();
     // Two workers: the machine has two cores and each capture is made once for all tests.

@@ -299,14 +299,7 @@ fn synth_list_names_every_preset() {
     let out = sumie().args(["synth", "--list"]).output().unwrap();
     assert!(out.status.success());
     let text = String::from_utf8(out.stdout).unwrap();
-    for p in [
-        "orchid",
-        "bamboo",
-        "flower",
-        "bump",
-        "skewed-scan",
-        "calligraphy",
-    ] {
+    for p in sumie::synth::preset::PRESETS.iter().map(|p| p.name) {
         assert!(
             text.lines().any(|l| l.starts_with(p)),
             "{p} missing from:\n{text}"

@@ -439,10 +439,10 @@ impl Log {
 
     fn append(&mut self, cells: &[u8], occ: &[u8]) {
         use std::io::Write;
-        if let Some(w) = self.writer.as_mut() {
-            if w.write_all(cells).and_then(|()| w.write_all(occ)).is_err() {
-                self.writer = None;
-            }
+        if let Some(w) = self.writer.as_mut()
+            && w.write_all(cells).and_then(|()| w.write_all(occ)).is_err()
+        {
+            self.writer = None;
         }
     }
 
@@ -543,6 +543,7 @@ struct Stroke {
 }
 
 impl Stroke {
+    #[allow(clippy::too_many_arguments)] // One call site; a struct would only rename them.
     fn from_label(
         label: &[u32],
         b: u32,
@@ -746,6 +747,7 @@ fn fill_crossings(elements: &mut [GridElement]) {
 
 /// Older-ink cells lying between two parts of `new` along a straight run (horizontal,
 /// vertical or diagonal) of older ink no longer than `MAX_RUN`: the gap a crossing leaves.
+#[allow(clippy::needless_range_loop)] // `i` indexes three parallel grids.
 fn crossing_gaps(new: &GridMask, older: &[bool], w: usize, h: usize) -> Vec<usize> {
     const MAX_RUN: usize = 24;
     let on = |x: i64, y: i64| {

@@ -65,6 +65,9 @@ impl PipelineError {
     }
 }
 
+/// Below this share of the scan's ink seen dark at the video's end, the scan is not this painting.
+const MIN_AGREEMENT: f64 = 0.5;
+
 /// Which method turns frames into elements.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
 pub enum Method {
@@ -170,6 +173,8 @@ struct Sink {
     maps: Option<(Mat3, Mat, Mat)>,
     /// The paper's brightness, refreshed every few frames.
     light: Mat,
+    /// Per segment, the homography its frames were rectified with and its last frame.
+    finals: Vec<(Mat3, Mat)>,
 }
 
 /// Remap tables for warping a frame into the grid with `to_grid` (frame px → grid px).
@@ -231,7 +236,10 @@ impl Sink {
         .map_err(cv("rectifying a frame"))?;
         if let Some(a) = self.arrival.as_mut() {
             // Room light drifts over seconds: re-estimating it every third frame is plenty.
-            if index % 3 == 0 || self.light.empty() || self.light.size().ok() != rect.size().ok() {
+            if index.is_multiple_of(3)
+                || self.light.empty()
+                || self.light.size().ok() != rect.size().ok()
+            {
                 self.light = paper_light(&rect).map_err(cv("estimating the paper's light"))?;
             }
             let light = &self.light;
@@ -244,9 +252,74 @@ impl Sink {
             p.push(index, &rect)
                 .map_err(cv("detecting ink (paper method)"))?;
         }
+        // Keep each segment's last frame: its painted features overconstrain the corners.
+        match self.finals.last_mut() {
+            Some((h, r)) if h == to_grid => *r = rect.clone(),
+            _ => self.finals.push((*to_grid, rect.clone())),
+        }
         self.last = rect;
         Ok(())
     }
+}
+
+/// The sheet's corners and matched painted features together: RANSAC keeps the features that
+/// agree, and one least-squares fit takes both.
+fn overconstrained(
+    frame: &Quad,
+    scan: &Quad,
+    pairs: &[(Point, Point)],
+) -> Result<Mat3, PipelineError> {
+    const MIN: usize = 12;
+    if pairs.len() < MIN {
+        return quad_homography(frame, scan);
+    }
+    let cv = |what| move |e| PipelineError::cv(what, e);
+    let pts = |v: &mut dyn Iterator<Item = Point>| -> opencv::core::Vector<opencv::core::Point2f> {
+        v.map(|p| opencv::core::Point2f::new(p.x as f32, p.y as f32))
+            .collect()
+    };
+    let (src, dst) = (
+        pts(&mut pairs.iter().map(|p| p.0)),
+        pts(&mut pairs.iter().map(|p| p.1)),
+    );
+    let mut mask = Mat::default();
+    opencv::calib3d::find_homography(&src, &dst, &mut mask, opencv::calib3d::RANSAC, 6.0)
+        .map_err(cv("fitting features"))?;
+    let keep: Vec<&(Point, Point)> = pairs
+        .iter()
+        .zip(mask.data_bytes().map_err(cv("reading inliers"))?)
+        .filter(|(_, m)| **m != 0)
+        .map(|(p, _)| p)
+        .collect();
+    if keep.len() < MIN {
+        return quad_homography(frame, scan);
+    }
+    // The sheet's edges are fitted along hundreds of sub-pixel samples, the features only at
+    // the grid's resolution: the corners carry three times the features' weight.
+    let weight = (3 * keep.len()).div_ceil(4);
+    let mut a: Vec<Point> = keep.iter().map(|p| p.0).collect();
+    let mut b: Vec<Point> = keep.iter().map(|p| p.1).collect();
+    for _ in 0..weight {
+        a.extend(frame.0);
+        b.extend(scan.0);
+    }
+    let h = opencv::calib3d::find_homography(
+        &pts(&mut a.into_iter()),
+        &pts(&mut b.into_iter()),
+        &mut Mat::default(),
+        0,
+        3.0,
+    )
+    .map_err(cv("fitting corners and features"))?;
+    let mut m = [[0.0; 3]; 3];
+    for (i, row) in m.iter_mut().enumerate() {
+        for (j, v) in row.iter_mut().enumerate() {
+            *v = *h
+                .at_2d::<f64>(i as i32, j as i32)
+                .map_err(cv("reading the homography"))?;
+        }
+    }
+    Ok(m)
 }
 
 /// The homography taking `from`'s corners to `to`'s.
@@ -368,6 +441,7 @@ pub fn run(
         last: Mat::default(),
         maps: None,
         light: Mat::default(),
+        finals: Vec::new(),
     };
     // Rectifying and the method's per-frame work run on a thread of their own, beside the
     // decoder's and this one's registration, so both cores stay busy.
@@ -422,14 +496,15 @@ pub fn run(
                 to_grid = mul(&grid.from_scan(), &quad_homography(&q, &scan.sheet)?);
                 moved_for = 0;
             }
-        } else if !moved && index % 5 == 0 {
-            if let Some((q, support)) = register::refine(&img, &seg.quad, &params.register) {
-                if support >= 20 && q.max_distance(&seg.quad) < 1.5 {
-                    seg.add(&q);
-                    seg.residuals
-                        .extend(shift.iter().flatten().map(|s| s.abs()));
-                }
-            }
+        } else if !moved
+            && index % 5 == 0
+            && let Some((q, support)) = register::refine(&img, &seg.quad, &params.register)
+            && support >= 20
+            && q.max_distance(&seg.quad) < 1.5
+        {
+            seg.add(&q);
+            seg.residuals
+                .extend(shift.iter().flatten().map(|s| s.abs()));
         }
         segments.last_mut().expect("there is always a segment").last = index;
         delay.push_back((index, grey));
@@ -456,6 +531,7 @@ pub fn run(
         arrival,
         paper,
         last: last_grid,
+        finals,
         ..
     } = sink;
     let decoded = frames.finish()?;
@@ -485,13 +561,12 @@ pub fn run(
         }
         if n == 0 { 0.0 } else { dark as f64 / n as f64 }
     };
-    const NEED: f64 = 0.5;
-    if agreement < NEED {
+    if agreement < MIN_AGREEMENT {
         return Err(PipelineError::Mismatch {
             scan: scan_path.to_owned(),
             video: video_path.to_owned(),
             agree: agreement * 100.0,
-            need: NEED * 100.0,
+            need: MIN_AGREEMENT * 100.0,
         });
     }
 
@@ -521,11 +596,22 @@ pub fn run(
     let anchor = project::anchor(&projected);
 
     let mut residuals = Vec::new();
+    let scan_grid = scan
+        .grey_on(grid)
+        .map_err(cv("putting the scan on the grid"))?;
     let registration = segments
         .iter()
-        .map(|s| {
+        .enumerate()
+        .map(|(k, s)| {
             residuals.extend(&s.residuals);
-            let h = quad_homography(&s.corners(), &scan.sheet)?;
+            let pairs = match finals.get(k) {
+                Some((h, rect)) => {
+                    register::feature_pairs(rect, &scan_grid, h, &grid.to_scan(), 2.0)
+                        .map_err(cv("matching features"))?
+                }
+                None => Vec::new(),
+            };
+            let h = overconstrained(&s.corners(), &scan.sheet, &pairs)?;
             Ok(RegistrationSegment {
                 first_frame: s.first,
                 last_frame: s.last,
@@ -568,4 +654,68 @@ pub fn to_frame(seg: &RegistrationSegment, p: Point) -> Option<Point> {
 #[must_use]
 pub fn empty_mask(grid: Grid) -> GridMask {
     GridMask::empty(grid)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn features_and_corners_fit_one_homography_and_outliers_are_ignored() {
+        let h: Mat3 = [[5.8, 0.3, -1100.0], [-0.05, 5.9, -90.0], [0.0, 0.0007, 1.0]];
+        let frame = Quad([
+            Point { x: 190.0, y: 50.0 },
+            Point { x: 430.0, y: 48.0 },
+            Point { x: 475.0, y: 444.0 },
+            Point { x: 165.0, y: 446.0 },
+        ]);
+        let scan = frame.map(&h);
+        let mut pairs: Vec<(Point, Point)> = (0..40)
+            .map(|k| {
+                let p = Point {
+                    x: 200.0 + f64::from(k % 8) * 30.0,
+                    y: 80.0 + f64::from(k / 8) * 70.0,
+                };
+                (p, apply(&h, p))
+            })
+            .collect();
+        // Five bad matches, far off.
+        for k in 0..5 {
+            let p = Point {
+                x: 250.0 + f64::from(k) * 20.0,
+                y: 300.0,
+            };
+            let q = apply(&h, p);
+            pairs.push((
+                p,
+                Point {
+                    x: q.x + 80.0,
+                    y: q.y - 60.0,
+                },
+            ));
+        }
+        let fit = overconstrained(&frame, &scan, &pairs).unwrap();
+        for p in [Point { x: 300.0, y: 250.0 }, Point { x: 180.0, y: 420.0 }] {
+            let (a, b) = (apply(&fit, p), apply(&h, p));
+            assert!((a.x - b.x).hypot(a.y - b.y) < 0.05, "{a:?} vs {b:?}");
+        }
+    }
+
+    #[test]
+    fn too_few_features_leave_the_corners_alone() {
+        let frame = Quad([
+            Point { x: 0.0, y: 0.0 },
+            Point { x: 100.0, y: 0.0 },
+            Point { x: 100.0, y: 100.0 },
+            Point { x: 0.0, y: 100.0 },
+        ]);
+        let scan = frame.map(&[[2.0, 0.0, 5.0], [0.0, 2.0, 7.0], [0.0, 0.0, 1.0]]);
+        let junk = vec![(Point { x: 10.0, y: 10.0 }, Point { x: 900.0, y: 900.0 }); 3];
+        let fit = overconstrained(&frame, &scan, &junk).unwrap();
+        let q = apply(&fit, Point { x: 50.0, y: 50.0 });
+        assert!(
+            (q.x - 105.0).abs() < 1e-6 && (q.y - 107.0).abs() < 1e-6,
+            "{q:?}"
+        );
+    }
 }

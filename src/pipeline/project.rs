@@ -40,19 +40,11 @@ pub fn project(
     let bgr = scan.bgr.data_bytes()?;
     for e in elements {
         // The element's grid box, grown by a cell, in scan pixels.
-        let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
-        for (i, v) in e.mask.data.iter().enumerate() {
-            if *v != 0 {
-                let (x, y) = (i % grid.width, i / grid.width);
-                x0 = x0.min(x);
-                y0 = y0.min(y);
-                x1 = x1.max(x);
-                y1 = y1.max(y);
-            }
-        }
-        if x0 == usize::MAX {
+        let Some((x0, y0, x1, y1)) = bounds(grid.width, grid.height, |x, y| {
+            e.mask.data[y * grid.width + x] != 0
+        }) else {
             continue;
-        }
+        };
         let (gx0, gy0) = (x0.saturating_sub(1), y0.saturating_sub(1));
         let (gx1, gy1) = ((x1 + 1).min(grid.width - 1), (y1 + 1).min(grid.height - 1));
         let (gw, gh) = (gx1 - gx0 + 1, gy1 - gy0 + 1);
@@ -86,20 +78,9 @@ pub fn project(
                 Inflate::Interpolate => inside,
             }
         };
-        let (mut bx0, mut by0, mut bx1, mut by1) = (usize::MAX, usize::MAX, 0, 0);
-        for y in 0..sh {
-            for x in 0..sw {
-                if on(x, y) {
-                    bx0 = bx0.min(x);
-                    by0 = by0.min(y);
-                    bx1 = bx1.max(x);
-                    by1 = by1.max(y);
-                }
-            }
-        }
-        if bx0 == usize::MAX {
+        let Some((bx0, by0, bx1, by1)) = bounds(sw, sh, on) else {
             continue;
-        }
+        };
         let (bw, bh) = (bx1 - bx0 + 1, by1 - by0 + 1);
         let mut rgba = vec![0u8; bw * bh * 4];
         for y in 0..bh {
@@ -127,6 +108,25 @@ pub fn project(
         });
     }
     Ok(out)
+}
+
+/// The inclusive box `(x0, y0, x1, y1)` of the cells of a `w`×`h` grid where `on` holds.
+fn bounds(
+    w: usize,
+    h: usize,
+    on: impl Fn(usize, usize) -> bool,
+) -> Option<(usize, usize, usize, usize)> {
+    let mut b: Option<(usize, usize, usize, usize)> = None;
+    for y in 0..h {
+        for x in 0..w {
+            if on(x, y) {
+                b = Some(b.map_or((x, y, x, y), |(x0, y0, x1, y1)| {
+                    (x0.min(x), y0.min(y), x1.max(x), y1.max(y))
+                }));
+            }
+        }
+    }
+    b
 }
 
 /// The plant's root: sumi-e plants grow from the bottom of the sheet, so the anchor is the

@@ -277,6 +277,7 @@ fn refine_edge(
 }
 
 /// Refines a rough quad to sub-pixel corners; `None` when an edge cannot be seen.
+#[must_use]
 pub fn refine(img: &Grey, rough: &Quad, params: &RegisterParams) -> Option<(Quad, usize)> {
     let c = rough.centre();
     let mut lines = Vec::with_capacity(4);
@@ -546,6 +547,59 @@ pub fn scan_contrast(bgr: &Mat) -> opencv::Result<Mat> {
     Ok(blurred)
 }
 
+/// Painted features that overconstrain the sheet's corners (section 3.1): ORB keypoints of
+/// a frame rectified to the grid matched to the scan's on the same grid, kept where the corner
+/// registration already puts them within `tolerance` grid px. Returns (frame px, scan px)
+/// pairs; `to_grid` is the frame→grid homography the frame was rectified with.
+pub fn feature_pairs(
+    rect: &Mat,
+    scan_grid: &Mat,
+    to_grid: &Mat3,
+    grid_to_scan: &Mat3,
+    tolerance: f64,
+) -> opencv::Result<Vec<(Point, Point)>> {
+    use opencv::features2d::{BFMatcher, ORB, ORB_ScoreType};
+    let mut orb = ORB::create(1500, 1.2, 4, 15, 0, 2, ORB_ScoreType::HARRIS_SCORE, 15, 10)?;
+    let (mut ka, mut kb) = (Vector::new(), Vector::new());
+    let (mut da, mut db) = (Mat::default(), Mat::default());
+    orb.detect_and_compute(rect, &opencv::core::no_array(), &mut ka, &mut da, false)?;
+    orb.detect_and_compute(
+        scan_grid,
+        &opencv::core::no_array(),
+        &mut kb,
+        &mut db,
+        false,
+    )?;
+    if ka.is_empty() || kb.is_empty() {
+        return Ok(Vec::new());
+    }
+    let matcher = BFMatcher::new(opencv::core::NORM_HAMMING, true)?;
+    let mut matches = Vector::new();
+    matcher.train_match(&da, &db, &mut matches, &opencv::core::no_array())?;
+    let from_grid = crate::scene::invert(to_grid).unwrap_or(crate::scene::IDENTITY);
+    let mut out = Vec::new();
+    for m in matches {
+        let (a, b) = (
+            ka.get(m.query_idx as usize)?.pt(),
+            kb.get(m.train_idx as usize)?.pt(),
+        );
+        let (pa, pb) = (
+            Point {
+                x: f64::from(a.x),
+                y: f64::from(a.y),
+            },
+            Point {
+                x: f64::from(b.x),
+                y: f64::from(b.y),
+            },
+        );
+        if (pa.x - pb.x).hypot(pa.y - pb.y) <= tolerance {
+            out.push((apply(&from_grid, pa), apply(grid_to_scan, pb)));
+        }
+    }
+    Ok(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -604,6 +658,38 @@ mod tests {
         ]);
         assert!(q.max_distance(&want) < 0.1, "{q:?}");
         assert!(support > 20);
+    }
+
+    #[test]
+    fn a_hand_over_a_corner_does_not_move_it() {
+        let mut img = square(320, 240, 60.3, 40.7, 250.6, 200.2);
+        // A dark hand-sized blob over the bottom-right corner, and its lighter shadow.
+        opencv::imgproc::circle(
+            &mut img,
+            opencv::core::Point::new(246, 196),
+            28,
+            Scalar::all(150.0),
+            -1,
+            opencv::imgproc::LINE_AA,
+            0,
+        )
+        .unwrap();
+        opencv::imgproc::circle(
+            &mut img,
+            opencv::core::Point::new(250, 200),
+            22,
+            Scalar::all(70.0),
+            -1,
+            opencv::imgproc::LINE_AA,
+            0,
+        )
+        .unwrap();
+        let (q, _) = find_paper(&img, &RegisterParams::default(), None)
+            .unwrap()
+            .expect("a sheet");
+        let want = Point { x: 250.6, y: 200.2 };
+        let got = q.0[2];
+        assert!((got.x - want.x).hypot(got.y - want.y) < 0.2, "{got:?}");
     }
 
     #[test]

@@ -168,6 +168,22 @@ impl Scan {
         })
     }
 
+    /// The scan in grey, resized to `grid`.
+    pub fn grey_on(&self, grid: Grid) -> opencv::Result<Mat> {
+        let mut grey = Mat::default();
+        opencv::imgproc::cvt_color_def(&self.bgr, &mut grey, opencv::imgproc::COLOR_BGR2GRAY)?;
+        let mut small = Mat::default();
+        opencv::imgproc::resize(
+            &grey,
+            &mut small,
+            Size::new(grid.width as i32, grid.height as i32),
+            0.0,
+            0.0,
+            opencv::imgproc::INTER_AREA,
+        )?;
+        Ok(small)
+    }
+
     /// Cells of `grid` that lie on the sheet.
     #[must_use]
     pub fn sheet_on(&self, grid: Grid) -> GridMask {

@@ -95,10 +95,10 @@ fn probe(video: &std::path::Path) -> Result<ExitCode> {
 
 fn score(a: &ScoreArgs) -> ExitCode {
     let s = crate::score::score(&a.session, &a.truth);
-    if let Some(o) = &a.overlay {
-        if let Err(e) = crate::score::overlay(&a.session, &a.truth, o) {
-            eprintln!("sumie score: no overlay: {e}");
-        }
+    if let Some(o) = &a.overlay
+        && let Err(e) = crate::score::overlay(&a.session, &a.truth, o)
+    {
+        eprintln!("sumie score: no overlay: {e}");
     }
     println!(
         "{}",
@@ -128,7 +128,7 @@ fn main_job(cli: &Cli) -> Result<ExitCode> {
     };
     let mut reporter = Reporter::new("pipeline");
     let proposal = crate::pipeline::run(video, scan, &params, &mut |step, done, total| {
-        reporter.update(step, done, total)
+        reporter.update(step, done, total);
     })?;
     reporter.finish();
     let decisions = if cli.auto {
