@@ -16,7 +16,7 @@ use opencv::core::{Mat, Scalar, Size};
 use opencv::prelude::*;
 
 use crate::scene::{KeyframeCandidate, Mat3, Point, RegistrationSegment, apply, invert, mul};
-use grid::{Grid, GridElement, GridMask};
+use grid::{Grid, GridElement};
 use register::{Grey, Quad, RegisterParams};
 
 /// Why the pipeline stopped. Each names the file and says what to do.
@@ -311,12 +311,15 @@ fn overconstrained(
         3.0,
     )
     .map_err(cv("fitting corners and features"))?;
+    mat3(&h).map_err(cv("reading the homography"))
+}
+
+/// A 3×3 `f64` OpenCV matrix as row-major arrays.
+fn mat3(h: &Mat) -> opencv::Result<Mat3> {
     let mut m = [[0.0; 3]; 3];
     for (i, row) in m.iter_mut().enumerate() {
         for (j, v) in row.iter_mut().enumerate() {
-            *v = *h
-                .at_2d::<f64>(i as i32, j as i32)
-                .map_err(cv("reading the homography"))?;
+            *v = *h.at_2d::<f64>(i as i32, j as i32)?;
         }
     }
     Ok(m)
@@ -331,15 +334,7 @@ fn quad_homography(from: &Quad, to: &Quad) -> Result<Mat3, PipelineError> {
     };
     let h = opencv::calib3d::find_homography(&pts(from), &pts(to), &mut Mat::default(), 0, 3.0)
         .map_err(|e| PipelineError::cv("fitting the homography", e))?;
-    let mut m = [[0.0; 3]; 3];
-    for (i, row) in m.iter_mut().enumerate() {
-        for (j, v) in row.iter_mut().enumerate() {
-            *v = *h
-                .at_2d::<f64>(i as i32, j as i32)
-                .map_err(|e| PipelineError::cv("reading the homography", e))?;
-        }
-    }
-    Ok(m)
+    mat3(&h).map_err(|e| PipelineError::cv("reading the homography", e))
 }
 
 /// The local brightness of bare paper: a max filter (the sheet is the brightest thing on the
@@ -636,24 +631,6 @@ pub fn run(
         agreement,
         residual_px: residuals.get(residuals.len() / 2).copied().unwrap_or(0.0),
     })
-}
-
-/// Where `p` (video px) lands in the scan under a segment's homography.
-#[must_use]
-pub fn to_scan(seg: &RegistrationSegment, p: Point) -> Point {
-    apply(&seg.frame_to_scan, p)
-}
-
-/// The inverse mapping, scan px to video px.
-#[must_use]
-pub fn to_frame(seg: &RegistrationSegment, p: Point) -> Option<Point> {
-    invert(&seg.frame_to_scan).map(|h| apply(&h, p))
-}
-
-/// A mask on the grid, for tests and views.
-#[must_use]
-pub fn empty_mask(grid: Grid) -> GridMask {
-    GridMask::empty(grid)
 }
 
 #[cfg(test)]

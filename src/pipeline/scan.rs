@@ -120,6 +120,20 @@ pub fn load(path: &Path, params: &ScanParams, reg: &RegisterParams) -> Result<Sc
     })
 }
 
+/// `m` averaged down to the grid's size.
+fn area_resize(m: &impl opencv::core::ToInputArray, grid: Grid) -> opencv::Result<Mat> {
+    let mut small = Mat::default();
+    opencv::imgproc::resize(
+        m,
+        &mut small,
+        Size::new(grid.width as i32, grid.height as i32),
+        0.0,
+        0.0,
+        opencv::imgproc::INTER_AREA,
+    )?;
+    Ok(small)
+}
+
 /// Pixels inside `q`, shrunk towards its centre by `inset` (a fraction).
 #[must_use]
 pub fn inside_mask(q: &Quad, w: usize, h: usize, inset: f64) -> Vec<bool> {
@@ -148,19 +162,10 @@ impl Scan {
     /// The scan's ink on `grid`: a cell is ink when a quarter of its pixels are.
     pub fn ink_on(&self, grid: Grid) -> opencv::Result<GridMask> {
         let full = Mat::new_rows_cols_with_data(self.height as i32, self.width as i32, &self.ink)?;
-        let mut small = Mat::default();
-        opencv::imgproc::resize(
-            &full,
-            &mut small,
-            Size::new(grid.width as i32, grid.height as i32),
-            0.0,
-            0.0,
-            opencv::imgproc::INTER_AREA,
-        )?;
         Ok(GridMask {
             width: grid.width,
             height: grid.height,
-            data: small
+            data: area_resize(&full, grid)?
                 .data_bytes()?
                 .iter()
                 .map(|v| if *v >= 64 { 255 } else { 0 })
@@ -172,16 +177,7 @@ impl Scan {
     pub fn grey_on(&self, grid: Grid) -> opencv::Result<Mat> {
         let mut grey = Mat::default();
         opencv::imgproc::cvt_color_def(&self.bgr, &mut grey, opencv::imgproc::COLOR_BGR2GRAY)?;
-        let mut small = Mat::default();
-        opencv::imgproc::resize(
-            &grey,
-            &mut small,
-            Size::new(grid.width as i32, grid.height as i32),
-            0.0,
-            0.0,
-            opencv::imgproc::INTER_AREA,
-        )?;
-        Ok(small)
+        area_resize(&grey, grid)
     }
 
     /// Cells of `grid` that lie on the sheet.
