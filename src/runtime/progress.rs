@@ -36,7 +36,7 @@ impl Reporter {
                 let b = ProgressBar::new(total);
                 b.set_style(
                     ProgressStyle::with_template(
-                        "{prefix:>8} {msg:<8} [{bar:30}] {pos}/{len} {per_sec} ETA {eta}",
+                        "{prefix:>8} {msg:<8} [{bar:30}] {pos}/{len} ETA {eta}",
                     )
                     .expect("the template is valid")
                     .progress_chars("=> "),
