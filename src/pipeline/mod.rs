@@ -396,10 +396,10 @@ pub fn run(
     let cv = |what| move |e| PipelineError::cv(what, e);
     let scan = scan::load(scan_path, &params.scan, &params.register)?;
     let info = video::probe(video_path)?;
-    let mut frames = video::Frames::start(video_path, false)?;
+    let mut frames = video::Frames::start(video_path)?;
 
     // The first frame fixes the grid and the first segment.
-    let Some((_, first, _)) = frames.next_frame() else {
+    let Some((_, first)) = frames.next_frame() else {
         frames.finish()?;
         return Err(PipelineError::EmptyVideo(video_path.to_owned()));
     };
@@ -461,11 +461,12 @@ pub fn run(
     let mut delay: std::collections::VecDeque<(u64, Mat)> = std::collections::VecDeque::new();
     let mut pending = Some((0u64, first));
     let total = info.frames.max(1);
+    let mut sink_failed = false;
     loop {
         let (index, grey) = match pending.take() {
             Some(f) => f,
             None => match frames.next_frame() {
-                Some((i, g, _)) => (i, g),
+                Some(f) => f,
                 None => break,
             },
         };
@@ -510,8 +511,13 @@ pub fn run(
         {
             let (i, g) = delay.pop_front().expect("the queue is not empty");
             if to_sink.send((i, g, to_grid)).is_err() {
+                // The frame worker stopped on an error; joining it below reports it.
+                sink_failed = true;
                 break;
             }
+        }
+        if sink_failed {
+            break;
         }
         progress("frames", index + 1, total);
     }

@@ -63,14 +63,14 @@ pub fn probe(path: &Path) -> Result<VideoInfo, PipelineError> {
 
 /// Frames decoded in the background, in order, as grey `CV_8UC1` images.
 pub struct Frames {
-    rx: Receiver<(u64, Mat, Mat)>,
+    rx: Receiver<(u64, Mat)>,
     worker: Option<JoinHandle<Result<u64, PipelineError>>>,
     path: PathBuf,
 }
 
 impl Frames {
-    /// Starts decoding `path`; `colour` also delivers the BGR frame (else an empty `Mat`).
-    pub fn start(path: &Path, colour: bool) -> Result<Self, PipelineError> {
+    /// Starts decoding `path`.
+    pub fn start(path: &Path) -> Result<Self, PipelineError> {
         let mut cap = open(path)?;
         let (tx, rx) = sync_channel(8);
         let p = path.to_owned();
@@ -91,8 +91,7 @@ impl Frames {
                 let mut grey = Mat::default();
                 opencv::imgproc::cvt_color_def(&bgr, &mut grey, opencv::imgproc::COLOR_BGR2GRAY)
                     .map_err(|e| PipelineError::cv("converting a frame to grey", e))?;
-                let keep = if colour { bgr } else { Mat::default() };
-                if tx.send((n, grey, keep)).is_err() {
+                if tx.send((n, grey)).is_err() {
                     return Ok(n);
                 }
                 n += 1;
@@ -105,8 +104,8 @@ impl Frames {
         })
     }
 
-    /// The next frame: `(index, grey, bgr)`.
-    pub fn next_frame(&mut self) -> Option<(u64, Mat, Mat)> {
+    /// The next frame: `(index, grey)`.
+    pub fn next_frame(&mut self) -> Option<(u64, Mat)> {
         self.rx.recv().ok()
     }
 

@@ -72,9 +72,9 @@ fn synth(a: SynthArgs) -> Result<ExitCode> {
 fn probe(video: &std::path::Path) -> Result<ExitCode> {
     let info = crate::pipeline::video::probe(video)?;
     let started = std::time::Instant::now();
-    let mut frames = crate::pipeline::video::Frames::start(video, false)?;
+    let mut frames = crate::pipeline::video::Frames::start(video)?;
     let mut reporter = Reporter::new("probe");
-    while let Some((i, _, _)) = frames.next_frame() {
+    while let Some((i, _)) = frames.next_frame() {
         reporter.update("decode", i + 1, info.frames.max(1));
     }
     let n = frames.finish()?;

@@ -25,14 +25,13 @@ impl Reporter {
     }
 
     pub fn update(&mut self, step: &'static str, done: u64, total: u64) {
-        let tty = std::io::stderr().is_terminal();
         if step != self.step {
             if let Some(b) = self.bar.take() {
                 b.finish_and_clear();
             }
             self.step = step;
             self.last_decile = u64::MAX;
-            if tty {
+            if std::io::stderr().is_terminal() {
                 let b = ProgressBar::new(total);
                 b.set_style(
                     ProgressStyle::with_template(
