@@ -10,6 +10,9 @@ Examples:
   # Review a capture: run the pipeline, then open the review TUI
   sumie painting.mp4 painting-scan.png
 
+  # Reopen a session folder in the review TUI (nothing is re-run)
+  sumie painting.sumie
+
   # Batch: accept the pipeline's proposals and export, no TUI
   sumie --auto painting.mp4 painting-scan.png --out painting.sumie
 
@@ -30,8 +33,9 @@ pub struct Cli {
     #[command(subcommand)]
     pub command: Option<Command>,
 
-    /// The video of the painting being made (any format OpenCV reads: .mp4, .avi, .mkv, …).
-    #[arg(value_name = "VIDEO")]
+    /// The video of the painting being made (any format OpenCV reads: .mp4, .avi, .mkv, …),
+    /// or a session folder to reopen in the review TUI.
+    #[arg(value_name = "VIDEO|SESSION_DIR")]
     pub video: Option<PathBuf>,
 
     /// The scan of the finished painting (.png, .jpg, .tif).
@@ -54,6 +58,15 @@ pub struct Cli {
     /// better) or `paper` (the paper's literal method, to reproduce and compare its figures).
     #[arg(long, value_enum, default_value_t = crate::pipeline::Method::Arrival)]
     pub method: crate::pipeline::Method,
+
+    /// A keymap file merged over the default and your own ($XDG_CONFIG_HOME/sumie/keymap.toml);
+    /// keymaps/vim.toml is one. `sumie keys` prints the result.
+    #[arg(long, value_name = "FILE")]
+    pub keymap: Option<PathBuf>,
+
+    /// Draw no pictures in the review (text only; for slow links or screen readers).
+    #[arg(long)]
+    pub no_images: bool,
 }
 
 #[derive(Debug, Subcommand)]
@@ -86,6 +99,27 @@ pub enum Command {
         /// The video to decode.
         #[arg(value_name = "VIDEO")]
         video: PathBuf,
+    },
+
+    /// Print the review's key bindings in effect (default keymap, your file, --keymap).
+    #[command(after_help = "Examples:\n  sumie keys\n  sumie keys --keymap keymaps/vim.toml")]
+    Keys {
+        /// A keymap file merged over the default and your own.
+        #[arg(long, value_name = "FILE")]
+        keymap: Option<PathBuf>,
+    },
+
+    /// Time the review on a session folder: first screen, redraw, frame steps (scripts/bench-review).
+    #[command(hide = true)]
+    ReviewBench {
+        #[arg(value_name = "SESSION_DIR")]
+        session: PathBuf,
+        /// Also draw the first screen's colours into this PNG (2×2 pixels per cell).
+        #[arg(long, value_name = "FILE")]
+        png: Option<PathBuf>,
+        /// Keys to press before the PNG is drawn.
+        #[arg(long, default_value = "")]
+        keys: String,
     },
 
     /// Draw a session's elements side by side on a checkerboard (alpha shows) into a PNG.

@@ -3,11 +3,13 @@
 //! - [`scene`]: the session folder's types, shared by every layer.
 //! - [`synth`]: synthetic captures with exact ground truth ([`synth::truth`]).
 //! - [`pipeline`]: the automated pipeline from video + scan to elements.
+//! - [`review`]: the review TUI's pure state machine, keymap and views.
 //! - [`score`]: compares a session folder against a synthetic capture's truth.
 //! - [`cli`] parses the command line; [`runtime`] is the imperative shell that carries it out.
 
 pub mod cli;
 pub mod pipeline;
+pub mod review;
 pub mod runtime;
 pub mod scene;
 pub mod score;

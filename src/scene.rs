@@ -180,6 +180,9 @@ pub struct ProposedElement {
     pub bbox_px: BoxPx,
     /// Its RGBA crop, relative to the session folder.
     pub image: String,
+    /// Ink pixels (alpha above zero) in the crop.
+    #[serde(default)]
+    pub area: u64,
 }
 
 /// Everything the pipeline proposed.
@@ -201,12 +204,37 @@ pub struct SessionProposal {
     pub residual_px: f64,
 }
 
-/// A curator's decision, in the order made.
+/// A curator's decision, in the order made. Elements are named by their proposed `id`; a
+/// merged element by any of its members.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "decision", rename_all = "snake_case")]
 pub enum Decision {
     /// Every proposal accepted as it stands (`--auto`).
     AcceptAll,
+    /// The element (and its keyframe) accepted.
+    Accept { element: u32 },
+    /// The element (and its keyframe) rejected: it is not exported.
+    Reject { element: u32 },
+    /// The element back to the pipeline's proposal, neither accepted nor rejected.
+    Restore { element: u32 },
+    /// Two elements made one (a two-stroke leaf).
+    Merge { element: u32, with: u32 },
+    /// A merged element back into its members.
+    Split { element: u32 },
+    /// A dropped keyframe candidate made the keyframe of the element painted at that time,
+    /// overriding the stage that dropped it.
+    Promote { frame: u64 },
+    /// The plant's root moved, in scan pixels.
+    SetAnchor { anchor: Point },
+    /// One registration segment's homography corrected by hand.
+    SetRegistration { segment: usize, frame_to_scan: Mat3 },
+}
+
+/// Where the curator was, so reopening a session lands on the same screen.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ReviewPlace {
+    pub frame: u64,
+    pub element: usize,
 }
 
 /// `session.json`: the inputs, every proposal and every decision.
@@ -217,6 +245,11 @@ pub struct SessionFile {
     pub inputs: SessionInputs,
     pub proposal: SessionProposal,
     pub decisions: Vec<Decision>,
+    /// Decisions undone and not yet redone (newest last), so redo survives a reopen.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub undone: Vec<Decision>,
+    #[serde(default)]
+    pub place: ReviewPlace,
 }
 
 impl SessionFile {
@@ -262,9 +295,54 @@ pub fn invert(m: &Mat3) -> Option<Mat3> {
     Some(co.map(|row| row.map(|v| v / det)))
 }
 
+/// The homography taking each `from` point to its `to` point (four pairs, no three collinear),
+/// or `None` when they are degenerate.
+#[must_use]
+pub fn homography(from: &[Point; 4], to: &[Point; 4]) -> Option<Mat3> {
+    // Eight equations in h00..h21 with h22 = 1, solved by Gaussian elimination.
+    let mut a = [[0.0f64; 9]; 8];
+    for (k, (p, q)) in from.iter().zip(to).enumerate() {
+        a[2 * k] = [p.x, p.y, 1.0, 0.0, 0.0, 0.0, -q.x * p.x, -q.x * p.y, q.x];
+        a[2 * k + 1] = [0.0, 0.0, 0.0, p.x, p.y, 1.0, -q.y * p.x, -q.y * p.y, q.y];
+    }
+    for col in 0..8 {
+        let pivot = (col..8).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))?;
+        if a[pivot][col].abs() < 1e-12 {
+            return None;
+        }
+        a.swap(col, pivot);
+        for row in 0..8 {
+            if row != col {
+                let f = a[row][col] / a[col][col];
+                let pivot_row = a[col];
+                for (v, p) in a[row].iter_mut().zip(pivot_row).skip(col) {
+                    *v -= f * p;
+                }
+            }
+        }
+    }
+    let h: Vec<f64> = (0..8).map(|i| a[i][8] / a[i][i]).collect();
+    let m = [[h[0], h[1], h[2]], [h[3], h[4], h[5]], [h[6], h[7], 1.0]];
+    m.iter().flatten().all(|v| v.is_finite()).then_some(m)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn four_points_give_back_the_homography_that_moved_them() {
+        let h = [[1.2, 0.1, 5.0], [-0.05, 0.9, 7.0], [0.0003, -0.0002, 1.0]];
+        let from =
+            [(0.0, 0.0), (600.0, 10.0), (620.0, 470.0), (5.0, 460.0)].map(|(x, y)| Point { x, y });
+        let to = from.map(|p| apply(&h, p));
+        let got = homography(&from, &to).unwrap();
+        for (r, g) in h.iter().flatten().zip(got.iter().flatten()) {
+            assert!((r - g).abs() < 1e-9, "{got:?}");
+        }
+        let line = [0.0, 1.0, 2.0, 3.0].map(|x| Point { x, y: x });
+        assert!(homography(&line, &to).is_none());
+    }
 
     #[test]
     fn inverse_undoes_a_homography() {

@@ -123,3 +123,84 @@ impl Frames {
         }
     }
 }
+
+/// Random access to single frames as RGBA, for the review: sequential reads when stepping
+/// forward, a seek a little before the frame otherwise, with the frames decoded on the way
+/// kept in a small cache so stepping back is cheap too.
+pub struct FrameReader {
+    cap: VideoCapture,
+    path: PathBuf,
+    /// The index the next `read` delivers.
+    next: u64,
+    cache: std::collections::VecDeque<(u64, std::sync::Arc<image::RgbaImage>)>,
+}
+
+/// Frames kept for stepping back (640×480 RGBA: 1.2 MB each).
+const CACHE: usize = 48;
+/// How far before a missed frame a seek lands, so the frames before it get cached too.
+const LEAD: u64 = 24;
+
+impl FrameReader {
+    pub fn open(path: &Path) -> Result<Self, PipelineError> {
+        Ok(Self {
+            cap: open(path)?,
+            path: path.to_owned(),
+            next: 0,
+            cache: std::collections::VecDeque::with_capacity(CACHE),
+        })
+    }
+
+    /// Frame `index`, decoded (or from the cache).
+    pub fn frame(&mut self, index: u64) -> Result<std::sync::Arc<image::RgbaImage>, PipelineError> {
+        if let Some((_, img)) = self.cache.iter().find(|(i, _)| *i == index) {
+            return Ok(img.clone());
+        }
+        if index < self.next || index > self.next + LEAD {
+            let start = index.saturating_sub(LEAD);
+            self.cap
+                .set(opencv::videoio::CAP_PROP_POS_FRAMES, start as f64)
+                .map_err(|e| self.bad(&e.to_string()))?;
+            // Some containers land on a keyframe before the one asked for; ask where we are.
+            let at = self
+                .cap
+                .get(opencv::videoio::CAP_PROP_POS_FRAMES)
+                .unwrap_or(start as f64);
+            self.next = if at >= 0.0 { at as u64 } else { start };
+        }
+        loop {
+            let mut bgr = Mat::default();
+            let ok = self
+                .cap
+                .read(&mut bgr)
+                .map_err(|e| self.bad(&e.to_string()))?;
+            if !ok || bgr.empty() {
+                return Err(self.bad(&format!("frame {index} is past the end of the video")));
+            }
+            let i = self.next;
+            self.next += 1;
+            let img = std::sync::Arc::new(to_rgba(&bgr).map_err(|e| self.bad(&e.to_string()))?);
+            if self.cache.len() == CACHE {
+                self.cache.pop_front();
+            }
+            self.cache.push_back((i, img.clone()));
+            if i >= index {
+                return Ok(img);
+            }
+        }
+    }
+
+    fn bad(&self, why: &str) -> PipelineError {
+        PipelineError::BadVideo {
+            path: self.path.clone(),
+            why: why.to_owned(),
+        }
+    }
+}
+
+fn to_rgba(bgr: &Mat) -> opencv::Result<image::RgbaImage> {
+    let mut rgba = Mat::default();
+    opencv::imgproc::cvt_color_def(bgr, &mut rgba, opencv::imgproc::COLOR_BGR2RGBA)?;
+    let (w, h) = (rgba.cols() as u32, rgba.rows() as u32);
+    let bytes = rgba.data_bytes()?.to_vec();
+    Ok(image::RgbaImage::from_raw(w, h, bytes).expect("an RGBA Mat has w·h·4 bytes"))
+}

@@ -1,9 +1,12 @@
 //! The imperative shell: the only layer that touches the terminal, files and the pipeline, and
 //! turns command-line requests into calls on the pure parts.
 
+pub mod decided;
 mod progress;
+pub mod review_bench;
 pub mod session;
 mod sheet;
+pub mod tui;
 
 use std::process::ExitCode;
 
@@ -23,6 +26,18 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Some(Command::Sheet { session, out, cols }) => {
             sheet::write(&session, &out, cols)?;
             eprintln!("sumie sheet: wrote {}", out.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        Some(Command::Keys { keymap }) => {
+            tui::print_keys(keymap.as_deref())?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Some(Command::ReviewBench { session, png, keys }) => {
+            if let Some(png) = png {
+                review_bench::picture(&session, &keys, &png)?;
+                return Ok(ExitCode::SUCCESS);
+            }
+            review_bench::run(&session)?;
             Ok(ExitCode::SUCCESS)
         }
         None => main_job(&cli),
@@ -115,9 +130,31 @@ fn score(a: &ScoreArgs) -> ExitCode {
 }
 
 fn main_job(cli: &Cli) -> Result<ExitCode> {
-    let (Some(video), Some(scan)) = (&cli.video, &cli.scan) else {
-        bail!("give a VIDEO and a SCAN (or a subcommand); see sumie --help");
+    let options = tui::Options {
+        keymap: cli.keymap.clone(),
+        no_images: cli.no_images,
     };
+    if let (Some(dir), None) = (&cli.video, &cli.scan)
+        && dir.is_dir()
+    {
+        if cli.auto {
+            bail!(
+                "--auto runs the pipeline on a VIDEO and a SCAN; {} is a session folder (open it without --auto)",
+                dir.display()
+            );
+        }
+        tui::run(dir, &options)?;
+        return Ok(ExitCode::SUCCESS);
+    }
+    let (Some(video), Some(scan)) = (&cli.video, &cli.scan) else {
+        bail!(
+            "give a VIDEO and a SCAN, or a session folder to reopen (or a subcommand); see sumie --help"
+        );
+    };
+    if !cli.auto {
+        // Fail on a bad keymap before minutes of pipeline, not after.
+        tui::load_keymap(options.keymap.as_deref())?;
+    }
     let out = cli.out.clone().unwrap_or_else(|| default_out(video));
     // Refuse a bad --out before spending minutes on the video.
     session::check_out(&out)?;
@@ -169,9 +206,7 @@ fn main_job(cli: &Cli) -> Result<ExitCode> {
         out.display()
     );
     if !cli.auto {
-        eprintln!(
-            "sumie: the review TUI is not built yet (issue 4); the session holds the proposals, undecided. Use --auto to accept them."
-        );
+        tui::run(&out, &options)?;
     }
     Ok(ExitCode::SUCCESS)
 }

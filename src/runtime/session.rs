@@ -18,6 +18,8 @@ pub const SESSION_JSON: &str = "session.json";
 pub const REGISTRATION_JSON: &str = "registration.json";
 pub const ELEMENTS_JSON: &str = "elements.json";
 pub const ELEMENTS_DIR: &str = "elements";
+/// The pipeline's own crops, kept apart so exporting decisions never overwrites a proposal.
+pub const PROPOSAL_DIR: &str = "proposal";
 
 /// Writes `bytes` to `path` atomically: a temporary file beside it, fsynced, then renamed.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
@@ -96,8 +98,9 @@ pub fn write(out: &Path, src: &Sources, p: &Proposal, decisions: Vec<Decision>) 
         fs::remove_dir_all(&tmp)
             .with_context(|| format!("removing the stale {}", tmp.display()))?;
     }
-    fs::create_dir_all(tmp.join(ELEMENTS_DIR))
-        .with_context(|| format!("creating {}", tmp.display()))?;
+    for sub in [ELEMENTS_DIR, PROPOSAL_DIR] {
+        fs::create_dir_all(tmp.join(sub)).with_context(|| format!("creating {}", tmp.display()))?;
+    }
     let result = fill(&tmp, src, p, decisions);
     if let Err(e) = result {
         let _ = fs::remove_dir_all(&tmp);
@@ -129,11 +132,14 @@ fn fill(dir: &Path, src: &Sources, p: &Proposal, decisions: Vec<Decision>) -> Re
     let mut entries = Vec::with_capacity(p.elements.len());
     for (k, e) in p.elements.iter().enumerate() {
         let image = format!("{ELEMENTS_DIR}/element_{k:03}.png");
-        let path = dir.join(&image);
+        let kept = format!("{PROPOSAL_DIR}/element_{k:03}.png");
         let img = image::RgbaImage::from_raw(e.bbox.width, e.bbox.height, e.rgba.clone())
             .context("an element crop has the wrong size")?;
-        img.save(&path)
-            .with_context(|| format!("writing {}", path.display()))?;
+        for name in [&image, &kept] {
+            let path = dir.join(name);
+            img.save(&path)
+                .with_context(|| format!("writing {}", path.display()))?;
+        }
         proposed.push(ProposedElement {
             id: k as u32,
             order: k as u32,
@@ -141,7 +147,8 @@ fn fill(dir: &Path, src: &Sources, p: &Proposal, decisions: Vec<Decision>) -> Re
             first_frame: e.first_frame,
             strokes: e.strokes,
             bbox_px: e.bbox,
-            image: image.clone(),
+            image: kept,
+            area: e.rgba.chunks_exact(4).filter(|p| p[3] > 0).count() as u64,
         });
         entries.push(ElementEntry {
             id: k as u32,
@@ -200,9 +207,82 @@ fn fill(dir: &Path, src: &Sources, p: &Proposal, decisions: Vec<Decision>) -> Re
             residual_px: p.residual_px,
         },
         decisions,
+        undone: Vec::new(),
+        place: crate::scene::ReviewPlace::default(),
     };
     write_atomic(&dir.join(REGISTRATION_JSON), &json(&registration))?;
     write_atomic(&dir.join(ELEMENTS_JSON), &json(&elements))?;
     write_atomic(&dir.join(SESSION_JSON), &json(&session))?;
     Ok(())
+}
+
+/// Why a session folder could not be opened.
+#[derive(Debug, thiserror::Error)]
+pub enum OpenError {
+    #[error(
+        "{0} is not a sumie session folder (it has no {SESSION_JSON}); make one with `sumie VIDEO SCAN --out DIR`"
+    )]
+    NotASession(PathBuf),
+    #[error(
+        "{path} is not a sumie session file: {message}. It is left as it is; restore it from {path}.previous or re-run the pipeline"
+    )]
+    Corrupt { path: PathBuf, message: String },
+    #[error(
+        "{path} is format version {version}, newer than this sumie reads ({}); use a newer sumie. The file is left as it is",
+        SessionFile::VERSION
+    )]
+    Newer { path: PathBuf, version: u32 },
+    #[error("reading {path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+}
+
+/// Reads `dir/session.json`, refusing a corrupt, foreign or newer one (never touching it).
+pub fn read(dir: &Path) -> std::result::Result<SessionFile, OpenError> {
+    let path = dir.join(SESSION_JSON);
+    if !path.is_file() {
+        return Err(OpenError::NotASession(dir.to_owned()));
+    }
+    let bytes = fs::read(&path).map_err(|source| OpenError::Io {
+        path: path.clone(),
+        source,
+    })?;
+    parse(&bytes).map_err(|e| match e {
+        ParseError::Newer(version) => OpenError::Newer { path, version },
+        ParseError::Bad(message) => OpenError::Corrupt { path, message },
+    })
+}
+
+enum ParseError {
+    Newer(u32),
+    Bad(String),
+}
+
+fn parse(bytes: &[u8]) -> std::result::Result<SessionFile, ParseError> {
+    #[derive(serde::Deserialize)]
+    struct Head {
+        format: String,
+        version: u32,
+    }
+    let head: Head = serde_json::from_slice(bytes).map_err(|e| ParseError::Bad(e.to_string()))?;
+    if head.format != SessionFile::FORMAT {
+        return Err(ParseError::Bad(format!(
+            "its format is {:?}, not {:?}",
+            head.format,
+            SessionFile::FORMAT
+        )));
+    }
+    if head.version > SessionFile::VERSION {
+        return Err(ParseError::Newer(head.version));
+    }
+    serde_json::from_slice(bytes).map_err(|e| ParseError::Bad(e.to_string()))
+}
+
+/// Saves a session's decisions (and everything else in it) over `dir/session.json`.
+pub fn save(dir: &Path, s: &SessionFile) -> Result<Vec<u8>> {
+    let bytes = json(s);
+    write_atomic(&dir.join(SESSION_JSON), &bytes)?;
+    Ok(bytes)
 }

@@ -1,0 +1,494 @@
+//! The review's imperative shell: opens a session folder, owns the terminal (restored on
+//! panic, error, Ctrl-C, SIGTERM and SIGHUP), turns terminal events into keys for the pure
+//! [`Review`], and carries out its effects: decoding frames, saving session.json atomically,
+//! exporting, reloading, zooming. It watches session.json and the keymap files with notify.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Receiver, channel};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use crossterm::event::{self, Event, KeyCode, KeyEventKind, KeyModifiers};
+use image::RgbaImage;
+use notify::Watcher;
+
+use super::session::{self, SESSION_JSON};
+use crate::pipeline::video::FrameReader;
+use crate::review::keymap::{Code, Key, Keymap};
+use crate::review::{Action, BigView, Colours, Display, Effect, Review, update};
+
+/// How the review was asked to look and behave.
+#[derive(Clone, Debug, Default)]
+pub struct Options {
+    /// A keymap file merged over the default and the user's file.
+    pub keymap: Option<PathBuf>,
+    pub no_images: bool,
+}
+
+/// The keymap files in effect, in merge order (the default is built in).
+#[must_use]
+pub fn keymap_files(explicit: Option<&Path>) -> Vec<PathBuf> {
+    let config = std::env::var_os("XDG_CONFIG_HOME")
+        .filter(|v| !v.is_empty())
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".config")));
+    let mut files: Vec<PathBuf> = config
+        .map(|c| c.join("sumie").join("keymap.toml"))
+        .filter(|p| p.is_file())
+        .into_iter()
+        .collect();
+    files.extend(explicit.map(Path::to_owned));
+    files
+}
+
+/// The default keymap with the user's file and `explicit` merged over it.
+pub fn load_keymap(explicit: Option<&Path>) -> Result<Keymap> {
+    let mut map = Keymap::default_map();
+    for f in keymap_files(explicit) {
+        let text = std::fs::read_to_string(&f)
+            .with_context(|| format!("reading the keymap {}", f.display()))?;
+        map.merge(&text, &f.display().to_string())?;
+    }
+    Ok(map)
+}
+
+/// `sumie keys`: the bindings in effect, one per line.
+pub fn print_keys(explicit: Option<&Path>) -> Result<()> {
+    let map = load_keymap(explicit)?;
+    let files = keymap_files(explicit);
+    let mut from = String::from("built-in default");
+    for f in &files {
+        from += " + ";
+        from += &f.display().to_string();
+    }
+    println!("# keymap: {from}");
+    for table in crate::review::Table::ALL {
+        println!("\n[{}]", table.name());
+        for (action, keys) in map.bindings(table) {
+            let ks: Vec<String> = keys.iter().map(ToString::to_string).collect();
+            println!(
+                "{:<22} {:<24} {}",
+                ks.join(" "),
+                action.name().unwrap_or_default(),
+                action.label()
+            );
+        }
+    }
+    Ok(())
+}
+
+/// The colours the terminal says it has.
+#[must_use]
+pub fn colours() -> Colours {
+    let colorterm = std::env::var("COLORTERM").unwrap_or_default();
+    let term = std::env::var("TERM").unwrap_or_default();
+    if colorterm.contains("truecolor") || colorterm.contains("24bit") {
+        Colours::True
+    } else if term.contains("256") {
+        Colours::Ansi256
+    } else {
+        Colours::Ansi16
+    }
+}
+
+/// Everything a review needs besides its state: the session folder and the video.
+pub struct Assets {
+    pub dir: PathBuf,
+    pub frames: Option<FrameReader>,
+    /// Why there are no frames, when there are none.
+    pub frames_error: Option<String>,
+    /// The session.json bytes last written or read by us, to tell our writes from others'.
+    pub on_disk: Vec<u8>,
+    scan: Option<Receiver<Option<(RgbaImage, f64)>>>,
+}
+
+/// The longest side of the scan as the review holds it.
+const SCAN_SIDE: u32 = 1200;
+
+/// Opens `dir` as a review: the session, the keymap, the element crops and the current frame;
+/// the scan loads in the background.
+pub fn load(dir: &Path, opts: &Options, colours: Colours) -> Result<(Review, Assets)> {
+    let session = session::read(dir)?;
+    let on_disk = std::fs::read(dir.join(SESSION_JSON)).unwrap_or_default();
+    let keymap = load_keymap(opts.keymap.as_deref())?;
+    let name = dir
+        .canonicalize()
+        .unwrap_or_else(|_| dir.to_owned())
+        .file_name()
+        .map_or_else(
+            || dir.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        );
+    let display = Display {
+        images: !opts.no_images,
+        colours,
+    };
+    let mut review = Review::new(session, &name, keymap, display);
+    load_elements(dir, &mut review);
+    let (frames, frames_error) = match FrameReader::open(Path::new(&review.session.inputs.video)) {
+        Ok(f) => (Some(f), None),
+        Err(e) => (None, Some(e.to_string())),
+    };
+    let scan_path = PathBuf::from(&review.session.inputs.scan);
+    let (tx, rx) = channel();
+    std::thread::spawn(move || {
+        let img = image::open(&scan_path).ok().map(|i| {
+            let (w, h) = (i.width(), i.height());
+            let s = (f64::from(SCAN_SIDE) / f64::from(w.max(h))).min(1.0);
+            let small = i.resize(
+                ((f64::from(w) * s) as u32).max(1),
+                ((f64::from(h) * s) as u32).max(1),
+                image::imageops::FilterType::Triangle,
+            );
+            (small.to_rgba8(), s)
+        });
+        let _ = tx.send(img);
+    });
+    let mut assets = Assets {
+        dir: dir.to_owned(),
+        frames,
+        frames_error,
+        on_disk,
+        scan: Some(rx),
+    };
+    if let Some(e) = &assets.frames_error {
+        review.status = format!("no frames: {e}; the rest of the review works");
+    }
+    let f = review.frame;
+    load_frame(&mut review, &mut assets, f);
+    Ok((review, assets))
+}
+
+fn load_elements(dir: &Path, review: &mut Review) {
+    review.pictures.elements.clear();
+    for e in &review.session.proposal.elements {
+        if let Ok(img) = image::open(dir.join(&e.image)) {
+            review
+                .pictures
+                .elements
+                .insert(e.id, Arc::new(img.to_rgba8()));
+        }
+    }
+}
+
+/// Decodes frame `f` into the review's pictures (the status says why when it cannot).
+pub fn load_frame(review: &mut Review, assets: &mut Assets, f: u64) {
+    let Some(frames) = assets.frames.as_mut() else {
+        return;
+    };
+    match frames.frame(f) {
+        Ok(img) => review.pictures.frame = Some((f, img)),
+        Err(e) => review.status = format!("cannot show frame {f}: {e}"),
+    }
+}
+
+/// Takes the scan if the background load has finished; waits for it when `wait`.
+pub fn poll_scan(review: &mut Review, assets: &mut Assets, wait: bool) {
+    let Some(rx) = &assets.scan else { return };
+    let got = if wait {
+        rx.recv().ok()
+    } else {
+        rx.try_recv().ok()
+    };
+    if let Some(img) = got {
+        if let Some((img, s)) = img {
+            review.pictures.scan = Some(Arc::new(img));
+            review.pictures.scan_scale = s;
+        } else {
+            review.status = format!("cannot read the scan {}", review.session.inputs.scan);
+        }
+        assets.scan = None;
+    }
+}
+
+/// Saves the review's session.json.
+pub fn save(review: &Review, assets: &mut Assets) -> Result<()> {
+    assets.on_disk = session::save(&assets.dir, &review.session)?;
+    Ok(())
+}
+
+/// Restores the terminal however the review ends.
+struct TerminalGuard;
+
+impl Drop for TerminalGuard {
+    fn drop(&mut self) {
+        ratatui::restore();
+    }
+}
+
+/// `sumie DIR`: the review TUI on a session folder.
+pub fn run(dir: &Path, opts: &Options) -> Result<()> {
+    use std::io::IsTerminal;
+    if !std::io::stdout().is_terminal() || !std::io::stdin().is_terminal() {
+        bail!(
+            "the review needs a terminal; {} is saved as it is. Open it from a terminal with `sumie {}`, or use --auto for batch runs",
+            dir.display(),
+            dir.display()
+        );
+    }
+    let (mut review, mut assets) = load(dir, opts, colours())?;
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [
+        signal_hook::consts::SIGTERM,
+        signal_hook::consts::SIGHUP,
+        signal_hook::consts::SIGINT,
+    ] {
+        signal_hook::flag::register(sig, stop.clone())?;
+    }
+    let (tx, events) = channel();
+    let mut watcher = notify::recommended_watcher(tx)?;
+    watcher.watch(dir, notify::RecursiveMode::NonRecursive)?;
+    let keymaps = keymap_files(opts.keymap.as_deref());
+    for k in &keymaps {
+        if let Some(parent) = k.parent() {
+            let _ = watcher.watch(parent, notify::RecursiveMode::NonRecursive);
+        }
+    }
+    let mut terminal = ratatui::try_init()?;
+    let guard = TerminalGuard;
+    let size = terminal.size()?;
+    update(&mut review, Action::Resized(size.width, size.height));
+    let result = event_loop(
+        &mut terminal,
+        &mut review,
+        &mut assets,
+        opts,
+        &stop,
+        &events,
+        &keymaps,
+    );
+    if stop.load(Ordering::Relaxed) || result.is_err() {
+        // Decisions are saved as they are made; this keeps the place too.
+        let _ = update(&mut review, Action::Quit);
+        if !review.conflict {
+            let _ = save(&review, &mut assets);
+        }
+    }
+    drop(guard);
+    result
+}
+
+fn event_loop(
+    terminal: &mut ratatui::DefaultTerminal,
+    review: &mut Review,
+    assets: &mut Assets,
+    opts: &Options,
+    stop: &AtomicBool,
+    events: &Receiver<notify::Result<notify::Event>>,
+    keymaps: &[PathBuf],
+) -> Result<()> {
+    loop {
+        poll_scan(review, assets, false);
+        terminal.draw(|f| f.render_widget(&*review, f.area()))?;
+        if stop.load(Ordering::Relaxed) {
+            return Ok(());
+        }
+        let mut effects = Vec::new();
+        if event::poll(Duration::from_millis(100))? {
+            loop {
+                match event::read()? {
+                    Event::Key(k) if k.kind != KeyEventKind::Release => {
+                        if let Some(key) = key(k.code, k.modifiers) {
+                            effects.extend(crate::review::press_key(review, key));
+                        }
+                    }
+                    Event::Resize(w, h) => {
+                        effects.extend(update(review, Action::Resized(w, h)));
+                    }
+                    _ => {}
+                }
+                if !event::poll(Duration::ZERO)? {
+                    break;
+                }
+            }
+        }
+        for ev in events.try_iter().flatten() {
+            watched(review, assets, &ev, keymaps, opts);
+        }
+        if carry_out(terminal, review, assets, effects)? {
+            return Ok(());
+        }
+    }
+}
+
+/// Reacts to a change on disk: someone else's session.json, or a keymap file.
+fn watched(
+    review: &mut Review,
+    assets: &Assets,
+    ev: &notify::Event,
+    keymaps: &[PathBuf],
+    opts: &Options,
+) {
+    if matches!(ev.kind, notify::EventKind::Access(_)) {
+        return;
+    }
+    for p in &ev.paths {
+        if p.file_name().is_some_and(|n| n == SESSION_JSON) && p.starts_with(&assets.dir) {
+            let now = std::fs::read(assets.dir.join(SESSION_JSON)).unwrap_or_default();
+            if now != assets.on_disk && !review.conflict {
+                update(review, Action::ChangedOnDisk);
+            }
+        } else if keymaps.iter().any(|k| k.file_name() == p.file_name()) {
+            match load_keymap(opts.keymap.as_deref()) {
+                Ok(map) => {
+                    if map != review.keymap {
+                        review.keymap = map;
+                        update(review, Action::KeymapReloaded);
+                    }
+                }
+                Err(e) => review.status = format!("keymap not reloaded: {e:#}"),
+            }
+        }
+    }
+}
+
+/// Carries out effects; `true` when the review is over.
+fn carry_out(
+    terminal: &mut ratatui::DefaultTerminal,
+    review: &mut Review,
+    assets: &mut Assets,
+    effects: Vec<Effect>,
+) -> Result<bool> {
+    let mut frame = None;
+    let mut quit = false;
+    for fx in effects {
+        match fx {
+            Effect::Save => {
+                if let Err(e) = save(review, assets) {
+                    review.status = format!("NOT SAVED: {e:#}");
+                    update(review, Action::Failed);
+                }
+            }
+            // Only the last frame asked for matters when keys come faster than decoding.
+            Effect::LoadFrame(f) => frame = Some(f),
+            Effect::Export => {
+                export(terminal, review, assets);
+            }
+            Effect::Reload => reload(review, assets),
+            Effect::Zoom => zoom(terminal, review)?,
+            Effect::Quit => quit = true,
+        }
+    }
+    if let Some(f) = frame {
+        load_frame(review, assets, f);
+    }
+    Ok(quit)
+}
+
+fn export(terminal: &mut ratatui::DefaultTerminal, review: &mut Review, assets: &mut Assets) {
+    let started = Instant::now();
+    review.status = "exporting elements…".into();
+    let _ = terminal.draw(|f| f.render_widget(&*review, f.area()));
+    match super::decided::write(&assets.dir, &review.session, &review.derived) {
+        Ok(n) => {
+            review.status = format!(
+                "exported {n} elements to {} in {:.1} s",
+                assets.dir.join(session::ELEMENTS_JSON).display(),
+                started.elapsed().as_secs_f64()
+            );
+            update(review, Action::Exported);
+        }
+        Err(e) => {
+            review.status = format!("export failed: {e:#}");
+            update(review, Action::Failed);
+        }
+    }
+}
+
+fn reload(review: &mut Review, assets: &mut Assets) {
+    match session::read(&assets.dir) {
+        Ok(s) => {
+            assets.on_disk = std::fs::read(assets.dir.join(SESSION_JSON)).unwrap_or_default();
+            let pictures = std::mem::take(&mut review.pictures);
+            let mut fresh = Review::new(s, &review.name, review.keymap.clone(), review.display);
+            fresh.pictures = pictures;
+            fresh.size = review.size;
+            load_elements(&assets.dir, &mut fresh);
+            fresh.status = format!(
+                "reloaded session.json: {} decisions",
+                fresh.session.decisions.len()
+            );
+            let f = fresh.frame;
+            *review = fresh;
+            load_frame(review, assets, f);
+        }
+        Err(e) => review.status = format!("cannot reload: {e}"),
+    }
+}
+
+/// Shows the large picture at the terminal's full fidelity (kitty, iTerm2, sixel, or blocks)
+/// outside the TUI until a key is pressed.
+fn zoom(terminal: &mut ratatui::DefaultTerminal, review: &mut Review) -> Result<()> {
+    let img = match review.view {
+        BigView::Scan => review.pictures.scan.clone(),
+        BigView::Element => review
+            .element()
+            .and_then(|e| review.pictures.elements.get(&e.id()).cloned()),
+        BigView::Frame | BigView::Paper => review.pictures.frame.as_ref().map(|f| f.1.clone()),
+    };
+    let Some(img) = img else {
+        review.status = "nothing to zoom into yet".into();
+        return Ok(());
+    };
+    ratatui::restore();
+    let (w, h) = crossterm::terminal::size().unwrap_or((80, 24));
+    let config = viuer::Config {
+        width: Some(u32::from(w)),
+        height: Some(u32::from(h.saturating_sub(2))),
+        absolute_offset: false,
+        ..viuer::Config::default()
+    };
+    print!("\x1b[2J\x1b[H");
+    let shown = viuer::print(&image::DynamicImage::ImageRgba8((*img).clone()), &config);
+    println!("\n{} — press any key to go back", review.view.label());
+    crossterm::terminal::enable_raw_mode()?;
+    loop {
+        if let Event::Key(k) = event::read()?
+            && k.kind == KeyEventKind::Press
+        {
+            break;
+        }
+    }
+    *terminal = ratatui::try_init()?;
+    terminal.clear()?;
+    review.status = match shown {
+        Ok(_) => format!("zoomed: {}", review.view.label()),
+        Err(e) => format!("zoom failed: {e}"),
+    };
+    Ok(())
+}
+
+/// A crossterm key as the review's key.
+#[must_use]
+pub fn key(code: KeyCode, mods: KeyModifiers) -> Option<Key> {
+    let code = match code {
+        KeyCode::Char(c) => Code::Char(c),
+        KeyCode::Left => Code::Left,
+        KeyCode::Right => Code::Right,
+        KeyCode::Up => Code::Up,
+        KeyCode::Down => Code::Down,
+        KeyCode::Home => Code::Home,
+        KeyCode::End => Code::End,
+        KeyCode::PageUp => Code::PageUp,
+        KeyCode::PageDown => Code::PageDown,
+        KeyCode::Enter => Code::Enter,
+        KeyCode::Esc => Code::Esc,
+        KeyCode::Tab => Code::Tab,
+        KeyCode::BackTab => Code::BackTab,
+        KeyCode::Backspace => Code::Backspace,
+        KeyCode::Delete => Code::Delete,
+        KeyCode::F(n) => Code::F(n),
+        _ => return None,
+    };
+    Some(
+        Key {
+            code,
+            ctrl: mods.contains(KeyModifiers::CONTROL),
+            alt: mods.contains(KeyModifiers::ALT),
+            shift: mods.contains(KeyModifiers::SHIFT),
+        }
+        .normalised(),
+    )
+}
