@@ -4,5 +4,6 @@ mod common;
 mod paper;
 mod pipeline;
 mod quality;
+mod review;
 mod score;
 mod synth;

@@ -182,25 +182,31 @@ impl Review {
             .title(" keys (any key closes; `sumie keys` prints them) ");
         let inner = block.inner(r);
         block.render(r, buf);
-        let mut entries: Vec<Line> = Vec::new();
+        let mut raw: Vec<(String, &str)> = Vec::new();
         for table in Table::ALL {
-            entries.push(Line::styled(
-                format!("[{}]", table.name()),
-                Style::new().add_modifier(Modifier::BOLD),
-            ));
+            raw.push((format!("[{}]", table.name()), ""));
             for (action, ks) in self.keymap.bindings(table) {
                 let ks: Vec<String> = ks.iter().map(ToString::to_string).collect();
-                entries.push(Line::from(vec![
-                    Span::styled(
-                        format!("{:>14} ", ks.join(" ")),
-                        Style::new().fg(Color::Yellow),
-                    ),
-                    Span::raw(action.label()),
-                ]));
+                raw.push((ks.join(" "), action.label()));
             }
         }
+        let key_w = raw.iter().map(|(k, _)| k.chars().count()).max().unwrap_or(0).min(18);
+        let label_w = raw.iter().map(|(_, l)| l.chars().count()).max().unwrap_or(0);
+        let entries: Vec<Line> = raw
+            .iter()
+            .map(|(k, l)| {
+                if l.is_empty() {
+                    Line::styled(k.clone(), Style::new().add_modifier(Modifier::BOLD))
+                } else {
+                    Line::from(vec![
+                        Span::styled(format!("{k:>key_w$} "), Style::new().fg(Color::Yellow)),
+                        Span::raw(*l),
+                    ])
+                }
+            })
+            .collect();
         let rows = usize::from(inner.height).max(1);
-        let col_w: u16 = 44;
+        let col_w = (key_w + label_w + 3) as u16;
         let cols = usize::from((inner.width / col_w).max(1));
         let shown = rows * cols;
         for (c, chunk) in entries.chunks(rows).take(cols).enumerate() {

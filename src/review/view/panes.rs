@@ -72,7 +72,12 @@ fn draw(r: &Review, pane: Pane, area: Rect, buf: &mut Buffer) {
         return;
     }
     if !r.display.images {
-        Paragraph::new(describe(r, pane))
+        let text = if pane == Pane::Frame {
+            format!("frame {}: pictures are off (--no-images)", r.frame)
+        } else {
+            describe(r, pane)
+        };
+        Paragraph::new(text)
             .wrap(Wrap { trim: true })
             .render(inner, buf);
         return;
