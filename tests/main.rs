@@ -7,3 +7,4 @@ mod quality;
 mod review;
 mod score;
 mod synth;
+mod tui;

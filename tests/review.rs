@@ -7,8 +7,8 @@ use std::sync::Arc;
 use ratatui::Terminal;
 use ratatui::backend::TestBackend;
 use sumie::review::{
-    Action, BigView, CandidateState, Colours, Display, Effect, ElementState, Keymap, Mode,
-    Review, press, update,
+    Action, BigView, CandidateState, Colours, Display, Effect, ElementState, Keymap, Mode, Review,
+    press, update,
 };
 use sumie::scene::{
     BoxPx, Decision, DropStage, KeyframeCandidate, Point, ProposedElement, RegistrationSegment,
@@ -23,7 +23,13 @@ fn pts(p: [(f64, f64); 4]) -> [Point; 4] {
     p.map(|(x, y)| Point { x, y })
 }
 
-fn element(id: u32, keyframe: u64, first_frame: u64, strokes: u32, bbox: (u32, u32, u32, u32)) -> ProposedElement {
+fn element(
+    id: u32,
+    keyframe: u64,
+    first_frame: u64,
+    strokes: u32,
+    bbox: (u32, u32, u32, u32),
+) -> ProposedElement {
     ProposedElement {
         id,
         order: id,
@@ -77,9 +83,17 @@ pub fn session() -> SessionFile {
             }],
             scan_sheet: pts(SHEET),
             candidates: vec![
-                candidate(20, Some(DropStage::Intermediate), "element 0 still being painted"),
+                candidate(
+                    20,
+                    Some(DropStage::Intermediate),
+                    "element 0 still being painted",
+                ),
                 candidate(40, None, "least occluded frame of element 0"),
-                candidate(70, Some(DropStage::Occluded), "12% hidden vs 0% at frame 90"),
+                candidate(
+                    70,
+                    Some(DropStage::Occluded),
+                    "12% hidden vs 0% at frame 90",
+                ),
                 candidate(90, None, "least occluded frame of element 1"),
                 candidate(150, None, "least occluded frame of element 2"),
                 candidate(200, Some(DropStage::Duplicate), "same ink as frame 150"),
@@ -91,7 +105,10 @@ pub fn session() -> SessionFile {
                 element(2, 150, 110, 2, (550, 350, 250, 300)),
                 element(3, 230, 180, 1, (400, 200, 150, 150)),
             ],
-            anchor: Point { x: 490.0, y: 1300.0 },
+            anchor: Point {
+                x: 490.0,
+                y: 1300.0,
+            },
             agreement: 0.98,
             residual_px: 0.2,
         },
@@ -131,7 +148,10 @@ fn arrows_step_frames_seconds_and_ten_seconds() {
     keys(&mut r, "<S-right>");
     assert_eq!(r.frame, 31);
     keys(&mut r, "<C-right>");
-    assert_eq!(r.frame, 299, "ten seconds past the end stops at the last frame");
+    assert_eq!(
+        r.frame, 299,
+        "ten seconds past the end stops at the last frame"
+    );
     keys(&mut r, "<S-left><left>");
     assert_eq!(r.frame, 268);
     keys(&mut r, "<pageup>");
@@ -148,8 +168,16 @@ fn brackets_visit_every_candidate_and_say_why_it_was_dropped() {
     let mut r = review();
     keys(&mut r, "]");
     assert_eq!(r.frame, 20);
-    assert!(r.status.contains("dropped: element still being painted"), "{}", r.status);
-    assert!(r.status.contains("element 0 still being painted"), "{}", r.status);
+    assert!(
+        r.status.contains("dropped: element still being painted"),
+        "{}",
+        r.status
+    );
+    assert!(
+        r.status.contains("element 0 still being painted"),
+        "{}",
+        r.status
+    );
     keys(&mut r, "]]]");
     assert_eq!(r.frame, 90);
     keys(&mut r, "[");
@@ -178,7 +206,11 @@ fn g_jumps_to_a_typed_frame_number() {
     assert_eq!((r.frame, &r.mode), (13, &Mode::Normal));
     keys(&mut r, "g4000<ret>");
     assert_eq!(r.frame, 13);
-    assert!(r.status.contains("past the last frame, 299"), "{}", r.status);
+    assert!(
+        r.status.contains("past the last frame, 299"),
+        "{}",
+        r.status
+    );
     keys(&mut r, "g77<esc>");
     assert_eq!((r.frame, &r.mode), (13, &Mode::Normal));
 }
@@ -227,7 +259,10 @@ fn merging_with_the_next_element_makes_one_two_stroke_leaf_and_split_undoes_it()
     assert_eq!(r.derived.candidates[1], CandidateState::Merged);
     keys(&mut r, "s");
     assert_eq!(r.derived.elements.len(), 4);
-    assert_eq!(r.session.decisions.last(), Some(&Decision::Split { element: 0 }));
+    assert_eq!(
+        r.session.decisions.last(),
+        Some(&Decision::Split { element: 0 })
+    );
 }
 
 #[test]
@@ -262,16 +297,32 @@ fn promoting_a_dropped_candidate_makes_it_the_keyframe_of_the_element_painted_th
     keys(&mut r, "]P");
     assert!(r.status.contains("not a dropped candidate"), "{}", r.status);
     keys(&mut r, "<right>P");
-    assert!(r.status.contains("no candidate at frame 91"), "{}", r.status);
+    assert!(
+        r.status.contains("no candidate at frame 91"),
+        "{}",
+        r.status
+    );
 }
 
 #[test]
 fn the_anchor_moves_by_ten_and_one_scan_pixels_and_esc_keeps_it() {
     let mut r = review();
     keys(&mut r, "A<right><right><S-up><esc>");
-    assert_eq!(r.derived.anchor, Point { x: 490.0, y: 1300.0 });
+    assert_eq!(
+        r.derived.anchor,
+        Point {
+            x: 490.0,
+            y: 1300.0
+        }
+    );
     keys(&mut r, "A<right><right><S-up><ret>");
-    assert_eq!(r.derived.anchor, Point { x: 510.0, y: 1299.0 });
+    assert_eq!(
+        r.derived.anchor,
+        Point {
+            x: 510.0,
+            y: 1299.0
+        }
+    );
     assert_eq!(r.mode, Mode::Normal);
 }
 
@@ -286,14 +337,23 @@ fn registration_nudges_a_corner_by_one_and_a_tenth_pixel_and_saves_on_leaving() 
     assert_eq!(edit.corner, 1);
     assert!((edit.corners[1].x - 541.0).abs() < 1e-6 && (edit.corners[1].y - 40.1).abs() < 1e-6);
     assert!(r.status.contains("top-right corner"), "{}", r.status);
-    assert!(r.session.decisions.is_empty(), "nothing is decided before leaving");
+    assert!(
+        r.session.decisions.is_empty(),
+        "nothing is decided before leaving"
+    );
     assert_eq!(keys(&mut r, "<ret>"), vec![Effect::Save]);
-    let Some(Decision::SetRegistration { segment: 0, frame_to_scan }) = r.session.decisions.last()
+    let Some(Decision::SetRegistration {
+        segment: 0,
+        frame_to_scan,
+    }) = r.session.decisions.last()
     else {
         panic!("{:?}", r.session.decisions)
     };
     let moved = apply(frame_to_scan, Point { x: 541.0, y: 40.1 });
-    assert!((moved.x - 950.0).abs() < 1e-6 && (moved.y - 50.0).abs() < 1e-6, "{moved:?}");
+    assert!(
+        (moved.x - 950.0).abs() < 1e-6 && (moved.y - 50.0).abs() < 1e-6,
+        "{moved:?}"
+    );
     let same = apply(&before, Point { x: 100.0, y: 40.0 });
     let now = apply(frame_to_scan, Point { x: 100.0, y: 40.0 });
     assert!((same.x - now.x).abs() < 1e-6, "the other corners stay");
@@ -326,7 +386,10 @@ fn undo_and_redo_walk_the_decisions_and_a_new_decision_drops_the_redo() {
     keys(&mut r, "u");
     assert_eq!(r.status, "nothing to undo");
     keys(&mut r, "a");
-    assert!(r.session.undone.is_empty(), "a new decision ends the redo list");
+    assert!(
+        r.session.undone.is_empty(),
+        "a new decision ends the redo list"
+    );
 }
 
 #[test]
@@ -335,7 +398,12 @@ fn toggles_views_and_outward_effects() {
     let o = r.overlays;
     keys(&mut r, "1234");
     assert_eq!(
-        (r.overlays.ink, r.overlays.outline, r.overlays.quad, r.overlays.anchor),
+        (
+            r.overlays.ink,
+            r.overlays.outline,
+            r.overlays.quad,
+            r.overlays.anchor
+        ),
         (!o.ink, !o.outline, !o.quad, !o.anchor)
     );
     keys(&mut r, "v");
@@ -369,7 +437,8 @@ fn an_unbound_key_says_so_and_points_at_help() {
 #[test]
 fn the_vim_keymap_steps_with_h_and_l_and_selects_with_j_and_k() {
     let mut map = Keymap::default_map();
-    map.merge(sumie::review::keymap::VIM, "keymaps/vim.toml").unwrap();
+    map.merge(sumie::review::keymap::VIM, "keymaps/vim.toml")
+        .unwrap();
     let mut r = Review::new(session(), "orchid.sumie", map, display());
     keys(&mut r, "lll h");
     assert_eq!(r.frame, 2);
@@ -397,26 +466,42 @@ fn the_help_overlay_lists_the_keymaps_bindings() {
     let mut r = review();
     keys(&mut r, "?");
     let s = screen(&r, 160, 48);
-    for line in ["accept element + keyframe", "merge with the next element", "[registration]"] {
+    for line in [
+        "accept element + keyframe",
+        "merge with the next element",
+        "[registration]",
+    ] {
         assert!(s.contains(line), "{line} missing:\n{s}");
     }
     insta::assert_snapshot!("help", s);
     keys(&mut r, "x");
-    assert!(!r.help && r.session.decisions.is_empty(), "a key closes help and does nothing else");
+    assert!(
+        !r.help && r.session.decisions.is_empty(),
+        "a key closes help and does nothing else"
+    );
 }
 
 #[test]
 fn a_small_terminal_gets_a_message_not_a_broken_layout() {
     let r = review();
     let s = screen(&r, 60, 20);
-    assert!(s.starts_with("The terminal is 60×20; sumie needs at least 80×24."), "{s}");
+    assert!(
+        s.starts_with("The terminal is 60×20; sumie needs at least 80×24."),
+        "{s}"
+    );
 }
 
 /// A synthetic frame: grey table, white paper quad, one black stroke; and a scan to match.
 fn pictures(r: &mut Review) {
     let h = r.derived.registration[0].frame_to_scan;
     let frame = image::RgbaImage::from_fn(640, 480, |x, y| {
-        let s = apply(&h, Point { x: f64::from(x), y: f64::from(y) });
+        let s = apply(
+            &h,
+            Point {
+                x: f64::from(x),
+                y: f64::from(y),
+            },
+        );
         let on_paper = (50.0..950.0).contains(&s.x) && (50.0..1350.0).contains(&s.y);
         if on_paper && (480.0..520.0).contains(&s.x) && s.y > 700.0 {
             image::Rgba([10, 10, 10, 255])
@@ -470,16 +555,26 @@ fn the_frame_is_drawn_in_half_blocks_with_its_colours_and_overlays() {
             .filter(|(f, _)| matches!(f, Color::Rgb(r, g, _) if *r > 150 && *g < 80))
             .count()
     };
-    assert!(red(&inked) > red(&cells) + 10, "the ink overlay tints the stroke red");
+    assert!(
+        red(&inked) > red(&cells) + 10,
+        "the ink overlay tints the stroke red"
+    );
     keys(&mut r, "e");
     let editing = frame_cells(&r, 120, 36);
     let cyan = editing
         .iter()
         .filter(|(f, _)| matches!(f, Color::Rgb(r, g, b) if *r < 150 && *g > 150 && *b > 150))
         .count();
-    assert!(cyan > 10, "registration shows the scan's ink reprojected in cyan ({cyan})");
+    assert!(
+        cyan > 10,
+        "registration shows the scan's ink reprojected in cyan ({cyan})"
+    );
     r.display.colours = Colours::Ansi256;
-    assert!(frame_cells(&r, 120, 36).iter().all(|(f, b)| !matches!(f, Color::Rgb(..)) && !matches!(b, Color::Rgb(..))));
+    assert!(
+        frame_cells(&r, 120, 36)
+            .iter()
+            .all(|(f, b)| !matches!(f, Color::Rgb(..)) && !matches!(b, Color::Rgb(..)))
+    );
 }
 
 /// Writes the hand-made session into `dir` as a session folder with element crops.
@@ -487,7 +582,11 @@ pub fn session_folder(dir: &Path) {
     std::fs::create_dir_all(dir.join("proposal")).unwrap();
     let s = session();
     for e in &s.proposal.elements {
-        let img = image::RgbaImage::from_pixel(e.bbox_px.width, e.bbox_px.height, image::Rgba([20, 20, 20, 200]));
+        let img = image::RgbaImage::from_pixel(
+            e.bbox_px.width,
+            e.bbox_px.height,
+            image::Rgba([20, 20, 20, 200]),
+        );
         img.save(dir.join(&e.image)).unwrap();
     }
     sumie::runtime::session::save(dir, &s).unwrap();
@@ -530,12 +629,24 @@ fn a_corrupt_or_newer_session_is_refused_by_name_and_left_alone() {
     let newer = good.replacen("\"version\": 1", "\"version\": 7", 1);
     for (text, says) in [
         ("{\"format\": \"sumie-sess", "is not a sumie session file"),
-        (newer.as_str(), "format version 7, newer than this sumie reads (1)"),
+        (
+            newer.as_str(),
+            "format version 7, newer than this sumie reads (1)",
+        ),
     ] {
         std::fs::write(&path, text).unwrap();
-        let err = sumie::runtime::session::read(dir.path()).unwrap_err().to_string();
-        assert!(err.contains(says) && err.contains(&path.display().to_string()), "{err}");
-        assert_eq!(std::fs::read_to_string(&path).unwrap(), text, "left as it was");
+        let err = sumie::runtime::session::read(dir.path())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains(says) && err.contains(&path.display().to_string()),
+            "{err}"
+        );
+        assert_eq!(
+            std::fs::read_to_string(&path).unwrap(),
+            text,
+            "left as it was"
+        );
     }
 }
 
@@ -556,5 +667,8 @@ fn exporting_writes_the_decided_elements_merged_and_without_the_rejected() {
     let img = image::open(dir.path().join(&el.elements[0].image)).unwrap();
     assert_eq!((img.width(), img.height()), (330, 900));
     assert_eq!(el.elements[1].keyframe, 230, "element 2 was rejected");
-    assert!(dir.path().join("proposal/element_002.png").is_file(), "proposals are kept");
+    assert!(
+        dir.path().join("proposal/element_002.png").is_file(),
+        "proposals are kept"
+    );
 }

@@ -171,7 +171,9 @@ fn normal(r: &mut Review, a: Action) -> Vec<Effect> {
             };
             let mut fx = decide(r, d);
             if !fx.is_empty() && a != Action::Restore && r.selected + 1 < r.derived.elements.len() {
+                let done = std::mem::take(&mut r.status);
                 fx.extend(select(r, r.selected + 1));
+                r.status = format!("{done}; now {}", r.status);
             }
             fx
         }

@@ -190,8 +190,17 @@ impl Review {
                 raw.push((ks.join(" "), action.label()));
             }
         }
-        let key_w = raw.iter().map(|(k, _)| k.chars().count()).max().unwrap_or(0).min(18);
-        let label_w = raw.iter().map(|(_, l)| l.chars().count()).max().unwrap_or(0);
+        let key_w = raw
+            .iter()
+            .map(|(k, _)| k.chars().count())
+            .max()
+            .unwrap_or(0)
+            .min(18);
+        let label_w = raw
+            .iter()
+            .map(|(_, l)| l.chars().count())
+            .max()
+            .unwrap_or(0);
         let entries: Vec<Line> = raw
             .iter()
             .map(|(k, l)| {

@@ -1,0 +1,333 @@
+//! The real binary in tmux, as a curator uses it: keys sent with `send-keys`, the screen read
+//! with `capture-pane`, decisions read back from session.json; and what a kill -9, SIGTERM or
+//! SIGHUP in the middle of a review leaves behind.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+use sumie::scene::{Decision, SessionFile};
+
+/// A session folder made by the real pipeline from the bundled orchid fixture, once per run.
+fn fixture_session() -> PathBuf {
+    static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
+    let root = DIR.get_or_init(|| {
+        let d = tempfile::tempdir().unwrap();
+        let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/orchid");
+        let out = Command::new(env!("CARGO_BIN_EXE_sumie"))
+            .arg(fixtures.join("capture.mp4"))
+            .arg(fixtures.join("scan.jpg"))
+            .args(["--auto", "--out"])
+            .arg(d.path().join("orchid.sumie"))
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        d
+    });
+    root.path().join("orchid.sumie")
+}
+
+/// A copy of the fixture session for one test.
+fn copy_session(to: &Path) -> PathBuf {
+    let from = fixture_session();
+    let dir = to.join("orchid.sumie");
+    let status = Command::new("cp")
+        .arg("-r")
+        .arg(&from)
+        .arg(&dir)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    dir
+}
+
+/// One tmux server per test (its own socket), killed on drop.
+struct Tmux {
+    socket: String,
+}
+
+impl Tmux {
+    fn start(name: &str, dir: &Path, width: u16, height: u16) -> Self {
+        let t = Self {
+            socket: format!("sumie-test-{name}-{}", std::process::id()),
+        };
+        let xdg = dir.parent().unwrap().join("config");
+        let ok = t
+            .cmd()
+            .args([
+                "new-session",
+                "-d",
+                "-s",
+                "main",
+                "-x",
+                &width.to_string(),
+                "-y",
+                &height.to_string(),
+            ])
+            .arg("-e")
+            .arg(format!("XDG_CONFIG_HOME={}", xdg.display()))
+            .args(["-e", "COLORTERM=truecolor", "-e", "TERM=xterm-256color"])
+            .arg(env!("CARGO_BIN_EXE_sumie"))
+            .arg(dir)
+            .status()
+            .unwrap();
+        assert!(ok.success(), "tmux could not start");
+        let _ = t
+            .cmd()
+            .args(["set-option", "-t", "main", "remain-on-exit", "on"])
+            .status();
+        t
+    }
+
+    fn cmd(&self) -> Command {
+        let mut c = Command::new("tmux");
+        c.args(["-L", &self.socket]);
+        c
+    }
+
+    fn keys(&self, keys: &[&str]) {
+        let ok = self
+            .cmd()
+            .args(["send-keys", "-t", "main"])
+            .args(keys)
+            .status()
+            .unwrap();
+        assert!(ok.success());
+    }
+
+    fn screen(&self) -> String {
+        let out = self
+            .cmd()
+            .args(["capture-pane", "-p", "-t", "main"])
+            .output()
+            .unwrap();
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    }
+
+    /// Waits up to 10 s for the screen to show `text`.
+    fn wait_for(&self, text: &str) -> String {
+        let start = Instant::now();
+        loop {
+            let s = self.screen();
+            if s.contains(text) {
+                return s;
+            }
+            assert!(
+                start.elapsed() < Duration::from_secs(10),
+                "no {text:?} on screen:\n{s}"
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
+    fn pane(&self, what: &str) -> String {
+        let out = self
+            .cmd()
+            .args(["display-message", "-p", "-t", "main", what])
+            .output()
+            .unwrap();
+        String::from_utf8_lossy(&out.stdout).trim().to_owned()
+    }
+
+    fn pid(&self) -> i32 {
+        self.pane("#{pane_pid}").parse().unwrap()
+    }
+
+    /// Waits up to 5 s for sumie to exit; its exit status.
+    fn wait_exit(&self) -> String {
+        let start = Instant::now();
+        while self.pane("#{pane_dead}") != "1" {
+            assert!(
+                start.elapsed() < Duration::from_secs(5),
+                "sumie did not exit:\n{}",
+                self.screen()
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        self.pane("#{pane_dead_status}")
+    }
+}
+
+impl Drop for Tmux {
+    fn drop(&mut self) {
+        let _ = self.cmd().arg("kill-server").status();
+    }
+}
+
+fn decisions(dir: &Path) -> Vec<Decision> {
+    let s: SessionFile =
+        serde_json::from_slice(&std::fs::read(dir.join("session.json")).unwrap()).unwrap();
+    s.decisions
+}
+
+/// Waits up to 5 s for session.json to hold `n` decisions.
+fn wait_decisions(dir: &Path, n: usize) -> Vec<Decision> {
+    let start = Instant::now();
+    loop {
+        let d = decisions(dir);
+        if d.len() >= n {
+            return d;
+        }
+        assert!(
+            start.elapsed() < Duration::from_secs(5),
+            "{} decisions, wanted {n}",
+            d.len()
+        );
+        std::thread::sleep(Duration::from_millis(30));
+    }
+}
+
+#[test]
+fn a_curator_rejects_an_element_in_tmux_and_it_reaches_session_json() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = copy_session(tmp.path());
+    let t = Tmux::start("reject", &dir, 160, 48);
+    // The legend is drawn last: once it shows, the whole first screen is there.
+    let s = t.wait_for("camera bump");
+    assert!(s.contains("sumie · orchid.sumie · frame 0/909"), "{s}");
+    assert!(s.contains("elements") && s.contains("timeline"), "{s}");
+    assert!(s.contains("▀"), "the frame is drawn in half blocks:\n{s}");
+    t.keys(&["n", "n", "x"]);
+    let s = t.wait_for("rejected element 1");
+    assert!(s.contains("1 rejected"), "{s}");
+    let d = wait_decisions(&dir, 2);
+    assert_eq!(d.last(), Some(&Decision::Reject { element: 1 }));
+    t.keys(&["?"]);
+    t.wait_for("keys (any key closes");
+    // Esc and q sent together read as Alt-q, as in any terminal; a person pauses between.
+    t.keys(&["Escape"]);
+    let start = Instant::now();
+    while t.screen().contains("keys (any key closes") {
+        assert!(
+            start.elapsed() < Duration::from_secs(5),
+            "help did not close"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    t.keys(&["q"]);
+    assert_eq!(t.wait_exit(), "0");
+    let s = t.screen();
+    assert!(
+        !s.contains("timeline"),
+        "the terminal is restored after quitting:\n{s}"
+    );
+}
+
+#[test]
+fn a_kill_9_while_deciding_loses_at_most_the_decision_being_made() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = copy_session(tmp.path());
+    let t = Tmux::start("kill", &dir, 120, 40);
+    t.wait_for("sumie · orchid.sumie");
+    t.keys(&["n", "x", "x"]);
+    let before = wait_decisions(&dir, 3);
+    // The next decision and the kill race; whichever wins, nothing before it is lost.
+    t.keys(&["x"]);
+    let ok = Command::new("kill")
+        .args(["-9", &t.pid().to_string()])
+        .status()
+        .unwrap();
+    assert!(ok.success());
+    t.wait_exit();
+    let after = decisions(&dir);
+    assert!(
+        after.len() == before.len() || after.len() == before.len() + 1,
+        "{after:?}"
+    );
+    assert_eq!(after[..before.len()], before[..]);
+    let stray: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(Result::ok)
+        .filter(|e| e.file_name().to_string_lossy().contains(".tmp-"))
+        .collect();
+    assert!(
+        stray.len() <= 1,
+        "at most one interrupted temp file: {stray:?}"
+    );
+}
+
+#[test]
+fn sigterm_and_sighup_end_the_review_with_every_decision_and_the_place_saved() {
+    for (sig, name) in [("-TERM", "term"), ("-HUP", "hup")] {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = copy_session(tmp.path());
+        let t = Tmux::start(name, &dir, 120, 40);
+        t.wait_for("sumie · orchid.sumie");
+        t.keys(&["n", "a", "Right", "Right"]);
+        t.wait_for("frame 237");
+        wait_decisions(&dir, 2);
+        let ok = Command::new("kill")
+            .args([sig, &t.pid().to_string()])
+            .status()
+            .unwrap();
+        assert!(ok.success());
+        t.wait_exit();
+        let s: SessionFile =
+            serde_json::from_slice(&std::fs::read(dir.join("session.json")).unwrap()).unwrap();
+        assert_eq!(
+            s.decisions.last(),
+            Some(&Decision::Accept { element: 0 }),
+            "{sig}"
+        );
+        assert_eq!(s.place.frame, 237, "{sig}: the place is kept");
+    }
+}
+
+#[test]
+fn a_session_json_changed_by_another_program_is_not_overwritten() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = copy_session(tmp.path());
+    let t = Tmux::start("conflict", &dir, 160, 48);
+    t.wait_for("sumie · orchid.sumie");
+    let mut other: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("session.json")).unwrap()).unwrap();
+    other["decisions"] = serde_json::json!([{"decision": "reject", "element": 3}]);
+    std::fs::write(
+        dir.join("session.json"),
+        serde_json::to_vec_pretty(&other).unwrap(),
+    )
+    .unwrap();
+    t.wait_for("CHANGED ON DISK");
+    t.keys(&["n", "a"]);
+    t.wait_for("reload it first");
+    assert_eq!(
+        decisions(&dir),
+        vec![Decision::Reject { element: 3 }],
+        "not overwritten"
+    );
+    t.keys(&["L"]);
+    t.wait_for("reloaded session.json: 1 decisions");
+    t.keys(&["x"]);
+    let d = wait_decisions(&dir, 2);
+    assert_eq!(d[0], Decision::Reject { element: 3 });
+    t.keys(&["q"]);
+    t.wait_exit();
+}
+
+#[test]
+fn a_changed_keymap_file_is_picked_up_by_the_running_review() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = copy_session(tmp.path());
+    let config = tmp.path().join("config/sumie");
+    std::fs::create_dir_all(&config).unwrap();
+    std::fs::write(config.join("keymap.toml"), "[normal]\nj = \"next_frame\"\n").unwrap();
+    let t = Tmux::start("keymap", &dir, 160, 48);
+    t.wait_for("sumie · orchid.sumie");
+    t.keys(&["j"]);
+    t.wait_for("frame 1/909");
+    std::fs::write(
+        config.join("keymap.toml"),
+        "[normal]\nj = \"forward_second\"\n",
+    )
+    .unwrap();
+    t.wait_for("keymap file changed: reloaded");
+    t.keys(&["j"]);
+    t.wait_for("frame 31/909");
+    t.keys(&["q"]);
+    t.wait_exit();
+}
