@@ -248,6 +248,7 @@ pub fn run(dir: &Path, opts: &Options) -> Result<()> {
     }
     let mut terminal = ratatui::try_init()?;
     let guard = TerminalGuard;
+    let input = input_thread();
     let size = terminal.size()?;
     update(&mut review, Action::Resized(size.width, size.height));
     let result = event_loop(
@@ -256,7 +257,7 @@ pub fn run(dir: &Path, opts: &Options) -> Result<()> {
         &mut assets,
         opts,
         &stop,
-        &events,
+        (&input, &events),
         &keymaps,
     );
     if stop.load(Ordering::Relaxed) || result.is_err() {
@@ -276,7 +277,10 @@ fn event_loop(
     assets: &mut Assets,
     opts: &Options,
     stop: &AtomicBool,
-    events: &Receiver<notify::Result<notify::Event>>,
+    (input, events): (
+        &Receiver<std::io::Result<Event>>,
+        &Receiver<notify::Result<notify::Event>>,
+    ),
     keymaps: &[PathBuf],
 ) -> Result<()> {
     loop {
@@ -286,31 +290,50 @@ fn event_loop(
             return Ok(());
         }
         let mut effects = Vec::new();
-        if event::poll(Duration::from_millis(100))? {
-            loop {
-                match event::read()? {
-                    Event::Key(k) if k.kind != KeyEventKind::Release => {
-                        if let Some(key) = key(k.code, k.modifiers) {
-                            effects.extend(crate::review::press_key(review, key));
-                        }
+        let first = match input.recv_timeout(Duration::from_millis(100)) {
+            Ok(ev) => Some(ev),
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => None,
+            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
+                bail!("the terminal's input is gone")
+            }
+        };
+        // Take every event already waiting before drawing again, so held keys never lag.
+        for ev in first.into_iter().chain(input.try_iter()) {
+            match ev? {
+                Event::Key(k) if k.kind != KeyEventKind::Release => {
+                    if let Some(key) = key(k.code, k.modifiers) {
+                        effects.extend(crate::review::press_key(review, key));
                     }
-                    Event::Resize(w, h) => {
-                        effects.extend(update(review, Action::Resized(w, h)));
-                    }
-                    _ => {}
                 }
-                if !event::poll(Duration::ZERO)? {
-                    break;
+                Event::Resize(w, h) => {
+                    effects.extend(update(review, Action::Resized(w, h)));
                 }
+                _ => {}
             }
         }
         for ev in events.try_iter().flatten() {
             watched(review, assets, &ev, keymaps, opts);
         }
-        if carry_out(terminal, review, assets, effects)? {
+        if carry_out(terminal, review, assets, input, effects)? {
             return Ok(());
         }
     }
+}
+
+/// Terminal events on a thread of their own: crossterm's reader can spin on a terminal that
+/// has gone (an SSH drop), and the main loop must still see SIGHUP and leave.
+fn input_thread() -> Receiver<std::io::Result<Event>> {
+    let (tx, rx) = channel();
+    std::thread::spawn(move || {
+        loop {
+            let ev = event::read();
+            let failed = ev.is_err();
+            if tx.send(ev).is_err() || failed {
+                return;
+            }
+        }
+    });
+    rx
 }
 
 /// Reacts to a change on disk: someone else's session.json, or a keymap file.
@@ -349,6 +372,7 @@ fn carry_out(
     terminal: &mut ratatui::DefaultTerminal,
     review: &mut Review,
     assets: &mut Assets,
+    input: &Receiver<std::io::Result<Event>>,
     effects: Vec<Effect>,
 ) -> Result<bool> {
     let mut frame = None;
@@ -367,7 +391,7 @@ fn carry_out(
                 export(terminal, review, assets);
             }
             Effect::Reload => reload(review, assets),
-            Effect::Zoom => zoom(terminal, review)?,
+            Effect::Zoom => zoom(terminal, review, input)?,
             Effect::Quit => quit = true,
         }
     }
@@ -420,7 +444,11 @@ fn reload(review: &mut Review, assets: &mut Assets) {
 
 /// Shows the large picture at the terminal's full fidelity (kitty, iTerm2, sixel, or blocks)
 /// outside the TUI until a key is pressed.
-fn zoom(terminal: &mut ratatui::DefaultTerminal, review: &mut Review) -> Result<()> {
+fn zoom(
+    terminal: &mut ratatui::DefaultTerminal,
+    review: &mut Review,
+    input: &Receiver<std::io::Result<Event>>,
+) -> Result<()> {
     let img = match review.view {
         BigView::Scan => review.pictures.scan.clone(),
         BigView::Element => review
@@ -445,10 +473,11 @@ fn zoom(terminal: &mut ratatui::DefaultTerminal, review: &mut Review) -> Result<
     println!("\n{} — press any key to go back", review.view.label());
     crossterm::terminal::enable_raw_mode()?;
     loop {
-        if let Event::Key(k) = event::read()?
-            && k.kind == KeyEventKind::Press
-        {
-            break;
+        match input.recv() {
+            Ok(Ok(Event::Key(k))) if k.kind == KeyEventKind::Press => break,
+            Ok(Ok(_)) => {}
+            Ok(Err(e)) => return Err(e.into()),
+            Err(_) => bail!("the terminal's input is gone"),
         }
     }
     *terminal = ratatui::try_init()?;
