@@ -2,6 +2,7 @@
 //! turns command-line requests into calls on the pure parts.
 
 pub mod decided;
+mod frames;
 mod progress;
 pub mod review_bench;
 pub mod session;

@@ -14,8 +14,8 @@ use crossterm::event::{self, Event, KeyCode, KeyEventKind, KeyModifiers};
 use image::RgbaImage;
 use notify::Watcher;
 
+use super::frames::Frames;
 use super::session::{self, SESSION_JSON};
-use crate::pipeline::video::FrameReader;
 use crate::review::keymap::{Code, Key, Keymap};
 use crate::review::{Action, BigView, Colours, Display, Effect, Review, update};
 
@@ -96,7 +96,7 @@ pub fn colours() -> Colours {
 /// Everything a review needs besides its state: the session folder and the video.
 pub struct Assets {
     pub dir: PathBuf,
-    pub frames: Option<FrameReader>,
+    pub frames: Option<Frames>,
     /// Why there are no frames, when there are none.
     pub frames_error: Option<String>,
     /// The session.json bytes last written or read by us, to tell our writes from others'.
@@ -127,7 +127,7 @@ pub fn load(dir: &Path, opts: &Options, colours: Colours) -> Result<(Review, Ass
     };
     let mut review = Review::new(session, &name, keymap, display);
     load_elements(dir, &mut review);
-    let (frames, frames_error) = match FrameReader::open(Path::new(&review.session.inputs.video)) {
+    let (frames, frames_error) = match Frames::open(Path::new(&review.session.inputs.video)) {
         Ok(f) => (Some(f), None),
         Err(e) => (None, Some(e.to_string())),
     };
@@ -246,9 +246,17 @@ pub fn run(dir: &Path, opts: &Options) -> Result<()> {
             let _ = watcher.watch(parent, notify::RecursiveMode::NonRecursive);
         }
     }
+    let graphics = if opts.no_images {
+        String::new()
+    } else {
+        graphics()
+    };
     let mut terminal = ratatui::try_init()?;
     let guard = TerminalGuard;
     let input = input_thread();
+    if !graphics.is_empty() {
+        review.status = format!("{}; z zooms with {graphics}", review.status);
+    }
     let size = terminal.size()?;
     update(&mut review, Action::Resized(size.width, size.height));
     let result = event_loop(
@@ -318,6 +326,22 @@ fn event_loop(
             return Ok(());
         }
     }
+}
+
+/// Asks the terminal which picture protocols it speaks, before the input thread would eat the
+/// answers; viuer remembers them for `zoom`.
+fn graphics() -> String {
+    let mut has = Vec::new();
+    if viuer::get_kitty_support() != viuer::KittySupport::None {
+        has.push("kitty graphics");
+    }
+    if viuer::is_iterm_supported() {
+        has.push("iTerm2 images");
+    }
+    if viuer::is_sixel_supported() {
+        has.push("sixel");
+    }
+    has.join(", ")
 }
 
 /// Terminal events on a thread of their own: crossterm's reader can spin on a terminal that
