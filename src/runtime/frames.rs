@@ -45,13 +45,12 @@ impl Frames {
     /// Frame `index`, from the cache or decoded now.
     pub fn frame(&mut self, index: u64) -> Result<Arc<RgbaImage>, PipelineError> {
         let cached = lock(&self.cache).get(&index).cloned();
-        let img = match cached {
-            Some(img) => img,
-            None => {
-                let img = self.reader.frame(index)?;
-                keep(&self.cache, index, img.clone());
-                img
-            }
+        let img = if let Some(img) = cached {
+            img
+        } else {
+            let img = self.reader.frame(index)?;
+            keep(&self.cache, index, img.clone());
+            img
         };
         let _ = self.hint.send(index);
         Ok(img)
@@ -82,8 +81,8 @@ fn keep(c: &Cache, index: u64, img: Arc<RgbaImage>) {
 
 /// Keeps the `BEHIND` frames before the latest cursor cached, giving way to a newer cursor.
 fn prefetch(mut reader: FrameReader, cache: &Cache, hints: &Receiver<u64>) {
-    while let Ok(mut at) = hints.recv() {
-        at = hints.try_iter().last().unwrap_or(at);
+    while let Ok(at) = hints.recv() {
+        let at = hints.try_iter().last().unwrap_or(at);
         let from = at.saturating_sub(BEHIND);
         let missing = (from..at).find(|i| !lock(cache).contains_key(i));
         let Some(first) = missing else { continue };
@@ -94,11 +93,8 @@ fn prefetch(mut reader: FrameReader, cache: &Cache, hints: &Receiver<u64>) {
             let Ok(img) = reader.frame(i) else { break };
             keep(cache, i, img);
             // A cursor that moved on makes the rest of this window moot.
-            if let Some(newer) = hints.try_iter().last() {
-                if newer.abs_diff(at) > BEHIND / 2 {
-                    break;
-                }
-                at = newer;
+            if hints.try_iter().last().is_some_and(|newer| newer.abs_diff(at) > BEHIND / 2) {
+                break;
             }
         }
     }
