@@ -183,6 +183,10 @@ pub struct ProposedElement {
     /// Ink pixels (alpha above zero) in the crop.
     #[serde(default)]
     pub area: u64,
+    /// A stroke of element `part_of` (which the pipeline merged), kept so a curator can split
+    /// it; not an element of its own unless split.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub part_of: Option<u32>,
 }
 
 /// Everything the pipeline proposed.

@@ -117,6 +117,34 @@ fn the_bundled_fixture_makes_a_session_folder_in_the_contract() {
     assert_eq!(reg.segments.first().unwrap().first_frame, 0);
     let s = sumie::score::score(&out, &fixture("orchid"));
     assert!(s.recall >= 0.9 && s.precision >= 0.9, "{s:?}");
+    // A merged element keeps its strokes apart in proposal/, so the review can split it; the
+    // strokes cover the element.
+    let session = sumie::runtime::session::read(&out).unwrap();
+    let els = &session.proposal.elements;
+    let merged: Vec<_> = els
+        .iter()
+        .filter(|e| e.strokes > 1 && e.part_of.is_none())
+        .collect();
+    assert!(!merged.is_empty(), "the orchid has a two-stroke leaf");
+    for m in merged {
+        let parts: Vec<_> = els.iter().filter(|e| e.part_of == Some(m.id)).collect();
+        assert_eq!(parts.len(), m.strokes as usize, "element {}", m.id);
+        let sum: u64 = parts.iter().map(|p| p.area).sum();
+        let off = sum.abs_diff(m.area) as f64 / m.area as f64;
+        assert!(
+            off < 0.02,
+            "strokes cover {sum} px of element {}'s {} px",
+            m.id,
+            m.area
+        );
+        for p in parts {
+            let img = image::open(out.join(&p.image)).unwrap();
+            assert_eq!(
+                (img.width(), img.height()),
+                (p.bbox_px.width, p.bbox_px.height)
+            );
+        }
+    }
     // Running again over the same folder keeps the first session as .previous.
     let again = auto(
         &fixture("orchid/capture.mp4"),

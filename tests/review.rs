@@ -44,6 +44,7 @@ fn element(
         },
         image: format!("proposal/element_{id:03}.png"),
         area: u64::from(bbox.2 * bbox.3 / 3),
+        part_of: None,
     }
 }
 
@@ -104,6 +105,17 @@ pub fn session() -> SessionFile {
                 element(1, 90, 60, 1, (200, 400, 300, 250)),
                 element(2, 150, 110, 2, (550, 350, 250, 300)),
                 element(3, 230, 180, 1, (400, 200, 150, 150)),
+                // The strokes of element 2, as the pipeline keeps them.
+                ProposedElement {
+                    part_of: Some(2),
+                    order: 2,
+                    ..element(4, 128, 110, 1, (550, 350, 150, 300))
+                },
+                ProposedElement {
+                    part_of: Some(2),
+                    order: 2,
+                    ..element(5, 150, 131, 1, (650, 350, 150, 200))
+                },
             ],
             anchor: Point {
                 x: 490.0,
@@ -276,12 +288,30 @@ fn merging_with_the_previous_element_keeps_the_earlier_one_first() {
 }
 
 #[test]
-fn splitting_a_pipeline_merge_explains_that_its_strokes_were_not_kept() {
+fn splitting_a_pipeline_merge_gives_back_its_strokes() {
     let mut r = review();
-    keys(&mut r, "nnns");
-    assert_eq!(r.selected, 2);
-    assert!(r.session.decisions.is_empty());
-    assert!(r.status.contains("--no-merge"), "{}", r.status);
+    keys(&mut r, "nnn");
+    assert_eq!((r.selected, r.derived.elements[2].strokes), (2, 2));
+    keys(&mut r, "s");
+    assert_eq!(r.session.decisions, vec![Decision::Split { element: 2 }]);
+    let ids: Vec<Vec<u32>> = r
+        .derived
+        .elements
+        .iter()
+        .map(|e| e.members.clone())
+        .collect();
+    assert_eq!(ids, [vec![0], vec![1], vec![4], vec![5], vec![3]]);
+    assert_eq!(
+        (
+            r.derived.elements[2].keyframe,
+            r.derived.elements[3].keyframe
+        ),
+        (128, 150)
+    );
+    keys(&mut r, "u");
+    assert_eq!(r.derived.elements.len(), 4);
+    keys(&mut r, "<home>ns");
+    assert_eq!(r.status, "this element is not merged");
 }
 
 #[test]

@@ -271,6 +271,14 @@ impl Arrival {
         }
         fill_crossings(&mut out.elements);
         self.add_darkened(&mut out.elements, &windows);
+        for e in &mut out.elements {
+            let last = e.parts.len().saturating_sub(1);
+            if let Some(p) = e.parts.get_mut(last) {
+                // The last stroke completes the element: its keyframe is the element's.
+                p.keyframe = e.keyframe;
+            }
+            e.settle_parts();
+        }
         out
     }
 }
@@ -657,12 +665,25 @@ impl Group {
         }
         let first = self.strokes.first().map_or(0, |s| s.first);
         let done = self.strokes.last().map_or(0, |s| s.last);
+        let parts = if self.strokes.len() > 1 {
+            self.strokes
+                .iter()
+                .map(|s| super::grid::GridPart {
+                    mask: s.mask.clone(),
+                    first_frame: s.first,
+                    keyframe: s.last,
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
         (
             GridElement {
                 mask,
                 keyframe: done,
                 strokes: self.strokes.len() as u32,
                 first_frame: first,
+                parts,
             },
             done,
         )

@@ -90,6 +90,41 @@ pub struct GridElement {
     pub strokes: u32,
     /// When its first ink appeared (orders elements).
     pub first_frame: u64,
+    /// For an element merged from strokes: each stroke alone, so a curator can split it.
+    pub parts: Vec<GridPart>,
+}
+
+/// One stroke of a merged element.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GridPart {
+    pub mask: GridMask,
+    pub first_frame: u64,
+    /// The frame where the stroke is complete.
+    pub keyframe: u64,
+}
+
+impl GridElement {
+    /// Gives every cell of the element to one part: its own stroke's, or for cells the
+    /// element gained later (crossings, darkened older ink), the last stroke's.
+    pub fn settle_parts(&mut self) {
+        let n = self.parts.len();
+        if n < 2 {
+            self.parts.clear();
+            return;
+        }
+        for i in 0..self.mask.data.len() {
+            let on = self.mask.data[i] != 0;
+            let owner = (0..n).find(|&k| self.parts[k].mask.data[i] != 0);
+            for (k, p) in self.parts.iter_mut().enumerate() {
+                let mine = on && owner.map_or(k == n - 1, |o| o == k);
+                p.mask.data[i] = u8::from(mine) * 255;
+            }
+        }
+        self.parts.retain(|p| p.mask.data.iter().any(|v| *v != 0));
+        if self.parts.len() < 2 {
+            self.parts.clear();
+        }
+    }
 }
 
 #[cfg(test)]

@@ -701,6 +701,7 @@ fn extract_elements(
             let first_frame = first_ink(&fresh, first_on, p.first_ink_quantile)
                 .map_or(k.frame, |f| f.min(k.frame));
             found.push(GridElement {
+                parts: Vec::new(),
                 mask: fill_gaps(&fresh, &older, p)?,
                 keyframe: k.frame,
                 strokes: 1,

@@ -18,6 +18,8 @@ pub struct ScanElement {
     pub keyframe: u64,
     pub strokes: u32,
     pub first_frame: u64,
+    /// A merged element's strokes, each cut out alone (empty otherwise).
+    pub parts: Vec<ScanElement>,
 }
 
 /// How the grid mask becomes a scan mask.
@@ -37,20 +39,60 @@ pub fn project(
     how: Inflate,
 ) -> opencv::Result<Vec<ScanElement>> {
     let mut out = Vec::with_capacity(elements.len());
-    let bgr = scan.bgr.data_bytes()?;
     for e in elements {
+        let Some((bbox, rgba)) = cut(&e.mask, grid, scan, how)? else {
+            continue;
+        };
+        let mut parts = Vec::new();
+        for p in &e.parts {
+            if let Some((bbox, rgba)) = cut(&p.mask, grid, scan, how)? {
+                parts.push(ScanElement {
+                    bbox,
+                    rgba,
+                    keyframe: p.keyframe,
+                    strokes: 1,
+                    first_frame: p.first_frame,
+                    parts: Vec::new(),
+                });
+            }
+        }
+        if parts.len() < 2 {
+            parts.clear();
+        }
+        out.push(ScanElement {
+            bbox,
+            rgba,
+            keyframe: e.keyframe,
+            strokes: e.strokes,
+            first_frame: e.first_frame,
+            parts,
+        });
+    }
+    Ok(out)
+}
+
+/// One grid mask inflated to the scan and cut out: its box and RGBA.
+fn cut(
+    mask: &super::grid::GridMask,
+    grid: Grid,
+    scan: &Scan,
+    how: Inflate,
+) -> opencv::Result<Option<(BoxPx, Vec<u8>)>> {
+    let bgr = scan.bgr.data_bytes()?;
+    {
+        let e = mask;
         // The element's grid box, grown by a cell, in scan pixels.
         let Some((x0, y0, x1, y1)) = bounds(grid.width, grid.height, |x, y| {
-            e.mask.data[y * grid.width + x] != 0
+            e.data[y * grid.width + x] != 0
         }) else {
-            continue;
+            return Ok(None);
         };
         let (gx0, gy0) = (x0.saturating_sub(1), y0.saturating_sub(1));
         let (gx1, gy1) = ((x1 + 1).min(grid.width - 1), (y1 + 1).min(grid.height - 1));
         let (gw, gh) = (gx1 - gx0 + 1, gy1 - gy0 + 1);
         let sub: Vec<u8> = (gy0..=gy1)
             .flat_map(|y| (gx0..=gx1).map(move |x| (x, y)))
-            .map(|(x, y)| e.mask.data[y * grid.width + x])
+            .map(|(x, y)| e.data[y * grid.width + x])
             .collect();
         let small = Mat::new_rows_cols_with_data(gh as i32, gw as i32, &sub)?;
         let s = grid.scale;
@@ -79,7 +121,7 @@ pub fn project(
             }
         };
         let Some((bx0, by0, bx1, by1)) = bounds(sw, sh, on) else {
-            continue;
+            return Ok(None);
         };
         let (bw, bh) = (bx1 - bx0 + 1, by1 - by0 + 1);
         let mut rgba = vec![0u8; bw * bh * 4];
@@ -94,20 +136,14 @@ pub fn project(
                 rgba[o + 3] = if on(bx0 + x, by0 + y) { 255 } else { 0 };
             }
         }
-        out.push(ScanElement {
-            bbox: BoxPx {
-                x: (sx0 + bx0) as u32,
-                y: (sy0 + by0) as u32,
-                width: bw as u32,
-                height: bh as u32,
-            },
-            rgba,
-            keyframe: e.keyframe,
-            strokes: e.strokes,
-            first_frame: e.first_frame,
-        });
+        let bbox = BoxPx {
+            x: (sx0 + bx0) as u32,
+            y: (sy0 + by0) as u32,
+            width: bw as u32,
+            height: bh as u32,
+        };
+        Ok(Some((bbox, rgba)))
     }
-    Ok(out)
 }
 
 /// The inclusive box `(x0, y0, x1, y1)` of the cells of a `w`×`h` grid where `on` holds.

@@ -107,6 +107,7 @@ pub fn derive(session: &SessionFile, decisions: &[Decision]) -> Derived {
     let mut elements: Vec<Element> = p
         .elements
         .iter()
+        .filter(|e| e.part_of.is_none())
         .map(|e| Element {
             members: vec![e.id],
             order: e.order,
@@ -198,12 +199,18 @@ fn apply(d: &mut Derived, session: &SessionFile, decision: &Decision, promoted: 
         }
         Decision::Split { element } => {
             let Some(i) = d.holding(*element) else { return };
-            if d.elements[i].members.len() < 2 {
+            let state = d.elements[i].state;
+            let members = &d.elements[i].members;
+            // A curator's merge splits into its members; a pipeline merge into its strokes.
+            let ids: Vec<u32> = if members.len() > 1 {
+                members.clone()
+            } else {
+                strokes_of(session, members[0])
+            };
+            if ids.len() < 2 {
                 return;
             }
-            let state = d.elements[i].state;
-            let parts: Vec<Element> = d.elements[i]
-                .members
+            let parts: Vec<Element> = ids
                 .iter()
                 .filter_map(|id| session.proposal.elements.iter().find(|e| e.id == *id))
                 .map(|e| Element {
@@ -240,6 +247,19 @@ fn apply(d: &mut Derived, session: &SessionFile, decision: &Decision, promoted: 
             }
         }
     }
+}
+
+/// The strokes the pipeline kept of a merged element, in painting order.
+#[must_use]
+pub fn strokes_of(session: &SessionFile, id: u32) -> Vec<u32> {
+    let mut parts: Vec<_> = session
+        .proposal
+        .elements
+        .iter()
+        .filter(|e| e.part_of == Some(id))
+        .collect();
+    parts.sort_by_key(|e| e.first_frame);
+    parts.iter().map(|e| e.id).collect()
 }
 
 /// The smallest box holding both.

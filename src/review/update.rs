@@ -203,13 +203,13 @@ fn normal(r: &mut Review, a: Action) -> Vec<Effect> {
             let Some(e) = r.element() else {
                 return Vec::new();
             };
-            if e.members.len() > 1 {
+            if e.members.len() > 1 || derive::strokes_of(&r.session, e.id()).len() > 1 {
                 let d = Decision::Split { element: e.id() };
                 decide(r, d)
             } else {
                 r.status = if e.strokes > 1 {
                     format!(
-                        "element {} was proposed as one of {} strokes; the pipeline kept no strokes apart (run with --no-merge to get them separately)",
+                        "element {} merges {} strokes but the session keeps none apart (made by an older sumie, or the paper method); run again to split it",
                         e.id(),
                         e.strokes
                     )

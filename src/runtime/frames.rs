@@ -93,7 +93,11 @@ fn prefetch(mut reader: FrameReader, cache: &Cache, hints: &Receiver<u64>) {
             let Ok(img) = reader.frame(i) else { break };
             keep(cache, i, img);
             // A cursor that moved on makes the rest of this window moot.
-            if hints.try_iter().last().is_some_and(|newer| newer.abs_diff(at) > BEHIND / 2) {
+            if hints
+                .try_iter()
+                .last()
+                .is_some_and(|newer| newer.abs_diff(at) > BEHIND / 2)
+            {
                 break;
             }
         }

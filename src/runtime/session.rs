@@ -120,6 +120,11 @@ pub fn write(out: &Path, src: &Sources, p: &Proposal, decisions: Vec<Decision>) 
     Ok(())
 }
 
+/// Pixels with any alpha in an RGBA buffer.
+fn area(rgba: &[u8]) -> u64 {
+    rgba.chunks_exact(4).filter(|p| p[3] > 0).count() as u64
+}
+
 fn absolute(p: &Path) -> String {
     fs::canonicalize(p)
         .unwrap_or_else(|_| p.to_owned())
@@ -148,7 +153,8 @@ fn fill(dir: &Path, src: &Sources, p: &Proposal, decisions: Vec<Decision>) -> Re
             strokes: e.strokes,
             bbox_px: e.bbox,
             image: kept,
-            area: e.rgba.chunks_exact(4).filter(|p| p[3] > 0).count() as u64,
+            area: area(&e.rgba),
+            part_of: None,
         });
         entries.push(ElementEntry {
             id: k as u32,
@@ -159,6 +165,31 @@ fn fill(dir: &Path, src: &Sources, p: &Proposal, decisions: Vec<Decision>) -> Re
             bbox_px: e.bbox,
             bbox: e.bbox.normalised(p.scan_width, p.scan_height),
         });
+    }
+    // Strokes of merged elements, numbered after the elements.
+    let mut next_id = p.elements.len() as u32;
+    for (k, e) in p.elements.iter().enumerate() {
+        for (j, part) in e.parts.iter().enumerate() {
+            let image = format!("{PROPOSAL_DIR}/element_{k:03}_stroke_{j}.png");
+            let img =
+                image::RgbaImage::from_raw(part.bbox.width, part.bbox.height, part.rgba.clone())
+                    .context("a stroke crop has the wrong size")?;
+            let path = dir.join(&image);
+            img.save(&path)
+                .with_context(|| format!("writing {}", path.display()))?;
+            proposed.push(ProposedElement {
+                id: next_id,
+                order: k as u32,
+                keyframe: part.keyframe,
+                first_frame: part.first_frame,
+                strokes: 1,
+                bbox_px: part.bbox,
+                image,
+                area: area(&part.rgba),
+                part_of: Some(k as u32),
+            });
+            next_id += 1;
+        }
     }
     let anchor_norm = crate::scene::Point {
         x: p.anchor.x / f64::from(p.scan_width),
