@@ -1,6 +1,7 @@
 //! The imperative shell: the only layer that touches the terminal, files and the pipeline, and
 //! turns command-line requests into calls on the pure parts.
 
+pub mod auto;
 mod progress;
 pub mod session;
 mod sheet;
@@ -121,58 +122,34 @@ fn main_job(cli: &Cli) -> Result<ExitCode> {
     let out = cli.out.clone().unwrap_or_else(|| default_out(video));
     // Refuse a bad --out before spending minutes on the video.
     session::check_out(&out)?;
-    let started = std::time::Instant::now();
     let params = crate::pipeline::Params {
         method: cli.method,
         ..crate::pipeline::Params::with_merge(!cli.no_merge)
     };
     let mut reporter = Reporter::new("pipeline");
-    let proposal = crate::pipeline::run(video, scan, &params, &mut |step, done, total| {
-        reporter.update(step, done, total);
-    })?;
+    let mut progress = |step, done, total| reporter.update(step, done, total);
+    if cli.auto {
+        let summary = auto::process(video, scan, &out, &params, &mut progress)?;
+        reporter.finish();
+        eprintln!("sumie: {summary}");
+        return Ok(ExitCode::SUCCESS);
+    }
+    let started = std::time::Instant::now();
+    let proposal = crate::pipeline::run(video, scan, &params, &mut progress)?;
     reporter.finish();
-    let decisions = if cli.auto {
-        vec![crate::scene::Decision::AcceptAll]
-    } else {
-        Vec::new()
-    };
     let sources = session::Sources {
         video,
         scan,
         method: cli.method,
         merge: !cli.no_merge,
     };
-    session::write(&out, &sources, &proposal, decisions)
+    session::write(&out, &sources, &proposal, Vec::new())
         .with_context(|| format!("writing the session {}", out.display()))?;
-    let merged = proposal.elements.iter().filter(|e| e.strokes > 1).count();
-    let kept = proposal
-        .candidates
-        .iter()
-        .filter(|c| c.dropped_by.is_none())
-        .count();
+    let summary = auto::Summary::of(&proposal, &out, started.elapsed().as_secs_f64());
+    eprintln!("sumie: {summary}");
     eprintln!(
-        "sumie: {} elements ({merged} merged from two or more strokes) from {} frames, {kept} keyframes of {} candidates; \
-         registration over {} segment{} with a residual of {:.2} video px, {:.0}% of the scan's ink confirmed by the video; \
-         {:.1} s; wrote {}",
-        proposal.elements.len(),
-        proposal.video.frames,
-        proposal.candidates.len(),
-        proposal.segments.len(),
-        if proposal.segments.len() == 1 {
-            ""
-        } else {
-            "s"
-        },
-        proposal.residual_px,
-        proposal.agreement * 100.0,
-        started.elapsed().as_secs_f64(),
-        out.display()
+        "sumie: the review TUI is not built yet (issue 4); the session holds the proposals, undecided. Use --auto to accept them."
     );
-    if !cli.auto {
-        eprintln!(
-            "sumie: the review TUI is not built yet (issue 4); the session holds the proposals, undecided. Use --auto to accept them."
-        );
-    }
     Ok(ExitCode::SUCCESS)
 }
 

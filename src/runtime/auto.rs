@@ -1,0 +1,119 @@
+//! The `--auto` job as one reusable function: run the pipeline on a capture, accept its
+//! proposals, write the session folder (and export). `sumie --auto` and `sumie watch` both call
+//! [`process`], so a capture machine produces exactly what a batch user gets.
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+
+use crate::pipeline::{Method, Params, Progress, Proposal};
+use crate::runtime::session;
+
+/// What one run made, for the log line and the watcher's ledger.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Summary {
+    /// The session folder written.
+    pub out: PathBuf,
+    pub elements: usize,
+    /// Elements merged from two or more strokes.
+    pub merged: usize,
+    pub frames: u64,
+    pub candidates: usize,
+    /// Keyframe candidates kept.
+    pub keyframes: usize,
+    pub segments: usize,
+    pub residual_px: f64,
+    /// Share of the scan's ink the video confirms, 0–1.
+    pub agreement: f64,
+    /// Wall time of the whole job.
+    pub secs: f64,
+}
+
+impl Summary {
+    /// The figures of `proposal`, written to `out` in `secs`.
+    #[must_use]
+    pub fn of(proposal: &Proposal, out: &Path, secs: f64) -> Self {
+        Self {
+            out: out.to_owned(),
+            elements: proposal.elements.len(),
+            merged: proposal.elements.iter().filter(|e| e.strokes > 1).count(),
+            frames: proposal.video.frames,
+            candidates: proposal.candidates.len(),
+            keyframes: proposal
+                .candidates
+                .iter()
+                .filter(|c| c.dropped_by.is_none())
+                .count(),
+            segments: proposal.segments.len(),
+            residual_px: proposal.residual_px,
+            agreement: proposal.agreement,
+            secs,
+        }
+    }
+}
+
+impl fmt::Display for Summary {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{} elements ({} merged from two or more strokes) from {} frames, {} keyframes of {} candidates; \
+             registration over {} segment{} with a residual of {:.2} video px, {:.0}% of the scan's ink confirmed by the video; \
+             {:.1} s; wrote {}",
+            self.elements,
+            self.merged,
+            self.frames,
+            self.keyframes,
+            self.candidates,
+            self.segments,
+            if self.segments == 1 { "" } else { "s" },
+            self.residual_px,
+            self.agreement * 100.0,
+            self.secs,
+            self.out.display()
+        )
+    }
+}
+
+/// Whether `params` merge two-stroke elements, for `session.json`.
+fn merges(params: &Params) -> bool {
+    match params.method {
+        Method::Arrival => params.arrival.merge,
+        Method::Paper => params.paper.merge,
+    }
+}
+
+/// Runs the pipeline on `video` and `scan`, accepts every proposal and writes the session
+/// folder `out` atomically (an earlier session there is kept as `out.previous`). Nothing is
+/// written when it fails, and an `out` that holds something other than a session is refused
+/// before the video is read.
+pub fn process(
+    video: &Path,
+    scan: &Path,
+    out: &Path,
+    params: &Params,
+    progress: Progress,
+) -> Result<Summary> {
+    session::check_out(out)?;
+    let started = std::time::Instant::now();
+    let proposal = crate::pipeline::run(video, scan, params, progress)?;
+    let sources = session::Sources {
+        video,
+        scan,
+        method: params.method,
+        merge: merges(params),
+    };
+    session::write(
+        out,
+        &sources,
+        &proposal,
+        vec![crate::scene::Decision::AcceptAll],
+    )
+    .with_context(|| format!("writing the session {}", out.display()))?;
+    // EXPORT: issue 5 goes here, once `crate::export` is on this branch:
+    //     crate::export::export(out, &crate::export::ExportOptions::default(), progress)
+    //         .with_context(|| format!("exporting {}", out.display()))?;
+    // An export failure then fails the job (the watcher reports it like any other), and the
+    // session folder written above stays for the TUI.
+    Ok(Summary::of(&proposal, out, started.elapsed().as_secs_f64()))
+}
