@@ -4,6 +4,7 @@
 //! - [`synth`]: synthetic captures with exact ground truth ([`synth::truth`]).
 //! - [`pipeline`]: the automated pipeline from video + scan to elements.
 //! - [`score`]: compares a session folder against a synthetic capture's truth.
+//! - [`watch`]: capture-machine mode's pure core (which files make a capture, the ledger).
 //! - [`cli`] parses the command line; [`runtime`] is the imperative shell that carries it out.
 
 pub mod cli;
@@ -12,3 +13,4 @@ pub mod runtime;
 pub mod scene;
 pub mod score;
 pub mod synth;
+pub mod watch;
