@@ -16,7 +16,11 @@ Examples:
   # Make a synthetic capture with ground truth, then score a session against it
   sumie synth --preset orchid --seed 1 /tmp/orchid
   sumie --auto /tmp/orchid/capture.mp4 /tmp/orchid/scan.png --out /tmp/orchid.sumie
-  sumie score /tmp/orchid.sumie /tmp/orchid";
+  sumie score /tmp/orchid.sumie /tmp/orchid
+
+  # Capture machine: process each capture copied into ~/inbox, sessions into ~/sessions
+  sumie watch ~/inbox --out ~/sessions
+  sumie watch --status ~/sessions";
 
 /// Turn a sumi-e ink painting into a 2.5D plant that moves in the wind.
 ///
@@ -88,6 +92,21 @@ pub enum Command {
         video: PathBuf,
     },
 
+    /// Capture machine: process each capture that lands in INBOX, once, into ROOT/NAME.sumie.
+    ///
+    /// A capture is a video and a scan with the same stem (NAME.mp4 + NAME.png/.jpg/.tif) or a
+    /// folder NAME/ holding one of each. A file counts once it was closed after writing (or
+    /// renamed in) and its size and time stayed the same for --settle seconds; .part, .tmp and
+    /// dot-files are ignored, so `rsync` and `scp` copies work as they are. Captures already in
+    /// INBOX at start are processed too. ROOT/watch-ledger.json records every capture's files
+    /// (name, size, time, hash of the first MiB) and outcome, so nothing runs twice and a
+    /// restart resumes; a changed file is a new run (the old session is kept as
+    /// NAME.sumie.previous). A bad capture gets ROOT/NAME.error.txt and the watcher goes on.
+    /// Ctrl-C or SIGTERM finishes the running job and stops; a second one abandons it (nothing
+    /// half-written is left; it runs again at the next start).
+    #[command(after_help = WATCH_EXAMPLES)]
+    Watch(WatchArgs),
+
     /// Draw a session's elements side by side on a checkerboard (alpha shows) into a PNG.
     #[command(after_help = "Example:\n  sumie sheet /tmp/orchid.sumie /tmp/orchid-elements.png")]
     Sheet {
@@ -101,6 +120,66 @@ pub enum Command {
         #[arg(long, default_value_t = 5)]
         cols: u32,
     },
+}
+
+const WATCH_EXAMPLES: &str = "\
+Examples:
+  # Sessions next to the captures, in the inbox itself
+  sumie watch ~/inbox
+
+  # Sessions elsewhere, two at a time, a file complete after 10 s unchanged
+  sumie watch ~/inbox --out ~/sessions --jobs 2 --settle 10
+
+  # A network share, where file-system events miss remote writes: poll every 5 s
+  sumie watch /mnt/share/inbox --out ~/sessions --poll=5
+
+  # What a watcher has done and is doing (another terminal, or after it stopped)
+  sumie watch --status ~/sessions";
+
+#[derive(Debug, Args)]
+pub struct WatchArgs {
+    /// The folder captures are copied into.
+    #[arg(value_name = "INBOX", required_unless_present = "status")]
+    pub inbox: Option<PathBuf>,
+
+    /// Where the sessions, error files and the ledger go [default: INBOX].
+    #[arg(long, value_name = "ROOT")]
+    pub out: Option<PathBuf>,
+
+    /// Seconds a closed file's size and time must stay unchanged before it counts as complete.
+    #[arg(long, value_name = "SECS", default_value_t = 5.0, value_parser = positive_secs)]
+    pub settle: f64,
+
+    /// Captures processed at once (each keeps about two cores busy).
+    #[arg(long, value_name = "N", default_value_t = 1, value_parser = clap::value_parser!(u16).range(1..=64))]
+    pub jobs: u16,
+
+    /// Poll INBOX every SECS seconds [default: 2] instead of using file-system events: for
+    /// network shares, where events miss remote writes. Then only the settle time decides
+    /// when a file is complete. Write it as --poll or --poll=SECS.
+    #[arg(long, value_name = "SECS", num_args = 0..=1, require_equals = true, default_missing_value = "2", value_parser = positive_secs)]
+    pub poll: Option<f64>,
+
+    /// Print what the watcher writing to ROOT has done and is doing, and exit.
+    #[arg(long, value_name = "ROOT", conflicts_with_all = ["inbox", "out", "poll"])]
+    pub status: Option<PathBuf>,
+
+    /// Never propose merging two consecutive strokes into one element (as `sumie --no-merge`).
+    #[arg(long)]
+    pub no_merge: bool,
+
+    /// How frames become elements (as `sumie --method`).
+    #[arg(long, value_enum, default_value_t = crate::pipeline::Method::Arrival)]
+    pub method: crate::pipeline::Method,
+}
+
+fn positive_secs(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 && v <= 86_400.0 => Ok(v),
+        _ => Err(format!(
+            "{s:?} is not a number of seconds between 0 and 86400"
+        )),
+    }
 }
 
 #[derive(Debug, Args)]

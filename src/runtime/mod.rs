@@ -2,15 +2,17 @@
 //! turns command-line requests into calls on the pure parts.
 
 pub mod auto;
+pub mod catalog;
 mod progress;
 pub mod session;
 mod sheet;
+pub mod watch;
 
 use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 
-use crate::cli::{Cli, Command, ScoreArgs, SynthArgs};
+use crate::cli::{Cli, Command, ScoreArgs, SynthArgs, WatchArgs};
 use crate::synth::preset::PRESETS;
 
 pub use progress::Reporter;
@@ -21,6 +23,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Some(Command::Synth(a)) => synth(a),
         Some(Command::Score(a)) => Ok(score(&a)),
         Some(Command::Probe { video }) => probe(&video),
+        Some(Command::Watch(a)) => watch_command(&a),
         Some(Command::Sheet { session, out, cols }) => {
             sheet::write(&session, &out, cols)?;
             eprintln!("sumie sheet: wrote {}", out.display());
@@ -113,6 +116,44 @@ fn score(a: &ScoreArgs) -> ExitCode {
         }
         ExitCode::from(2)
     }
+}
+
+fn watch_command(a: &WatchArgs) -> Result<ExitCode> {
+    if let Some(root) = &a.status {
+        print!("{}", watch::status(root)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    let Some(inbox) = &a.inbox else {
+        bail!("sumie watch needs an INBOX folder (see sumie watch --help)");
+    };
+    let opts = watch::Options {
+        inbox: inbox.clone(),
+        root: a.out.clone().unwrap_or_else(|| inbox.clone()),
+        settle: std::time::Duration::from_secs_f64(a.settle),
+        jobs: usize::from(a.jobs),
+        poll: a.poll.map(std::time::Duration::from_secs_f64),
+        params: crate::pipeline::Params {
+            method: a.method,
+            ..crate::pipeline::Params::with_merge(!a.no_merge)
+        },
+    };
+    let stop = watch::Stop::new();
+    let mut signals = signal_hook::iterator::Signals::new([
+        signal_hook::consts::SIGINT,
+        signal_hook::consts::SIGTERM,
+    ])
+    .context("listening for SIGINT and SIGTERM")?;
+    let on_signal = stop.clone();
+    std::thread::spawn(move || {
+        for _ in signals.forever() {
+            if on_signal.escalate() >= 3 {
+                eprintln!("sumie watch: stopping at once (third signal)");
+                std::process::exit(130);
+            }
+        }
+    });
+    watch::watch(&opts, &stop, &mut |line| eprintln!("{line}"))?;
+    Ok(ExitCode::SUCCESS)
 }
 
 fn main_job(cli: &Cli) -> Result<ExitCode> {
