@@ -6,3 +6,4 @@ mod pipeline;
 mod quality;
 mod score;
 mod synth;
+mod watch;

@@ -1,0 +1,557 @@
+//! `sumie watch` with real files in temp folders: the watcher runs in-process through its
+//! library API (a stop handle lets each test end it), and once as the real binary for SIGTERM.
+//! Captures are the committed orchid fixture copied under new names. Every test asserts what
+//! the ledger, the session folders and the error files say, and that each capture ran once.
+
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::{Arc, Mutex};
+use std::thread::{JoinHandle, sleep};
+use std::time::{Duration, Instant};
+
+use sumie::runtime::catalog::{SessionState, catalog};
+use sumie::runtime::watch::{Options, Report, Stop, watch};
+use sumie::watch::ledger::{LEDGER_FILE, Ledger, Outcome};
+
+/// The settle time under test; no test sleeps longer than this at a time.
+const SETTLE: Duration = Duration::from_millis(300);
+/// How long a test waits for the watcher (the machine may be busy) before it fails.
+const PATIENCE: Duration = Duration::from_secs(180);
+const STEP: Duration = Duration::from_millis(50);
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("fixtures/orchid")
+        .join(name)
+}
+
+fn video() -> PathBuf {
+    fixture("capture.mp4")
+}
+
+fn scan() -> PathBuf {
+    fixture("scan.jpg")
+}
+
+/// A temp folder holding an inbox and a ROOT for the sessions.
+struct Place {
+    tmp: tempfile::TempDir,
+}
+
+impl Place {
+    fn new() -> Self {
+        let tmp = tempfile::tempdir().unwrap();
+        fs::create_dir_all(tmp.path().join("inbox")).unwrap();
+        Self { tmp }
+    }
+
+    fn inbox(&self) -> PathBuf {
+        self.tmp.path().join("inbox")
+    }
+
+    fn root(&self) -> PathBuf {
+        self.tmp.path().join("root")
+    }
+
+    /// A folder beside the inbox (same file system), to rename files in from.
+    fn staging(&self) -> PathBuf {
+        let p = self.tmp.path().join("staging");
+        fs::create_dir_all(&p).unwrap();
+        p
+    }
+
+    /// Copies the orchid capture into the inbox as `NAME.mp4` + `NAME.jpg`.
+    fn drop_capture(&self, name: &str) {
+        fs::copy(video(), self.inbox().join(format!("{name}.mp4"))).unwrap();
+        fs::copy(scan(), self.inbox().join(format!("{name}.jpg"))).unwrap();
+    }
+
+    fn ledger(&self) -> Ledger {
+        let path = self.root().join(LEDGER_FILE);
+        match fs::read_to_string(&path) {
+            Ok(t) => Ledger::parse(&t, &path).unwrap(),
+            Err(_) => Ledger::default(),
+        }
+    }
+
+    fn start(&self, jobs: usize, poll: Option<Duration>) -> Running {
+        let opts = Options {
+            inbox: self.inbox(),
+            root: self.root(),
+            settle: SETTLE,
+            jobs,
+            poll,
+            params: sumie::pipeline::Params::default(),
+        };
+        let stop = Stop::new();
+        let lines = Arc::new(Mutex::new(Vec::<String>::new()));
+        let (s, l) = (stop.clone(), lines.clone());
+        let thread = std::thread::spawn(move || {
+            watch(&opts, &s, &mut |line| {
+                l.lock().unwrap().push(line.to_owned());
+            })
+        });
+        let running = Running {
+            stop,
+            thread: Some(thread),
+            lines,
+            ledger: self.root().join(LEDGER_FILE),
+        };
+        // The watcher has scanned the inbox once it says so in the ledger.
+        running.wait_log("watching");
+        running
+    }
+}
+
+/// A watcher running in this process.
+struct Running {
+    stop: Stop,
+    thread: Option<JoinHandle<anyhow::Result<Report>>>,
+    lines: Arc<Mutex<Vec<String>>>,
+    ledger: PathBuf,
+}
+
+impl Running {
+    fn log(&self) -> String {
+        self.lines.lock().unwrap().join("\n")
+    }
+
+    /// Log lines holding `needle`.
+    fn count(&self, needle: &str) -> usize {
+        self.lines
+            .lock()
+            .unwrap()
+            .iter()
+            .filter(|l| l.contains(needle))
+            .count()
+    }
+
+    fn ledger(&self) -> Ledger {
+        match fs::read_to_string(&self.ledger) {
+            Ok(t) => Ledger::parse(&t, &self.ledger).unwrap(),
+            Err(_) => Ledger::default(),
+        }
+    }
+
+    /// Waits until `ok` holds for the ledger; fails with the log after [`PATIENCE`].
+    fn wait(&self, what: &str, ok: impl Fn(&Ledger) -> bool) -> Ledger {
+        let t = Instant::now();
+        loop {
+            let l = self.ledger();
+            if ok(&l) {
+                return l;
+            }
+            let finished = self.thread.as_ref().is_some_and(JoinHandle::is_finished);
+            assert!(
+                !finished && t.elapsed() < PATIENCE,
+                "gave up waiting for {what}{}; log:\n{}",
+                if finished {
+                    " (the watcher returned)"
+                } else {
+                    ""
+                },
+                self.log()
+            );
+            sleep(STEP);
+        }
+    }
+
+    fn wait_log(&self, needle: &str) {
+        let t = Instant::now();
+        while self.count(needle) == 0 {
+            assert!(
+                t.elapsed() < PATIENCE,
+                "no log line with {needle:?}; log:\n{}",
+                self.log()
+            );
+            sleep(STEP);
+        }
+    }
+
+    fn end(mut self, abandon: bool) -> (Report, String) {
+        if abandon {
+            self.stop.abandon();
+        } else {
+            self.stop.finish();
+        }
+        let report = self
+            .thread
+            .take()
+            .unwrap()
+            .join()
+            .expect("the watcher does not panic")
+            .expect("the watcher stops without an error");
+        (report, self.log())
+    }
+}
+
+impl Drop for Running {
+    fn drop(&mut self) {
+        if let Some(t) = self.thread.take() {
+            self.stop.abandon();
+            let _ = t.join();
+        }
+    }
+}
+
+fn done(l: &Ledger, name: &str) -> usize {
+    l.runs_of(name)
+        .filter(|r| r.outcome == Outcome::Done)
+        .count()
+}
+
+fn runs(l: &Ledger, name: &str) -> usize {
+    l.runs_of(name).count()
+}
+
+/// Asserts ROOT holds no half-written session folder.
+fn no_partials(root: &Path) {
+    let partial: Vec<String> = fs::read_dir(root)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains(".partial-"))
+        .collect();
+    assert!(partial.is_empty(), "half-written folders left: {partial:?}");
+}
+
+/// Asserts `NAME.sumie` in ROOT is a whole session.
+fn whole_session(root: &Path, name: &str) {
+    let dir = root.join(format!("{name}.sumie"));
+    for f in ["session.json", "registration.json", "elements.json"] {
+        assert!(dir.join(f).is_file(), "{} has no {f}", dir.display());
+    }
+}
+
+#[test]
+fn a_video_copied_slowly_in_chunks_is_processed_once_after_it_completes() {
+    let place = Place::new();
+    let w = place.start(1, None);
+    fs::copy(scan(), place.inbox().join("slow.jpg")).unwrap();
+    let data = fs::read(video()).unwrap();
+    let mut f = fs::File::create(place.inbox().join("slow.mp4")).unwrap();
+    for (i, chunk) in data.chunks(64 * 1024).enumerate() {
+        f.write_all(chunk).unwrap();
+        f.flush().unwrap();
+        sleep(Duration::from_millis(50));
+        if i == 4 {
+            // The writer stalls for longer than the settle time with the file still open:
+            // unchanged is not enough, it must be closed too.
+            sleep(Duration::from_millis(250));
+            sleep(Duration::from_millis(250));
+            let l = w.ledger();
+            assert!(
+                runs(&l, "slow") == 0 && l.queue.is_empty() && l.running.is_empty(),
+                "taken while still open: {l:?}"
+            );
+            assert_eq!(w.count("queued slow"), 0, "{}", w.log());
+        }
+    }
+    drop(f);
+    let l = w.wait("slow to be done", |l| done(l, "slow") >= 1);
+    let run = l.latest("slow").unwrap();
+    assert_eq!(
+        run.identity.video.size,
+        data.len() as u64,
+        "processed the whole file"
+    );
+    // Nothing more happens to it.
+    sleep(SETTLE);
+    sleep(SETTLE);
+    let (report, log) = w.end(false);
+    assert_eq!(runs(&place.ledger(), "slow"), 1, "{log}");
+    assert_eq!(report.done, 1);
+    assert_eq!(log.matches("started slow").count(), 1, "{log}");
+    whole_session(&place.root(), "slow");
+}
+
+#[test]
+fn two_captures_arriving_together_are_each_processed_once() {
+    let place = Place::new();
+    let w = place.start(2, None);
+    // One as a same-stem pair, one as a folder holding a video and a scan.
+    place.drop_capture("pair");
+    let folder = place.inbox().join("folder");
+    fs::create_dir_all(&folder).unwrap();
+    fs::copy(video(), folder.join("capture.mp4")).unwrap();
+    fs::copy(scan(), folder.join("scan.jpg")).unwrap();
+    w.wait("both to be done", |l| {
+        done(l, "pair") >= 1 && done(l, "folder") >= 1
+    });
+    let (report, log) = w.end(false);
+    let l = place.ledger();
+    assert_eq!((runs(&l, "pair"), runs(&l, "folder")), (1, 1), "{log}");
+    assert_eq!(l.runs.len(), 2, "no other capture: {:?}", l.runs);
+    assert_eq!(report.done, 2);
+    assert_eq!(
+        l.latest("folder").unwrap().identity.video.file,
+        "folder/capture.mp4"
+    );
+    whole_session(&place.root(), "pair");
+    whole_session(&place.root(), "folder");
+    let states: Vec<_> = catalog(&place.root())
+        .unwrap()
+        .into_iter()
+        .map(|s| (s.name, s.state))
+        .collect();
+    assert_eq!(
+        states,
+        [
+            ("folder".to_owned(), SessionState::New),
+            ("pair".to_owned(), SessionState::New)
+        ]
+    );
+}
+
+#[test]
+fn a_capture_whose_scan_arrives_later_waits_for_it_and_a_changed_scan_is_a_new_run() {
+    let place = Place::new();
+    let w = place.start(1, None);
+    fs::copy(video(), place.inbox().join("late.mp4")).unwrap();
+    w.wait_log("waiting late");
+    sleep(SETTLE);
+    assert_eq!(runs(&w.ledger(), "late"), 0);
+    fs::copy(scan(), place.inbox().join("late.jpg")).unwrap();
+    let first = w.wait("late to be done", |l| done(l, "late") >= 1);
+    let first_scan = first.latest("late").unwrap().identity.scan.clone();
+    // The scan is copied again (a rescan, say): same name, new time, so a new run.
+    fs::copy(scan(), place.inbox().join("late.jpg")).unwrap();
+    let l = w.wait("the second run", |l| done(l, "late") >= 2);
+    let (_, log) = w.end(false);
+    assert_eq!(runs(&l, "late"), 2, "{log}");
+    let second = l.latest("late").unwrap();
+    assert_eq!(second.run, 2);
+    assert_ne!(second.identity.scan.mtime_ns, first_scan.mtime_ns);
+    assert_eq!(second.identity.scan.head_blake3, first_scan.head_blake3);
+    assert_eq!(log.matches("changed late").count(), 1, "{log}");
+    whole_session(&place.root(), "late");
+    assert!(
+        place
+            .root()
+            .join("late.sumie.previous/session.json")
+            .is_file(),
+        "the first run's session is kept"
+    );
+}
+
+#[test]
+fn a_restart_mid_queue_resumes_and_never_redoes_a_finished_capture() {
+    let place = Place::new();
+    let names = ["q1", "q2", "q3"];
+    // Already in the inbox when the watcher starts.
+    for n in names {
+        place.drop_capture(n);
+    }
+    let w = place.start(1, None);
+    w.wait("a first capture to be done", |l| {
+        names.iter().any(|n| done(l, n) >= 1)
+    });
+    // Stop now: the running job is abandoned, the rest of the queue waits.
+    let (first_report, first_log) = w.end(true);
+    let before = place.ledger();
+    let finished: Vec<&str> = names
+        .iter()
+        .copied()
+        .filter(|n| done(&before, n) == 1)
+        .collect();
+    assert!(
+        !finished.is_empty() && finished.len() < names.len(),
+        "stopped mid-queue: {first_log}"
+    );
+    assert!(before.running.is_empty() && before.watcher.is_none());
+    no_partials(&place.root());
+    for n in names.iter().filter(|n| !finished.contains(n)) {
+        assert!(
+            !place.root().join(format!("{n}.sumie")).exists(),
+            "{n} has a session but no finished run: {first_log}"
+        );
+    }
+    assert_eq!(first_report.done, finished.len());
+
+    let w = place.start(1, None);
+    let after = w.wait("every capture to be done", |l| {
+        names.iter().all(|n| done(l, n) >= 1)
+    });
+    let (_, log) = w.end(false);
+    for n in names {
+        assert_eq!(done(&after, n), 1, "{n} done once: {log}");
+        whole_session(&place.root(), n);
+    }
+    for n in &finished {
+        assert_eq!(runs(&after, n), 1, "{n} was not run again: {log}");
+        assert!(log.contains(&format!("skipped {n}")), "{log}");
+    }
+    no_partials(&place.root());
+}
+
+#[test]
+fn a_corrupt_video_is_reported_and_the_watcher_keeps_going() {
+    let place = Place::new();
+    // Things to ignore: a partial copy, dot-files, a temporary file.
+    fs::copy(video(), place.inbox().join("skip.mp4.part")).unwrap();
+    fs::copy(scan(), place.inbox().join("skip.jpg")).unwrap();
+    fs::copy(video(), place.inbox().join(".hidden.mp4")).unwrap();
+    fs::copy(scan(), place.inbox().join(".hidden.jpg")).unwrap();
+    fs::copy(video(), place.inbox().join("temp.mp4.tmp")).unwrap();
+    fs::copy(scan(), place.inbox().join("temp.jpg")).unwrap();
+    let w = place.start(1, None);
+    let noise: Vec<u8> = (0..300_000u32)
+        .map(|i| (i.wrapping_mul(2_654_435_761) >> 13) as u8)
+        .collect();
+    fs::write(place.inbox().join("bad.mp4"), noise).unwrap();
+    fs::copy(scan(), place.inbox().join("bad.jpg")).unwrap();
+    let l = w.wait("bad to fail", |l| {
+        l.latest("bad")
+            .is_some_and(|r| r.outcome == Outcome::Failed)
+    });
+    let why = l.latest("bad").unwrap().error.clone().unwrap();
+    assert!(why.contains("bad.mp4"), "{why}");
+    let text = fs::read_to_string(place.root().join("bad.error.txt")).unwrap();
+    assert!(
+        text.contains("error: ") && text.contains("bad.mp4"),
+        "{text}"
+    );
+    assert!(!place.root().join("bad.sumie").exists());
+    // Still watching: the next capture is processed.
+    place.drop_capture("good");
+    w.wait("good to be done", |l| done(l, "good") >= 1);
+    let (report, log) = w.end(false);
+    assert_eq!((report.done, report.failed), (1, 1), "{log}");
+    let l = place.ledger();
+    assert_eq!(runs(&l, "bad"), 1, "a bad capture is not retried: {log}");
+    let names: Vec<&str> = l.runs.iter().map(|r| r.capture.as_str()).collect();
+    assert_eq!(names, ["bad", "good"], "nothing ignored was run: {log}");
+    let rows = catalog(&place.root()).unwrap();
+    let bad = rows.iter().find(|r| r.name == "bad").unwrap();
+    assert_eq!(bad.state, SessionState::Failed);
+    assert!(bad.error.as_deref().unwrap().contains("bad.mp4"));
+}
+
+#[test]
+fn captures_renamed_into_the_inbox_are_processed_once() {
+    let place = Place::new();
+    let w = place.start(1, None);
+    // Moved in from elsewhere on the same file system, as rsync and many copy tools finish.
+    let staging = place.staging();
+    fs::copy(video(), staging.join("moved.mp4")).unwrap();
+    fs::copy(scan(), staging.join("moved.jpg")).unwrap();
+    fs::rename(staging.join("moved.mp4"), place.inbox().join("moved.mp4")).unwrap();
+    fs::rename(staging.join("moved.jpg"), place.inbox().join("moved.jpg")).unwrap();
+    // Written as .part inside the inbox, then renamed.
+    fs::copy(video(), place.inbox().join("inplace.mp4.part")).unwrap();
+    fs::copy(scan(), place.inbox().join("inplace.jpg.part")).unwrap();
+    fs::rename(
+        place.inbox().join("inplace.mp4.part"),
+        place.inbox().join("inplace.mp4"),
+    )
+    .unwrap();
+    fs::rename(
+        place.inbox().join("inplace.jpg.part"),
+        place.inbox().join("inplace.jpg"),
+    )
+    .unwrap();
+    w.wait("both to be done", |l| {
+        done(l, "moved") >= 1 && done(l, "inplace") >= 1
+    });
+    sleep(SETTLE);
+    let (_, log) = w.end(false);
+    let l = place.ledger();
+    assert_eq!(l.runs.len(), 2, "{log}");
+    assert_eq!(
+        l.latest("inplace").unwrap().identity.video.file,
+        "inplace.mp4"
+    );
+    whole_session(&place.root(), "moved");
+    whole_session(&place.root(), "inplace");
+}
+
+#[test]
+fn polling_finds_a_capture_copied_slowly_and_processes_it_once() {
+    let place = Place::new();
+    let w = place.start(1, Some(Duration::from_millis(100)));
+    assert!(w.log().contains("polling every 0.1 s"), "{}", w.log());
+    fs::copy(scan(), place.inbox().join("polled.jpg")).unwrap();
+    let data = fs::read(video()).unwrap();
+    let mut f = fs::File::create(place.inbox().join("polled.mp4")).unwrap();
+    for chunk in data.chunks(128 * 1024) {
+        f.write_all(chunk).unwrap();
+        f.flush().unwrap();
+        // Shorter than the settle time: polling alone must not take it early.
+        sleep(Duration::from_millis(100));
+    }
+    drop(f);
+    let l = w.wait("polled to be done", |l| done(l, "polled") >= 1);
+    assert_eq!(
+        l.latest("polled").unwrap().identity.video.size,
+        data.len() as u64
+    );
+    sleep(SETTLE);
+    let (_, log) = w.end(false);
+    assert_eq!(runs(&place.ledger(), "polled"), 1, "{log}");
+    whole_session(&place.root(), "polled");
+}
+
+#[test]
+fn the_binary_finishes_its_job_and_exits_cleanly_on_sigterm() {
+    let place = Place::new();
+    place.drop_capture("term");
+    let bin = env!("CARGO_BIN_EXE_sumie");
+    let mut child = Command::new(bin)
+        .arg("watch")
+        .arg(place.inbox())
+        .arg("--out")
+        .arg(place.root())
+        .arg("--settle=0.3")
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t = Instant::now();
+    while !place.ledger().running.contains(&"term".to_owned()) {
+        assert!(
+            t.elapsed() < PATIENCE && child.try_wait().unwrap().is_none(),
+            "the job never started"
+        );
+        sleep(Duration::from_millis(10));
+    }
+    let killed = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(t.elapsed() < PATIENCE, "still running after SIGTERM");
+        sleep(STEP);
+    };
+    let mut stderr = String::new();
+    std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut stderr).unwrap();
+    assert!(status.success(), "{status}: {stderr}");
+    assert!(stderr.contains("stopping: finishing term"), "{stderr}");
+    assert!(stderr.contains("stopped: 1 done"), "{stderr}");
+    let l = place.ledger();
+    assert_eq!(done(&l, "term"), 1, "{stderr}");
+    assert!(l.running.is_empty() && l.watcher.is_none(), "{l:?}");
+    assert!(!place.root().join(".sumie-watch.pid").exists());
+    no_partials(&place.root());
+    whole_session(&place.root(), "term");
+
+    let status = Command::new(bin)
+        .args(["watch", "--status"])
+        .arg(place.root())
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&status.stdout);
+    assert!(status.status.success());
+    for needle in [
+        "watcher: not running",
+        "captures: 1 done, 0 failed, 0 abandoned (1 run)",
+        "sessions: 1 new",
+        "done term",
+    ] {
+        assert!(text.contains(needle), "{needle:?} not in:\n{text}");
+    }
+}
