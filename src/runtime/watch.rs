@@ -788,6 +788,12 @@ pub fn watch(opts: &Options, stop: &Stop, log: &mut dyn FnMut(&str)) -> Result<R
                     break;
                 }
             } else {
+                if !w.inbox_dir.is_dir() {
+                    bail!(
+                        "the inbox {} is gone; recreate it and start sumie watch again",
+                        w.inbox_dir.display()
+                    );
+                }
                 let now = Instant::now();
                 w.recheck(now);
                 w.on_changes(now);
