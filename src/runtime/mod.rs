@@ -8,6 +8,7 @@ pub mod session;
 mod sheet;
 pub mod watch;
 
+use std::io::Write as _;
 use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
@@ -152,7 +153,10 @@ fn watch_command(a: &WatchArgs) -> Result<ExitCode> {
             }
         }
     });
-    watch::watch(&opts, &stop, &mut |line| eprintln!("{line}"))?;
+    // A closed stderr (a detached terminal) must not stop the watcher: its ledger keeps the log.
+    watch::watch(&opts, &stop, &mut |line| {
+        let _ = writeln!(std::io::stderr().lock(), "{line}");
+    })?;
     Ok(ExitCode::SUCCESS)
 }
 
