@@ -183,18 +183,18 @@ fn stat_of(meta: &fs::Metadata) -> Stat {
     }
 }
 
-/// A file's identity for the ledger: size, time and the hash of its first MiB.
+/// A file's identity for the ledger: size, time and the hash of its first MiB. A file that
+/// can be stat'ed but not read (permissions) gets an empty hash: its job then fails with the
+/// reason, recorded like any bad capture.
 fn identify(inbox: &Path, rel: &Path) -> Result<(FileIdentity, Stat)> {
     let path = inbox.join(rel);
-    let file = fs::File::open(&path).with_context(|| format!("opening {}", path.display()))?;
-    let meta = file
-        .metadata()
-        .with_context(|| format!("reading {}", path.display()))?;
-    let mut head = Vec::new();
-    file.take(HEAD_BYTES)
-        .read_to_end(&mut head)
-        .with_context(|| format!("reading {}", path.display()))?;
+    let meta = fs::metadata(&path).with_context(|| format!("reading {}", path.display()))?;
     let stat = stat_of(&meta);
+    let mut head = Vec::new();
+    let hash = match fs::File::open(&path).and_then(|f| f.take(HEAD_BYTES).read_to_end(&mut head)) {
+        Ok(_) => blake3::hash(&head).to_hex().to_string(),
+        Err(_) => String::new(),
+    };
     let mtime_ns = stat
         .mtime
         .duration_since(UNIX_EPOCH)
@@ -204,7 +204,7 @@ fn identify(inbox: &Path, rel: &Path) -> Result<(FileIdentity, Stat)> {
             file: rel.to_string_lossy().into_owned(),
             size: stat.size,
             mtime_ns,
-            head_blake3: blake3::hash(&head).to_hex().to_string(),
+            head_blake3: hash,
         },
         stat,
     ))
@@ -420,6 +420,9 @@ impl Watcher<'_> {
                     looks.extend(paths.into_iter().map(|p| (p, Seen::Finished)));
                 }
                 EventKind::Access(_) => {}
+                EventKind::Modify(ModifyKind::Metadata(_)) => {
+                    looks.extend(paths.into_iter().map(|p| (p, Seen::Found)));
+                }
                 EventKind::Modify(ModifyKind::Name(RenameMode::Both)) => {
                     // [from, to]: the source is gone, the destination arrived whole.
                     let n = paths.len();
@@ -446,15 +449,11 @@ impl Watcher<'_> {
         }
     }
 
-    /// Looks again at files still settling: they may have changed without an event.
+    /// Looks again at files still settling: they may have changed without an event (a write
+    /// event, debounced, comes later and reopens the file).
     fn recheck(&mut self, now: Instant) {
-        let seen = if self.opts.poll.is_some() {
-            Seen::Found
-        } else {
-            Seen::Changed
-        };
         for rel in self.inbox.unsettled(now) {
-            self.look(&rel, seen, now);
+            self.look(&rel, Seen::Found, now);
         }
     }
 
@@ -494,17 +493,16 @@ impl Watcher<'_> {
         ) {
             (Ok(v), Ok(s)) => (v, s),
             (Err(e), _) | (_, Err(e)) => {
-                // Gone or unreadable between the settle and now: look again later.
-                self.say(format!("unreadable {}: {e:#}", c.name));
+                // Gone between the settle and now: its removal event follows.
+                self.say(format!("vanished {}: {e:#}", c.name));
                 return;
             }
         };
         if video.1 != c.video_stat || scan.1 != c.scan_stat {
             // Changed since it settled: let it settle again.
             self.inbox
-                .observe(&c.video, Some(video.1), Seen::Changed, now);
-            self.inbox
-                .observe(&c.scan, Some(scan.1), Seen::Changed, now);
+                .observe(&c.video, Some(video.1), Seen::Found, now);
+            self.inbox.observe(&c.scan, Some(scan.1), Seen::Found, now);
             return;
         }
         let identity = Identity {

@@ -25,8 +25,10 @@ pub enum Seen {
     Changed,
     /// Closed after writing, or renamed into the inbox: its writer is done with it.
     Finished,
-    /// Found by a scan (at start, after lost events, or by polling) with no event to say
-    /// more: only stability counts.
+    /// Looked at with nothing to say about a writer: by a scan (at start, after lost events),
+    /// by polling, on a tick, or after a metadata change (`scp -p` sets the time after the
+    /// close). A new file counts as closed, so only stability decides; a known one keeps what
+    /// its last event said.
     Found,
 }
 
@@ -194,33 +196,32 @@ impl Inbox {
         if classify(rel).is_none() {
             return Observed::Ignored;
         }
-        let closing = matches!(seen, Seen::Finished | Seen::Found);
-        match self.files.get_mut(rel) {
-            None => {
-                self.files.insert(
-                    rel.to_owned(),
-                    FileState {
-                        stat,
-                        closed: closing,
-                        since: now,
-                    },
-                );
-                Observed::New
-            }
-            Some(f) if f.stat != stat => {
-                *f = FileState {
+        let Some(f) = self.files.get_mut(rel) else {
+            self.files.insert(
+                rel.to_owned(),
+                FileState {
                     stat,
-                    closed: closing,
+                    closed: seen != Seen::Changed,
                     since: now,
-                };
-                Observed::Updated
-            }
-            Some(f) if closing && !f.closed => {
-                f.closed = true;
-                Observed::Updated
-            }
-            Some(_) => Observed::Unchanged,
+                },
+            );
+            return Observed::New;
+        };
+        let closed = match seen {
+            // A write reopens the file even when a look on a tick already saw its new size.
+            Seen::Changed => false,
+            Seen::Finished => true,
+            Seen::Found => f.closed,
+        };
+        if f.stat == stat && f.closed == closed {
+            return Observed::Unchanged;
         }
+        if f.stat != stat {
+            f.stat = stat;
+            f.since = now;
+        }
+        f.closed = closed;
+        Observed::Updated
     }
 
     /// Forgets `rel` and everything under it (a removed folder); whether anything was known.
@@ -529,6 +530,36 @@ mod tests {
         inbox.observe(Path::new("a.mp4"), stat(160), Seen::Finished, ms(t0, 1_000));
         assert!(ready_names(&inbox.poll(ms(t0, 1_200))).is_empty());
         assert_eq!(ready_names(&inbox.poll(ms(t0, 1_300))), ["a"]);
+    }
+
+    #[test]
+    fn a_time_set_after_the_close_restarts_the_clock_but_keeps_the_close() {
+        let t0 = Instant::now();
+        let mut inbox = closed_inbox(t0, &[("a.jpg", 5), ("a.mp4", 100)]);
+        // `scp -p` closes the file, then sets its time: a metadata change, not a write.
+        let touched = Some(Stat {
+            size: 100,
+            mtime: SystemTime::UNIX_EPOCH + Duration::from_secs(7),
+        });
+        inbox.observe(Path::new("a.mp4"), touched, Seen::Found, ms(t0, 200));
+        assert!(ready_names(&inbox.poll(ms(t0, 400))).is_empty());
+        assert_eq!(ready_names(&inbox.poll(ms(t0, 500))), ["a"]);
+    }
+
+    #[test]
+    fn a_write_reopens_a_file_even_when_its_new_size_was_already_seen() {
+        let t0 = Instant::now();
+        let mut inbox = closed_inbox(t0, &[("a.jpg", 5), ("a.mp4", 100)]);
+        // A look on a tick sees the file grow before the debounced write event arrives.
+        inbox.observe(Path::new("a.mp4"), stat(150), Seen::Found, ms(t0, 100));
+        assert_eq!(
+            inbox.observe(Path::new("a.mp4"), stat(150), Seen::Changed, ms(t0, 150)),
+            Observed::Updated
+        );
+        assert!(
+            ready_names(&inbox.poll(ms(t0, 5_000))).is_empty(),
+            "still open"
+        );
     }
 
     #[test]
