@@ -468,6 +468,32 @@ fn captures_renamed_into_the_inbox_are_processed_once() {
 }
 
 #[test]
+fn a_capture_whose_times_are_set_after_the_copy_is_processed_once() {
+    let place = Place::new();
+    let w = place.start(1, None);
+    fs::copy(video(), place.inbox().join("kept.mp4")).unwrap();
+    w.wait_log("seen kept.mp4");
+    // As `scp -p` does: the time is set on the path after the file was closed, which is a
+    // metadata change and no close; the watcher must not wait for another close.
+    let touched = Command::new("touch")
+        .args(["-d", "@1577880000"])
+        .arg(place.inbox().join("kept.mp4"))
+        .status()
+        .unwrap();
+    assert!(touched.success());
+    fs::copy(scan(), place.inbox().join("kept.jpg")).unwrap();
+    let l = w.wait("kept to be done", |l| done(l, "kept") >= 1);
+    let (_, log) = w.end(false);
+    let run = l.latest("kept").unwrap();
+    assert_eq!(
+        run.identity.video.mtime_ns,
+        1_577_880_000 * 1_000_000_000,
+        "{log}"
+    );
+    assert_eq!(runs(&place.ledger(), "kept"), 1, "{log}");
+}
+
+#[test]
 fn polling_finds_a_capture_copied_slowly_and_processes_it_once() {
     let place = Place::new();
     let w = place.start(1, Some(Duration::from_millis(100)));
