@@ -5,6 +5,7 @@
 //! - [`pipeline`]: the automated pipeline from video + scan to elements.
 //! - [`review`]: the review TUI's pure state machine, keymap and views.
 //! - [`score`]: compares a session folder against a synthetic capture's truth.
+//! - [`watch`]: capture-machine mode's pure core (which files make a capture, the ledger).
 //! - [`cli`] parses the command line; [`runtime`] is the imperative shell that carries it out.
 
 pub mod cli;
@@ -14,3 +15,4 @@ pub mod runtime;
 pub mod scene;
 pub mod score;
 pub mod synth;
+pub mod watch;

@@ -8,3 +8,4 @@ mod review;
 mod score;
 mod synth;
 mod tui;
+mod watch;

@@ -46,17 +46,27 @@ fn copy_session(to: &Path) -> PathBuf {
     dir
 }
 
-/// One tmux server per test (its own socket), killed on drop.
+/// One tmux server per test (its own socket), killed on drop. sumie runs under `sh`, which
+/// writes its exit status to a file (tmux's own `pane_dead_status` is not reliable).
 struct Tmux {
     socket: String,
+    status: PathBuf,
 }
 
 impl Tmux {
     fn start(name: &str, dir: &Path, width: u16, height: u16) -> Self {
+        let root = dir.parent().unwrap();
         let t = Self {
             socket: format!("sumie-test-{name}-{}", std::process::id()),
+            status: root.join("exit-status"),
         };
-        let xdg = dir.parent().unwrap().join("config");
+        let xdg = root.join("config");
+        let script = format!(
+            "'{}' '{}'; echo $? > '{}'; sleep 600",
+            env!("CARGO_BIN_EXE_sumie"),
+            dir.display(),
+            t.status.display()
+        );
         let ok = t
             .cmd()
             .args([
@@ -72,15 +82,10 @@ impl Tmux {
             .arg("-e")
             .arg(format!("XDG_CONFIG_HOME={}", xdg.display()))
             .args(["-e", "COLORTERM=truecolor", "-e", "TERM=xterm-256color"])
-            .arg(env!("CARGO_BIN_EXE_sumie"))
-            .arg(dir)
+            .args(["sh", "-c", &script])
             .status()
             .unwrap();
         assert!(ok.success(), "tmux could not start");
-        let _ = t
-            .cmd()
-            .args(["set-option", "-t", "main", "remain-on-exit", "on"])
-            .status();
         t
     }
 
@@ -125,23 +130,33 @@ impl Tmux {
         }
     }
 
-    fn pane(&self, what: &str) -> String {
+    /// sumie's process id (the child of the pane's shell).
+    fn pid(&self) -> i32 {
         let out = self
             .cmd()
-            .args(["display-message", "-p", "-t", "main", what])
+            .args(["display-message", "-p", "-t", "main", "#{pane_pid}"])
             .output()
             .unwrap();
-        String::from_utf8_lossy(&out.stdout).trim().to_owned()
+        let shell = String::from_utf8_lossy(&out.stdout).trim().to_owned();
+        let out = Command::new("pgrep").args(["-P", &shell]).output().unwrap();
+        let pids = String::from_utf8_lossy(&out.stdout);
+        pids.lines()
+            .next()
+            .expect("sumie runs under the shell")
+            .trim()
+            .parse()
+            .unwrap()
     }
 
-    fn pid(&self) -> i32 {
-        self.pane("#{pane_pid}").parse().unwrap()
-    }
-
-    /// Waits up to 5 s for sumie to exit; its exit status.
+    /// Waits up to 5 s for sumie to exit; its exit status as the shell saw it.
     fn wait_exit(&self) -> String {
         let start = Instant::now();
-        while self.pane("#{pane_dead}") != "1" {
+        loop {
+            if let Ok(s) = std::fs::read_to_string(&self.status)
+                && s.ends_with('\n')
+            {
+                return s.trim().to_owned();
+            }
             assert!(
                 start.elapsed() < Duration::from_secs(5),
                 "sumie did not exit:\n{}",
@@ -149,7 +164,6 @@ impl Tmux {
             );
             std::thread::sleep(Duration::from_millis(50));
         }
-        self.pane("#{pane_dead_status}")
     }
 }
 
@@ -233,7 +247,7 @@ fn a_kill_9_while_deciding_loses_at_most_the_decision_being_made() {
         .status()
         .unwrap();
     assert!(ok.success());
-    t.wait_exit();
+    assert_eq!(t.wait_exit(), "137", "killed by SIGKILL");
     let after = decisions(&dir);
     assert!(
         after.len() == before.len() || after.len() == before.len() + 1,
@@ -266,7 +280,7 @@ fn sigterm_and_sighup_end_the_review_with_every_decision_and_the_place_saved() {
             .status()
             .unwrap();
         assert!(ok.success());
-        t.wait_exit();
+        assert_eq!(t.wait_exit(), "0", "{sig} ends the review cleanly");
         let s: SessionFile =
             serde_json::from_slice(&std::fs::read(dir.join("session.json")).unwrap()).unwrap();
         assert_eq!(

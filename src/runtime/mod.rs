@@ -1,6 +1,8 @@
 //! The imperative shell: the only layer that touches the terminal, files and the pipeline, and
 //! turns command-line requests into calls on the pure parts.
 
+pub mod auto;
+pub mod catalog;
 pub mod decided;
 mod frames;
 mod progress;
@@ -8,12 +10,14 @@ pub mod review_bench;
 pub mod session;
 mod sheet;
 pub mod tui;
+pub mod watch;
 
+use std::io::Write as _;
 use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 
-use crate::cli::{Cli, Command, ScoreArgs, SynthArgs};
+use crate::cli::{Cli, Command, ScoreArgs, SynthArgs, WatchArgs};
 use crate::synth::preset::PRESETS;
 
 pub use progress::Reporter;
@@ -24,6 +28,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Some(Command::Synth(a)) => synth(a),
         Some(Command::Score(a)) => Ok(score(&a)),
         Some(Command::Probe { video }) => probe(&video),
+        Some(Command::Watch(a)) => watch_command(&a),
         Some(Command::Sheet { session, out, cols }) => {
             sheet::write(&session, &out, cols)?;
             eprintln!("sumie sheet: wrote {}", out.display());
@@ -130,6 +135,47 @@ fn score(a: &ScoreArgs) -> ExitCode {
     }
 }
 
+fn watch_command(a: &WatchArgs) -> Result<ExitCode> {
+    if let Some(root) = &a.status {
+        print!("{}", watch::status(root)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    let Some(inbox) = &a.inbox else {
+        bail!("sumie watch needs an INBOX folder (see sumie watch --help)");
+    };
+    let opts = watch::Options {
+        inbox: inbox.clone(),
+        root: a.out.clone().unwrap_or_else(|| inbox.clone()),
+        settle: std::time::Duration::from_secs_f64(a.settle),
+        jobs: usize::from(a.jobs),
+        poll: a.poll.map(std::time::Duration::from_secs_f64),
+        params: crate::pipeline::Params {
+            method: a.method,
+            ..crate::pipeline::Params::with_merge(!a.no_merge)
+        },
+    };
+    let stop = watch::Stop::new();
+    let mut signals = signal_hook::iterator::Signals::new([
+        signal_hook::consts::SIGINT,
+        signal_hook::consts::SIGTERM,
+    ])
+    .context("listening for SIGINT and SIGTERM")?;
+    let on_signal = stop.clone();
+    std::thread::spawn(move || {
+        for _ in signals.forever() {
+            if on_signal.escalate() >= 3 {
+                eprintln!("sumie watch: stopping at once (third signal)");
+                std::process::exit(130);
+            }
+        }
+    });
+    // A closed stderr (a detached terminal) must not stop the watcher: its ledger keeps the log.
+    watch::watch(&opts, &stop, &mut |line| {
+        let _ = writeln!(std::io::stderr().lock(), "{line}");
+    })?;
+    Ok(ExitCode::SUCCESS)
+}
+
 fn main_job(cli: &Cli) -> Result<ExitCode> {
     let options = tui::Options {
         keymap: cli.keymap.clone(),
@@ -159,56 +205,32 @@ fn main_job(cli: &Cli) -> Result<ExitCode> {
     let out = cli.out.clone().unwrap_or_else(|| default_out(video));
     // Refuse a bad --out before spending minutes on the video.
     session::check_out(&out)?;
-    let started = std::time::Instant::now();
     let params = crate::pipeline::Params {
         method: cli.method,
         ..crate::pipeline::Params::with_merge(!cli.no_merge)
     };
     let mut reporter = Reporter::new("pipeline");
-    let proposal = crate::pipeline::run(video, scan, &params, &mut |step, done, total| {
-        reporter.update(step, done, total);
-    })?;
+    let mut progress = |step, done, total| reporter.update(step, done, total);
+    if cli.auto {
+        let summary = auto::process(video, scan, &out, &params, &mut progress)?;
+        reporter.finish();
+        eprintln!("sumie: {summary}");
+        return Ok(ExitCode::SUCCESS);
+    }
+    let started = std::time::Instant::now();
+    let proposal = crate::pipeline::run(video, scan, &params, &mut progress)?;
     reporter.finish();
-    let decisions = if cli.auto {
-        vec![crate::scene::Decision::AcceptAll]
-    } else {
-        Vec::new()
-    };
     let sources = session::Sources {
         video,
         scan,
         method: cli.method,
         merge: !cli.no_merge,
     };
-    session::write(&out, &sources, &proposal, decisions)
+    session::write(&out, &sources, &proposal, Vec::new())
         .with_context(|| format!("writing the session {}", out.display()))?;
-    let merged = proposal.elements.iter().filter(|e| e.strokes > 1).count();
-    let kept = proposal
-        .candidates
-        .iter()
-        .filter(|c| c.dropped_by.is_none())
-        .count();
-    eprintln!(
-        "sumie: {} elements ({merged} merged from two or more strokes) from {} frames, {kept} keyframes of {} candidates; \
-         registration over {} segment{} with a residual of {:.2} video px, {:.0}% of the scan's ink confirmed by the video; \
-         {:.1} s; wrote {}",
-        proposal.elements.len(),
-        proposal.video.frames,
-        proposal.candidates.len(),
-        proposal.segments.len(),
-        if proposal.segments.len() == 1 {
-            ""
-        } else {
-            "s"
-        },
-        proposal.residual_px,
-        proposal.agreement * 100.0,
-        started.elapsed().as_secs_f64(),
-        out.display()
-    );
-    if !cli.auto {
-        tui::run(&out, &options)?;
-    }
+    let summary = auto::Summary::of(&proposal, &out, started.elapsed().as_secs_f64());
+    eprintln!("sumie: {summary}");
+    tui::run(&out, &options)?;
     Ok(ExitCode::SUCCESS)
 }
 

@@ -246,17 +246,9 @@ pub fn run(dir: &Path, opts: &Options) -> Result<()> {
             let _ = watcher.watch(parent, notify::RecursiveMode::NonRecursive);
         }
     }
-    let graphics = if opts.no_images {
-        String::new()
-    } else {
-        graphics()
-    };
     let mut terminal = ratatui::try_init()?;
     let guard = TerminalGuard;
-    let input = input_thread();
-    if !graphics.is_empty() {
-        review.status = format!("{}; z zooms with {graphics}", review.status);
-    }
+    let input = Input::start();
     let size = terminal.size()?;
     update(&mut review, Action::Resized(size.width, size.height));
     let result = event_loop(
@@ -285,10 +277,7 @@ fn event_loop(
     assets: &mut Assets,
     opts: &Options,
     stop: &AtomicBool,
-    (input, events): (
-        &Receiver<std::io::Result<Event>>,
-        &Receiver<notify::Result<notify::Event>>,
-    ),
+    (input, events): (&Input, &Receiver<notify::Result<notify::Event>>),
     keymaps: &[PathBuf],
 ) -> Result<()> {
     loop {
@@ -298,7 +287,7 @@ fn event_loop(
             return Ok(());
         }
         let mut effects = Vec::new();
-        let first = match input.recv_timeout(Duration::from_millis(100)) {
+        let first = match input.events.recv_timeout(Duration::from_millis(100)) {
             Ok(ev) => Some(ev),
             Err(std::sync::mpsc::RecvTimeoutError::Timeout) => None,
             Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
@@ -306,7 +295,7 @@ fn event_loop(
             }
         };
         // Take every event already waiting before drawing again, so held keys never lag.
-        for ev in first.into_iter().chain(input.try_iter()) {
+        for ev in first.into_iter().chain(input.events.try_iter()) {
             match ev? {
                 Event::Key(k) if k.kind != KeyEventKind::Release => {
                     if let Some(key) = key(k.code, k.modifiers) {
@@ -328,8 +317,8 @@ fn event_loop(
     }
 }
 
-/// Asks the terminal which picture protocols it speaks, before the input thread would eat the
-/// answers; viuer remembers them for `zoom`.
+/// Asks the terminal which picture protocols it speaks (viuer reads the answers from stdin, so
+/// the input thread must be paused); viuer remembers them.
 fn graphics() -> String {
     let mut has = Vec::new();
     if viuer::get_kitty_support() != viuer::KittySupport::None {
@@ -345,19 +334,59 @@ fn graphics() -> String {
 }
 
 /// Terminal events on a thread of their own: crossterm's reader can spin on a terminal that
-/// has gone (an SSH drop), and the main loop must still see SIGHUP and leave.
-fn input_thread() -> Receiver<std::io::Result<Event>> {
-    let (tx, rx) = channel();
-    std::thread::spawn(move || {
-        loop {
-            let ev = event::read();
-            let failed = ev.is_err();
-            if tx.send(ev).is_err() || failed {
-                return;
+/// has gone (an SSH drop), and the main loop must still see SIGHUP and leave. It can be
+/// paused, so another reader of stdin (viuer asking the terminal what it speaks) gets the
+/// terminal's answers instead of the review taking them for keys.
+struct Input {
+    events: Receiver<std::io::Result<Event>>,
+    paused: Arc<AtomicBool>,
+    idle: Arc<AtomicBool>,
+}
+
+impl Input {
+    fn start() -> Self {
+        let (tx, events) = channel();
+        let paused = Arc::new(AtomicBool::new(false));
+        let idle = Arc::new(AtomicBool::new(false));
+        let (p, i) = (paused.clone(), idle.clone());
+        std::thread::spawn(move || {
+            loop {
+                if p.load(Ordering::Acquire) {
+                    i.store(true, Ordering::Release);
+                    std::thread::sleep(Duration::from_millis(10));
+                    continue;
+                }
+                i.store(false, Ordering::Release);
+                let ev = match event::poll(Duration::from_millis(50)) {
+                    Ok(false) => continue,
+                    Ok(true) => event::read(),
+                    Err(e) => Err(e),
+                };
+                let failed = ev.is_err();
+                if tx.send(ev).is_err() || failed {
+                    return;
+                }
             }
+        });
+        Self {
+            events,
+            paused,
+            idle,
         }
-    });
-    rx
+    }
+
+    /// Stops reading stdin until `resume`; returns once the thread has stopped.
+    fn pause(&self) {
+        self.paused.store(true, Ordering::Release);
+        let start = Instant::now();
+        while !self.idle.load(Ordering::Acquire) && start.elapsed() < Duration::from_millis(500) {
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+
+    fn resume(&self) {
+        self.paused.store(false, Ordering::Release);
+    }
 }
 
 /// Reacts to a change on disk: someone else's session.json, or a keymap file.
@@ -396,7 +425,7 @@ fn carry_out(
     terminal: &mut ratatui::DefaultTerminal,
     review: &mut Review,
     assets: &mut Assets,
-    input: &Receiver<std::io::Result<Event>>,
+    input: &Input,
     effects: Vec<Effect>,
 ) -> Result<bool> {
     let mut frame = None;
@@ -468,11 +497,7 @@ fn reload(review: &mut Review, assets: &mut Assets) {
 
 /// Shows the large picture at the terminal's full fidelity (kitty, iTerm2, sixel, or blocks)
 /// outside the TUI until a key is pressed.
-fn zoom(
-    terminal: &mut ratatui::DefaultTerminal,
-    review: &mut Review,
-    input: &Receiver<std::io::Result<Event>>,
-) -> Result<()> {
+fn zoom(terminal: &mut ratatui::DefaultTerminal, review: &mut Review, input: &Input) -> Result<()> {
     let img = match review.view {
         BigView::Scan => review.pictures.scan.clone(),
         BigView::Element => review
@@ -485,6 +510,11 @@ fn zoom(
         return Ok(());
     };
     ratatui::restore();
+    input.pause();
+    crossterm::terminal::enable_raw_mode()?;
+    let graphics = graphics();
+    crossterm::terminal::disable_raw_mode()?;
+    input.resume();
     let (w, h) = crossterm::terminal::size().unwrap_or((80, 24));
     let config = viuer::Config {
         width: Some(u32::from(w)),
@@ -494,10 +524,18 @@ fn zoom(
     };
     print!("\x1b[2J\x1b[H");
     let shown = viuer::print(&image::DynamicImage::ImageRgba8((*img).clone()), &config);
-    println!("\n{} — press any key to go back", review.view.label());
+    let with = if graphics.is_empty() {
+        "blocks".to_owned()
+    } else {
+        graphics
+    };
+    println!(
+        "\n{} ({with}) — press any key to go back",
+        review.view.label()
+    );
     crossterm::terminal::enable_raw_mode()?;
     loop {
-        match input.recv() {
+        match input.events.recv() {
             Ok(Ok(Event::Key(k))) if k.kind == KeyEventKind::Press => break,
             Ok(Ok(_)) => {}
             Ok(Err(e)) => return Err(e.into()),
