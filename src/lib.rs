@@ -3,10 +3,12 @@
 //! - [`scene`]: the session folder's types, shared by every layer.
 //! - [`synth`]: synthetic captures with exact ground truth ([`synth::truth`]).
 //! - [`pipeline`]: the automated pipeline from video + scan to elements.
+//! - [`export`]: a session's elements as a Blender scene and a glTF scene, and composed scenes.
 //! - [`score`]: compares a session folder against a synthetic capture's truth.
 //! - [`cli`] parses the command line; [`runtime`] is the imperative shell that carries it out.
 
 pub mod cli;
+pub mod export;
 pub mod pipeline;
 pub mod runtime;
 pub mod scene;

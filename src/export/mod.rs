@@ -1,0 +1,308 @@
+//! Export (the paper's section 5): a session folder's elements become a Blender scene
+//! (`scene.py`, with soft-body stiffness and keyframed wind) and a glTF scene (`plant.glb`, with
+//! a looping sway), written whole into `DIR/scene/`; [`compose`] places several plants in one
+//! static scene. [`export`] is what `sumie export`, `--auto`, the TUI and `sumie watch` call.
+//!
+//! - [`source`] reads and checks the session; [`plant`] places it in metres;
+//! - [`blender`] and [`gltf`] draw that one model; [`wind`] holds the scenarios both use.
+
+pub mod blender;
+pub mod compose;
+pub mod gltf;
+pub mod plant;
+pub mod source;
+pub mod wind;
+
+use std::fmt;
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+pub use compose::compose;
+pub use wind::{UnknownWind, Wind};
+
+use plant::{PlantSpec, Scene};
+use source::Source;
+
+/// The folder `export` writes inside the session folder.
+pub const SCENE_DIR: &str = "scene";
+/// The Blender script.
+pub const SCRIPT: &str = "scene.py";
+/// The glTF scene of one plant (`sumie export`).
+pub const PLANT_GLB: &str = "plant.glb";
+/// The glTF scene of a composed scene (`sumie scene compose`).
+pub const SCENE_GLB: &str = "scene.glb";
+/// The scene's data as the script embeds it, for tools and curious readers.
+pub const SCENE_JSON: &str = "scene.json";
+/// The trimmed element textures the script loads.
+pub const TEXTURES_DIR: &str = "textures";
+
+/// How to export.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ExportOptions {
+    /// The wind scenario the scene starts with (every scenario is in the scene).
+    pub wind: Wind,
+    /// The plant's height, top of the ink to the bottom, in metres.
+    pub height_m: f64,
+}
+
+impl Default for ExportOptions {
+    /// A breeze, and a plant half a metre tall.
+    fn default() -> Self {
+        Self {
+            wind: Wind::Breeze,
+            height_m: 0.5,
+        }
+    }
+}
+
+/// What an export wrote.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ExportReport {
+    /// The folder written (`DIR/scene`, or compose's `--out`).
+    pub dir: PathBuf,
+    /// The Blender script.
+    pub script: PathBuf,
+    /// The glTF binary.
+    pub glb: PathBuf,
+    /// The scene's data as JSON.
+    pub data: PathBuf,
+    /// How many textures `textures/` holds.
+    pub textures: usize,
+    pub plants: usize,
+    /// Elements over all plants (a Blender object and a glTF mesh node each).
+    pub elements: usize,
+    /// Ids of elements whose crop had stray specks cut off.
+    pub trimmed: Vec<u32>,
+    pub wind: Wind,
+}
+
+impl fmt::Display for ExportReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{} element{} in {} plant{} (wind {}{}) to {}: {}, {}",
+            self.elements,
+            if self.elements == 1 { "" } else { "s" },
+            self.plants,
+            if self.plants == 1 { "" } else { "s" },
+            self.wind,
+            if self.trimmed.is_empty() {
+                String::new()
+            } else {
+                format!(", {} trimmed of stray specks", self.trimmed.len())
+            },
+            self.dir.display(),
+            file_name(&self.script),
+            file_name(&self.glb),
+        )
+    }
+}
+
+fn file_name(p: &Path) -> String {
+    p.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default()
+}
+
+/// Why an export stopped. Each names the file and says what to do.
+#[derive(Debug, thiserror::Error)]
+pub enum ExportError {
+    #[error(
+        "{} is missing: is {} a sumie session folder? (make one with `sumie --auto VIDEO SCAN --out DIR`)",
+        path.display(),
+        path.parent().map_or_else(String::new, |p| p.display().to_string())
+    )]
+    MissingConfig { path: PathBuf },
+    #[error("cannot read {}: {source}", path.display())]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{} is not a valid sumie elements.json: {why}", path.display())]
+    InvalidConfig { path: PathBuf, why: String },
+    #[error("{} is missing: elements.json names it as element {id}'s image", path.display())]
+    MissingImage { path: PathBuf, id: u32 },
+    #[error("{} (element {id}) is not a readable image: {why}", path.display())]
+    BadImage { path: PathBuf, id: u32, why: String },
+    #[error(
+        "{} (element {id}) is {found}, not RGBA: element images need an alpha channel, 0 off the element",
+        path.display()
+    )]
+    NotRgba {
+        path: PathBuf,
+        id: u32,
+        found: String,
+    },
+    #[error(
+        "{} (element {id}) is {}×{} pixels but elements.json's bbox_px says {}×{}",
+        path.display(), found.0, found.1, expected.0, expected.1
+    )]
+    ImageSize {
+        path: PathBuf,
+        id: u32,
+        found: (u32, u32),
+        expected: (u32, u32),
+    },
+    #[error("{} (element {id}) is fully transparent: it has no ink to export", path.display())]
+    EmptyImage { path: PathBuf, id: u32 },
+    #[error("the plant's height must be a positive number of metres, not {0}")]
+    BadHeight(f64),
+    #[error(transparent)]
+    UnknownWind(#[from] UnknownWind),
+    #[error("{}: {why}", path.display())]
+    Layout { path: PathBuf, why: String },
+    #[error("{} names the session {}, which cannot be exported: {source}", layout.display(), session.display())]
+    LayoutSession {
+        layout: PathBuf,
+        session: PathBuf,
+        source: Box<ExportError>,
+    },
+    #[error(
+        "{} holds files that are not a sumie scene (no {SCRIPT}); choose an empty or new folder",
+        path.display()
+    )]
+    OutOccupied { path: PathBuf },
+    #[error("cannot write {}: {source}", path.display())]
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+}
+
+/// Long steps report `(step, done, total)`.
+pub type Progress<'a> = &'a mut dyn FnMut(&'static str, u64, u64);
+
+/// Exports the session folder `dir` into `dir/scene/`: `scene.py`, `plant.glb`, `scene.json`
+/// and `textures/`. The folder is written beside it under a temporary name and renamed into
+/// place, so `scene/` is never half-written; an earlier `scene/` is replaced.
+pub fn export(
+    dir: &Path,
+    opts: &ExportOptions,
+    progress: Progress,
+) -> Result<ExportReport, ExportError> {
+    if !(opts.height_m.is_finite() && opts.height_m > 0.0) {
+        return Err(ExportError::BadHeight(opts.height_m));
+    }
+    progress("read", 0, 1);
+    let source = Source::load(dir)?;
+    progress("read", 1, 1);
+    let mut scene = Scene::new(&source.name, opts.wind);
+    let spec = PlantSpec::whole(&source, opts.height_m);
+    let s = scene.add_source(source);
+    scene.add_plant(s, &spec);
+    write_scene(&dir.join(SCENE_DIR), &scene, PLANT_GLB, progress)
+}
+
+/// Writes `scene` into the folder `out` (textures, script, data, `glb_name`), whole or not at
+/// all.
+pub(crate) fn write_scene(
+    out: &Path,
+    scene: &Scene,
+    glb_name: &str,
+    progress: Progress,
+) -> Result<ExportReport, ExportError> {
+    let parent = out
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = out
+        .file_name()
+        .map_or_else(|| "scene".to_owned(), |n| n.to_string_lossy().into_owned());
+    let tmp = parent.join(format!(".{name}.partial-{}", std::process::id()));
+    let result = fill(&tmp, scene, glb_name, progress);
+    if let Err(e) = result {
+        let _ = fs::remove_dir_all(&tmp);
+        return Err(e);
+    }
+    let old = parent.join(format!(".{name}.old-{}", std::process::id()));
+    let io = |path: &Path| {
+        let path = path.to_owned();
+        move |source| ExportError::Write { path, source }
+    };
+    if out.exists() {
+        if old.exists() {
+            fs::remove_dir_all(&old).map_err(io(&old))?;
+        }
+        fs::rename(out, &old).map_err(io(out))?;
+    }
+    fs::rename(&tmp, out).map_err(io(out))?;
+    if old.exists() {
+        fs::remove_dir_all(&old).map_err(io(&old))?;
+    }
+    let mut trimmed: Vec<u32> = scene
+        .plants
+        .iter()
+        .flat_map(|p| {
+            p.elements
+                .iter()
+                .map(move |e| &scene.sources[p.source].elements[e.source])
+        })
+        .filter(|e| e.trimmed)
+        .map(|e| e.entry.id)
+        .collect();
+    trimmed.sort_unstable();
+    trimmed.dedup();
+    Ok(ExportReport {
+        dir: out.to_owned(),
+        script: out.join(SCRIPT),
+        glb: out.join(glb_name),
+        data: out.join(SCENE_JSON),
+        textures: scene.textures.len(),
+        plants: scene.plants.len(),
+        elements: scene.element_count(),
+        trimmed,
+        wind: scene.wind,
+    })
+}
+
+fn fill(tmp: &Path, scene: &Scene, glb_name: &str, progress: Progress) -> Result<(), ExportError> {
+    if tmp.exists() {
+        fs::remove_dir_all(tmp).map_err(|source| ExportError::Write {
+            path: tmp.to_owned(),
+            source,
+        })?;
+    }
+    let textures = tmp.join(TEXTURES_DIR);
+    fs::create_dir_all(&textures).map_err(|source| ExportError::Write {
+        path: textures.clone(),
+        source,
+    })?;
+    let n = scene.textures.len() as u64;
+    let mut pngs = Vec::with_capacity(scene.textures.len());
+    for (t, &(s, k)) in scene.textures.iter().enumerate() {
+        progress("textures", t as u64, n);
+        let img = &scene.sources[s].elements[k].texture;
+        let mut png = Vec::new();
+        image::DynamicImage::ImageRgba8(img.clone())
+            .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+            .map_err(|e| ExportError::Write {
+                path: textures.join(scene.texture_name(t)),
+                source: std::io::Error::other(e),
+            })?;
+        write_file(&textures.join(scene.texture_name(t)), &png)?;
+        pngs.push(png);
+    }
+    progress("textures", n, n);
+    progress("scene", 0, 2);
+    let data = blender::scene_json(scene, TEXTURES_DIR);
+    let mut json = serde_json::to_string_pretty(&data).expect("scene JSON serialises");
+    json.push('\n');
+    write_file(&tmp.join(SCENE_JSON), json.as_bytes())?;
+    write_file(&tmp.join(SCRIPT), blender::script(&data).as_bytes())?;
+    progress("scene", 1, 2);
+    write_file(&tmp.join(glb_name), &gltf::glb(scene, &pngs))?;
+    progress("scene", 2, 2);
+    Ok(())
+}
+
+/// Writes and syncs a file, so the rename that publishes the folder publishes whole files.
+fn write_file(path: &Path, bytes: &[u8]) -> Result<(), ExportError> {
+    let err = |source| ExportError::Write {
+        path: path.to_owned(),
+        source,
+    };
+    let mut f = fs::File::create(path).map_err(err)?;
+    f.write_all(bytes).map_err(err)?;
+    f.sync_all().map_err(err)
+}

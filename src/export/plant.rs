@@ -1,0 +1,510 @@
+//! Plants in metres, shared by both exporters: each element's quad placed around its plant's
+//! anchor and layered by painting order, the paper's cosine stiffness, and a camera that frames
+//! the whole scene. The Blender script and the glTF file are two drawings of this one model.
+
+use std::f64::consts::FRAC_PI_2;
+
+use super::source::Source;
+use super::wind::Wind;
+
+/// Depth between two painting-order layers, as a share of the plant's height (1 mm on a
+/// 0.5 m plant): far more than any depth buffer resolves, too little for the eye to see.
+const LAYER_GAP: f64 = 1.0 / 500.0;
+
+/// A grid cell's target size, as a share of the plant's height: fine enough to bend smoothly.
+const CELL: f64 = 1.0 / 24.0;
+
+/// Cuts along each side of an element's grid, at least and at most.
+const MIN_CUTS: u32 = 2;
+const MAX_CUTS: u32 = 24;
+
+/// The camera's lens and sensor (a normal 50 mm lens on a 36 mm sensor).
+pub const LENS_MM: f64 = 50.0;
+pub const SENSOR_MM: f64 = 36.0;
+
+/// The rendered picture's long side, pixels.
+const LONG_SIDE: u32 = 1280;
+
+/// How far the framing reaches past the plants' edges.
+const MARGIN: f64 = 1.12;
+
+/// The paper's stiffness (section 5, figure 12): a cosine from 1 at the anchor to 0 at `reach`,
+/// the plant's farthest tip, and 0 beyond.
+#[must_use]
+pub fn stiffness(distance: f64, reach: f64) -> f64 {
+    if reach <= 0.0 {
+        return 1.0;
+    }
+    (FRAC_PI_2 * (distance / reach).clamp(0.0, 1.0)).cos()
+}
+
+/// A scene: plants standing in the world, their textures, and the wind.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    pub name: String,
+    pub wind: Wind,
+    pub sources: Vec<Source>,
+    /// Every texture once: `(source, element)` indices; clones share them.
+    pub textures: Vec<(usize, usize)>,
+    pub plants: Vec<Plant>,
+}
+
+/// One plant standing in the world.
+#[derive(Clone, Debug)]
+pub struct Plant {
+    pub name: String,
+    /// Index into [`Scene::sources`].
+    pub source: usize,
+    /// Where the anchor stands, metres, in the world: x to the right, y away from the viewer,
+    /// z up.
+    pub location: [f64; 3],
+    /// Turn about the vertical, radians, counter-clockwise seen from above.
+    pub yaw: f64,
+    /// Ink extent top to bottom, metres.
+    pub height_m: f64,
+    /// Painted the other way round (flipped left to right).
+    pub mirror: bool,
+    /// Distance from the anchor to the farthest ink, metres: where stiffness reaches 0.
+    pub reach_m: f64,
+    pub elements: Vec<Element>,
+}
+
+/// One element's quad in its plant's frame: metres from the anchor, x to the right, y up, z
+/// towards the viewer.
+#[derive(Clone, Debug)]
+pub struct Element {
+    /// Index into the source's elements.
+    pub source: usize,
+    /// Index into [`Scene::textures`].
+    pub texture: usize,
+    /// The quad's lower-left and upper-right corners before the tilt.
+    pub min: [f64; 2],
+    pub max: [f64; 2],
+    /// Towards the viewer: later painting order lies in front.
+    pub depth: f64,
+    /// Turn about the anchor in the painting's plane, radians, counter-clockwise as seen.
+    pub tilt: f64,
+    /// Cells across and up: the grid is `(grid[0] + 1) × (grid[1] + 1)` vertices.
+    pub grid: [u32; 2],
+    /// Distance from the anchor to the middle of the element's ink, metres.
+    pub centre_m: f64,
+    /// Texture u runs right to left (the plant is mirrored).
+    pub flip_u: bool,
+}
+
+impl Element {
+    /// The quad's centre after the tilt, in the plant's frame `(x, y)`.
+    #[must_use]
+    pub fn centre(&self) -> [f64; 2] {
+        let c = [
+            f64::midpoint(self.min[0], self.max[0]),
+            f64::midpoint(self.min[1], self.max[1]),
+        ];
+        rotate(c, self.tilt)
+    }
+
+    /// Width and height, metres.
+    #[must_use]
+    pub fn size(&self) -> [f64; 2] {
+        [self.max[0] - self.min[0], self.max[1] - self.min[1]]
+    }
+
+    /// The four corners after the tilt (lower-left, lower-right, upper-right, upper-left).
+    #[must_use]
+    pub fn corners(&self) -> [[f64; 2]; 4] {
+        let [x0, y0] = self.min;
+        let [x1, y1] = self.max;
+        [[x0, y0], [x1, y0], [x1, y1], [x0, y1]].map(|p| rotate(p, self.tilt))
+    }
+}
+
+/// Turns `p` about the origin by `a` radians, counter-clockwise.
+#[must_use]
+pub fn rotate(p: [f64; 2], a: f64) -> [f64; 2] {
+    let (s, c) = a.sin_cos();
+    [c * p[0] - s * p[1], s * p[0] + c * p[1]]
+}
+
+/// How to stand one plant from a source.
+#[derive(Clone, Debug)]
+pub struct PlantSpec {
+    pub name: String,
+    pub location: [f64; 3],
+    pub yaw: f64,
+    pub height_m: f64,
+    pub mirror: bool,
+    /// Per source element: whether it is in this plant.
+    pub include: Vec<bool>,
+    /// Per source element: its tilt about the anchor, radians.
+    pub tilts: Vec<f64>,
+}
+
+impl PlantSpec {
+    /// The whole plant, upright at the origin, `height_m` tall.
+    #[must_use]
+    pub fn whole(source: &Source, height_m: f64) -> Self {
+        let n = source.elements.len();
+        Self {
+            name: source.name.clone(),
+            location: [0.0; 3],
+            yaw: 0.0,
+            height_m,
+            mirror: false,
+            include: vec![true; n],
+            tilts: vec![0.0; n],
+        }
+    }
+}
+
+impl Scene {
+    /// An empty scene.
+    #[must_use]
+    pub fn new(name: &str, wind: Wind) -> Self {
+        Self {
+            name: name.to_owned(),
+            wind,
+            sources: Vec::new(),
+            textures: Vec::new(),
+            plants: Vec::new(),
+        }
+    }
+
+    /// Adds a source; returns its index.
+    pub fn add_source(&mut self, source: Source) -> usize {
+        self.sources.push(source);
+        self.sources.len() - 1
+    }
+
+    /// Stands a plant from source `s` as `spec` says.
+    pub fn add_plant(&mut self, s: usize, spec: &PlantSpec) {
+        let mut order: Vec<usize> = (0..self.sources[s].elements.len())
+            .filter(|&k| spec.include.get(k).copied().unwrap_or(true))
+            .collect();
+        order.sort_by_key(|&k| {
+            let e = &self.sources[s].elements[k].entry;
+            (e.order, e.id)
+        });
+        let textures: Vec<usize> = order.iter().map(|&k| self.texture(s, k)).collect();
+        let src = &self.sources[s];
+        let scan_w = f64::from(src.config.scan.width);
+        let scan_h = f64::from(src.config.scan.height);
+        let mpp = spec.height_m / src.extent_px();
+        let (ax, ay) = (src.config.anchor.x * scan_w, src.config.anchor.y * scan_h);
+        let sign = if spec.mirror { -1.0 } else { 1.0 };
+        // A point normalised to the scan, in the plant's frame (metres, y up).
+        let to_m = |u: f64, v: f64| [sign * (u * scan_w - ax) * mpp, (ay - v * scan_h) * mpp];
+        let dist = |p: [f64; 2]| p[0].hypot(p[1]);
+        let reach_m = src
+            .elements
+            .iter()
+            .flat_map(|e| e.ink.iter())
+            .map(|&[u, v]| dist(to_m(u, v)))
+            .fold(0.0, f64::max);
+        let cell = spec.height_m * CELL;
+        let cuts = |len: f64| ((len / cell).ceil() as u32).clamp(MIN_CUTS, MAX_CUTS);
+        let mut elements = Vec::with_capacity(order.len());
+        for (rank, &k) in order.iter().enumerate() {
+            let e = &src.elements[k];
+            let a = to_m(e.bbox.x, e.bbox.y + e.bbox.height);
+            let b = to_m(e.bbox.x + e.bbox.width, e.bbox.y);
+            let (min, max) = ([a[0].min(b[0]), a[1]], [a[0].max(b[0]), b[1]]);
+            let n = e.ink.len().max(1) as f64;
+            let mean = e.ink.iter().fold([0.0, 0.0], |m, &[u, v]| {
+                let p = to_m(u, v);
+                [m[0] + p[0] / n, m[1] + p[1] / n]
+            });
+            elements.push(Element {
+                source: k,
+                texture: textures[rank],
+                min,
+                max,
+                depth: rank as f64 * LAYER_GAP * spec.height_m,
+                tilt: spec.tilts.get(k).copied().unwrap_or(0.0),
+                grid: [cuts(max[0] - min[0]), cuts(max[1] - min[1])],
+                centre_m: dist(mean),
+                flip_u: spec.mirror,
+            });
+        }
+        self.plants.push(Plant {
+            name: spec.name.clone(),
+            source: s,
+            location: spec.location,
+            yaw: spec.yaw,
+            height_m: spec.height_m,
+            mirror: spec.mirror,
+            reach_m,
+            elements,
+        });
+    }
+
+    fn texture(&mut self, s: usize, k: usize) -> usize {
+        if let Some(i) = self.textures.iter().position(|&t| t == (s, k)) {
+            return i;
+        }
+        self.textures.push((s, k));
+        self.textures.len() - 1
+    }
+
+    /// A texture's file name, unique in the scene.
+    #[must_use]
+    pub fn texture_name(&self, t: usize) -> String {
+        let (s, k) = self.textures[t];
+        let src = &self.sources[s];
+        let id = src.elements[k].entry.id;
+        if self.sources.len() == 1 {
+            format!("element_{id:03}.png")
+        } else {
+            format!("{}_{s}_element_{id:03}.png", src.name)
+        }
+    }
+
+    /// How many elements all plants hold.
+    #[must_use]
+    pub fn element_count(&self) -> usize {
+        self.plants.iter().map(|p| p.elements.len()).sum()
+    }
+
+    /// The world position (x right, y away, z up) of a point `(x, y_up, z_towards_viewer)` of
+    /// `plant`'s frame.
+    #[must_use]
+    pub fn world(plant: &Plant, p: [f64; 3]) -> [f64; 3] {
+        let local = [p[0], -p[2], p[1]];
+        let (s, c) = plant.yaw.sin_cos();
+        [
+            plant.location[0] + c * local[0] - s * local[1],
+            plant.location[1] + s * local[0] + c * local[1],
+            plant.location[2] + local[2],
+        ]
+    }
+
+    /// Lower and upper corners of a box around every element of every plant, world metres.
+    #[must_use]
+    pub fn bounds(&self) -> ([f64; 3], [f64; 3]) {
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for p in &self.plants {
+            for e in &p.elements {
+                for [x, y] in e.corners() {
+                    let w = Self::world(p, [x, y, e.depth]);
+                    for i in 0..3 {
+                        lo[i] = lo[i].min(w[i]);
+                        hi[i] = hi[i].max(w[i]);
+                    }
+                }
+            }
+        }
+        if lo[0] > hi[0] {
+            return ([-0.1, -0.1, 0.0], [0.1, 0.1, 0.2]);
+        }
+        (lo, hi)
+    }
+
+    /// A camera in front of the scene (looking away from the viewer, along +y) that frames
+    /// every plant.
+    #[must_use]
+    pub fn camera(&self) -> Camera {
+        let (lo, hi) = self.bounds();
+        let (w, h) = ((hi[0] - lo[0]).max(1e-3), (hi[2] - lo[2]).max(1e-3));
+        let aspect = (w / h).clamp(0.5, 2.0);
+        let resolution = if aspect < 1.0 {
+            [even(f64::from(LONG_SIDE) * aspect), LONG_SIDE]
+        } else {
+            [LONG_SIDE, even(f64::from(LONG_SIDE) / aspect)]
+        };
+        // Blender fits the sensor to the longer side of the picture.
+        let half = SENSOR_MM / 2.0 / LENS_MM;
+        let ratio = f64::from(resolution[0]) / f64::from(resolution[1]);
+        let (tan_x, tan_y) = if ratio >= 1.0 {
+            (half, half / ratio)
+        } else {
+            (half * ratio, half)
+        };
+        let dist = (w / 2.0 * MARGIN / tan_x).max(h / 2.0 * MARGIN / tan_y);
+        let target = [
+            f64::midpoint(lo[0], hi[0]),
+            f64::midpoint(lo[1], hi[1]),
+            f64::midpoint(lo[2], hi[2]),
+        ];
+        Camera {
+            location: [target[0], lo[1] - dist, target[2]],
+            target,
+            resolution,
+            clip_start: (dist / 100.0).max(0.001),
+            clip_end: dist * 10.0 + (hi[1] - lo[1]) * 2.0,
+            yfov: 2.0 * tan_y.atan(),
+        }
+    }
+}
+
+fn even(v: f64) -> u32 {
+    ((v / 2.0).round() as u32 * 2).max(2)
+}
+
+/// A camera looking along +y at `target`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Camera {
+    pub location: [f64; 3],
+    pub target: [f64; 3],
+    pub resolution: [u32; 2],
+    pub clip_start: f64,
+    pub clip_end: f64,
+    /// The vertical field of view, radians.
+    pub yfov: f64,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::export::source::SourceElement;
+    use crate::scene::{BoxNorm, BoxPx, ElementEntry, ElementsFile, Point, ScanRef};
+
+    /// A source with one element per box (normalised), ink filling each box.
+    fn source(boxes: &[BoxNorm], anchor: Point) -> Source {
+        let elements = boxes
+            .iter()
+            .enumerate()
+            .map(|(k, &b)| SourceElement {
+                entry: ElementEntry {
+                    id: k as u32,
+                    image: format!("elements/element_{k:03}.png"),
+                    order: (boxes.len() - 1 - k) as u32,
+                    keyframe: 0,
+                    strokes: 1,
+                    bbox_px: BoxPx {
+                        x: 0,
+                        y: 0,
+                        width: 1,
+                        height: 1,
+                    },
+                    bbox: b,
+                },
+                texture: image::RgbaImage::new(1, 1),
+                bbox: b,
+                trimmed: false,
+                ink: vec![
+                    [b.x, b.y],
+                    [b.x + b.width, b.y + b.height],
+                    [b.x + b.width / 2.0, b.y + b.height / 2.0],
+                ],
+            })
+            .collect();
+        Source {
+            dir: "/no/such".into(),
+            name: "test".into(),
+            config: ElementsFile {
+                format: ElementsFile::FORMAT.into(),
+                version: 1,
+                scan: ScanRef {
+                    file: "scan.png".into(),
+                    width: 1000,
+                    height: 1000,
+                },
+                anchor,
+                elements: vec![],
+            },
+            elements,
+        }
+    }
+
+    #[test]
+    fn stiffness_is_a_cosine_from_one_at_the_anchor_to_zero_at_the_tip() {
+        assert!((stiffness(0.0, 2.0) - 1.0).abs() < 1e-12);
+        assert!((stiffness(1.0, 2.0) - std::f64::consts::FRAC_1_SQRT_2).abs() < 1e-12);
+        assert!(stiffness(2.0, 2.0).abs() < 1e-12);
+        assert!(stiffness(3.0, 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_plant_is_scaled_to_its_height_with_the_origin_at_the_anchor() {
+        // A stalk from the anchor (0.5, 0.9) up to 0.1, and a leaf beside it.
+        let stalk = BoxNorm {
+            x: 0.45,
+            y: 0.1,
+            width: 0.1,
+            height: 0.8,
+        };
+        let leaf = BoxNorm {
+            x: 0.55,
+            y: 0.5,
+            width: 0.2,
+            height: 0.2,
+        };
+        let mut scene = Scene::new("t", Wind::Breeze);
+        let s = scene.add_source(source(&[stalk, leaf], Point { x: 0.5, y: 0.9 }));
+        let spec = PlantSpec::whole(&scene.sources[s], 0.4);
+        scene.add_plant(s, &spec);
+        let p = &scene.plants[0];
+        // 0.8 of the scan is 0.4 m: 0.5 m per scan height.
+        let e = p
+            .elements
+            .iter()
+            .find(|e| e.source == 0)
+            .expect("the stalk");
+        assert!((e.min[0] + 0.025).abs() < 1e-9 && (e.max[0] - 0.025).abs() < 1e-9);
+        assert!(e.min[1].abs() < 1e-9 && (e.max[1] - 0.4).abs() < 1e-9);
+        // The farthest ink is the stalk's top corner.
+        assert!((p.reach_m - 0.025f64.hypot(0.4)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn later_elements_lie_in_front_without_touching() {
+        let b = BoxNorm {
+            x: 0.4,
+            y: 0.4,
+            width: 0.2,
+            height: 0.2,
+        };
+        let mut scene = Scene::new("t", Wind::Breeze);
+        let s = scene.add_source(source(&[b, b, b], Point { x: 0.5, y: 0.6 }));
+        let spec = PlantSpec::whole(&scene.sources[s], 0.5);
+        scene.add_plant(s, &spec);
+        let p = &scene.plants[0];
+        // source() paints them in reverse: element 2 first.
+        let depth = |k: usize| p.elements.iter().find(|e| e.source == k).unwrap().depth;
+        assert!(depth(2) < depth(1) && depth(1) < depth(0));
+        assert!(depth(1) - depth(2) >= 0.0009);
+    }
+
+    #[test]
+    fn a_mirrored_plant_flips_its_quads_and_textures() {
+        let b = BoxNorm {
+            x: 0.5,
+            y: 0.4,
+            width: 0.3,
+            height: 0.2,
+        };
+        let mut scene = Scene::new("t", Wind::Breeze);
+        let s = scene.add_source(source(&[b], Point { x: 0.5, y: 0.6 }));
+        let mut spec = PlantSpec::whole(&scene.sources[s], 0.5);
+        spec.mirror = true;
+        scene.add_plant(s, &spec);
+        let e = &scene.plants[0].elements[0];
+        assert!(e.max[0] <= 1e-9 && e.min[0] < -0.1 && e.flip_u);
+    }
+
+    #[test]
+    fn the_camera_sees_every_corner() {
+        let b = BoxNorm {
+            x: 0.2,
+            y: 0.1,
+            width: 0.6,
+            height: 0.8,
+        };
+        let mut scene = Scene::new("t", Wind::Breeze);
+        let s = scene.add_source(source(&[b], Point { x: 0.5, y: 0.9 }));
+        let spec = PlantSpec::whole(&scene.sources[s], 0.5);
+        scene.add_plant(s, &spec);
+        let cam = scene.camera();
+        let aspect = f64::from(cam.resolution[0]) / f64::from(cam.resolution[1]);
+        let tan_y = (cam.yfov / 2.0).tan();
+        let p = &scene.plants[0];
+        for e in &p.elements {
+            for [x, y] in e.corners() {
+                let w = Scene::world(p, [x, y, e.depth]);
+                let d = w[1] - cam.location[1];
+                assert!((w[0] - cam.location[0]).abs() / d < tan_y * aspect, "{w:?}");
+                assert!((w[2] - cam.location[2]).abs() / d < tan_y, "{w:?}");
+            }
+        }
+    }
+}
