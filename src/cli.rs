@@ -16,7 +16,34 @@ Examples:
   # Make a synthetic capture with ground truth, then score a session against it
   sumie synth --preset orchid --seed 1 /tmp/orchid
   sumie --auto /tmp/orchid/capture.mp4 /tmp/orchid/scan.png --out /tmp/orchid.sumie
-  sumie score /tmp/orchid.sumie /tmp/orchid";
+  sumie score /tmp/orchid.sumie /tmp/orchid
+
+  # Export a session's plant for Blender and glTF, then build and render it in Blender
+  sumie export painting.sumie --wind gusty --height 0.6
+  blender --background --python painting.sumie/scene/scene.py -- --save plant.blend --render plant.png";
+
+const EXPORT_EXAMPLES: &str = "\
+Examples:
+  # The plant half a metre tall in a breeze (the defaults)
+  sumie export /tmp/orchid.sumie
+
+  # A taller plant in a storm
+  sumie export /tmp/orchid.sumie --wind storm --height 0.8
+
+  # Build the Blender scene headless, save it, render frame 48 of the wind
+  blender --background --python /tmp/orchid.sumie/scene/scene.py -- --save orchid.blend --render orchid.png --frame 48
+
+  # Check the glTF scene with the Khronos validator (scripts/setup installs it)
+  node scripts/gltf-validate/validate.mjs /tmp/orchid.sumie/scene/plant.glb";
+
+fn compose_help() -> String {
+    format!(
+        "Examples:\n  sumie scene compose garden.toml --out /tmp/garden\n  \
+         blender --background --python /tmp/garden/scene.py -- --save garden.blend\n\n\
+         A layout file:\n\n{}",
+        crate::export::compose::EXAMPLE
+    )
+}
 
 /// Turn a sumi-e ink painting into a 2.5D plant that moves in the wind.
 ///
@@ -88,6 +115,19 @@ pub enum Command {
         video: PathBuf,
     },
 
+    /// Export a session's plant: a Blender scene with soft-body wind and a glTF scene.
+    ///
+    /// Writes SESSION_DIR/scene/: scene.py (a Blender 3.4+ script: one textured, subdivided
+    /// grid per element on an empty at the anchor, cosine stiffness as a Soft Body goal, wind
+    /// scenarios, camera and light), plant.glb (glTF 2.0 with a looping sway), scene.json and
+    /// textures/. The folder is replaced whole, never left half-written.
+    #[command(after_help = EXPORT_EXAMPLES)]
+    Export(ExportArgs),
+
+    /// Static scenes made of several sessions' plants.
+    #[command(subcommand)]
+    Scene(SceneCommand),
+
     /// Draw a session's elements side by side on a checkerboard (alpha shows) into a PNG.
     #[command(after_help = "Example:\n  sumie sheet /tmp/orchid.sumie /tmp/orchid-elements.png")]
     Sheet {
@@ -148,4 +188,37 @@ pub struct ScoreArgs {
     /// Also draw truth (left) and session (right) elements to this PNG, matched pairs alike.
     #[arg(long, value_name = "FILE")]
     pub overlay: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    /// The session folder (holds elements.json and elements/).
+    #[arg(value_name = "SESSION_DIR")]
+    pub session: PathBuf,
+
+    /// The wind the scene starts with; every scenario is in the scene.
+    #[arg(long, value_enum, value_name = "NAME", default_value_t = crate::export::Wind::Breeze)]
+    pub wind: crate::export::Wind,
+
+    /// The plant's height from the top of its ink to the bottom, in metres.
+    #[arg(long, value_name = "METRES", default_value_t = 0.5)]
+    pub height: f64,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum SceneCommand {
+    /// Compose several plants into one static scene (the paper's figure 11).
+    ///
+    /// LAYOUT.toml places sessions' plants, clones them with random variation by seed, and
+    /// drops or keeps elements by id. DIR gets scene.py, scene.glb, scene.json and textures/,
+    /// written whole; an earlier composed scene there is replaced.
+    #[command(after_help = compose_help())]
+    Compose {
+        /// The layout file (TOML; see below).
+        #[arg(value_name = "LAYOUT.toml")]
+        layout: PathBuf,
+        /// The folder to write.
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+    },
 }

@@ -1,6 +1,7 @@
 //! The imperative shell: the only layer that touches the terminal, files and the pipeline, and
 //! turns command-line requests into calls on the pure parts.
 
+mod export;
 mod progress;
 pub mod session;
 mod sheet;
@@ -9,7 +10,7 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 
-use crate::cli::{Cli, Command, ScoreArgs, SynthArgs};
+use crate::cli::{Cli, Command, SceneCommand, ScoreArgs, SynthArgs};
 use crate::synth::preset::PRESETS;
 
 pub use progress::Reporter;
@@ -20,6 +21,10 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Some(Command::Synth(a)) => synth(a),
         Some(Command::Score(a)) => Ok(score(&a)),
         Some(Command::Probe { video }) => probe(&video),
+        Some(Command::Export(a)) => export::export_command(&a),
+        Some(Command::Scene(SceneCommand::Compose { layout, out })) => {
+            export::compose_command(&layout, &out)
+        }
         Some(Command::Sheet { session, out, cols }) => {
             sheet::write(&session, &out, cols)?;
             eprintln!("sumie sheet: wrote {}", out.display());
@@ -168,7 +173,9 @@ fn main_job(cli: &Cli) -> Result<ExitCode> {
         started.elapsed().as_secs_f64(),
         out.display()
     );
-    if !cli.auto {
+    if cli.auto {
+        export::export_session(&out, &crate::export::ExportOptions::default())?;
+    } else {
         eprintln!(
             "sumie: the review TUI is not built yet (issue 4); the session holds the proposals, undecided. Use --auto to accept them."
         );
