@@ -30,19 +30,19 @@ SCENE = json.loads(r'''__SUMIE_SCENE__''')
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 # Soft body settings. Blender raises the goal to the 4th power before it springs, so weights
-# map to goals from 0.5 (the tips: loosely held, and elements off the stalk stay with the plant)
+# map to goals from 0.6 (the tips: loosely held, and elements off the stalk stay with the plant)
 # to 1 (the anchor: pinned); the edges and bending keep each element's shape.
 SOFT_BODY = {
     "mass": 1.0,
     "friction": 2.0,
-    "goal_min": 0.5,
+    "goal_min": 0.6,
     "goal_max": 1.0,
     "goal_spring": 0.9,
     "goal_friction": 2.0,
     "pull": 0.9,
     "push": 0.9,
     "damping": 2.0,
-    "bend": 2.0,
+    "bend": 6.0,
 }
 
 
