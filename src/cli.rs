@@ -20,7 +20,7 @@ Examples:
 
   # Export a session's plant for Blender and glTF, then build and render it in Blender
   sumie export painting.sumie --wind gusty --height 0.6
-  blender --background --python painting.sumie/scene/scene.py -- --save plant.blend --render plant.png";
+  blender -b --python painting.sumie/scene/scene.py -- --save plant.blend --render plant.png";
 
 const EXPORT_EXAMPLES: &str = "\
 Examples:
@@ -30,8 +30,9 @@ Examples:
   # A taller plant in a storm
   sumie export /tmp/orchid.sumie --wind storm --height 0.8
 
-  # Build the Blender scene headless, save it, render frame 48 of the wind
-  blender --background --python /tmp/orchid.sumie/scene/scene.py -- --save orchid.blend --render orchid.png --frame 48
+  # Build the Blender scene headless and save it; render frame 48 of the wind
+  blender -b --python /tmp/orchid.sumie/scene/scene.py -- --save orchid.blend
+  blender -b --python /tmp/orchid.sumie/scene/scene.py -- --render f48.png --frame 48
 
   # Check the glTF scene with the Khronos validator (scripts/setup installs it)
   node scripts/gltf-validate/validate.mjs /tmp/orchid.sumie/scene/plant.glb";
@@ -125,7 +126,10 @@ pub enum Command {
     Export(ExportArgs),
 
     /// Static scenes made of several sessions' plants.
-    #[command(subcommand)]
+    #[command(
+        subcommand,
+        after_help = "Example:\n  sumie scene compose garden.toml --out /tmp/garden   (see sumie scene compose --help)"
+    )]
     Scene(SceneCommand),
 
     /// Draw a session's elements side by side on a checkerboard (alpha shows) into a PNG.

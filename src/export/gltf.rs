@@ -368,6 +368,43 @@ mod tests {
         assert_eq!(out.len() % 4, 0);
     }
 
+    fn plant(reach_m: f64) -> Plant {
+        Plant {
+            name: "p".into(),
+            source: 0,
+            location: [0.0; 3],
+            yaw: 0.0,
+            height_m: 0.5,
+            mirror: false,
+            reach_m,
+            elements: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn the_sway_loops_and_grows_with_distance_from_the_anchor() {
+        let p = plant(0.5);
+        let sway = super::super::Wind::Breeze.sway();
+        let times: Vec<f32> = (0..=96).map(|i| i as f32 / 12.0).collect();
+        let range = |d: f64| {
+            let a = sway_angles(&p, d, 0.1, sway, &times);
+            assert!((a[0] - a[a.len() - 1]).abs() < 1e-9, "loops");
+            let lo = a.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = a.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            (lo, hi)
+        };
+        let (root_lo, root_hi) = range(0.0);
+        assert!(
+            (root_lo - 0.1).abs() < 1e-12 && (root_hi - 0.1).abs() < 1e-12,
+            "the root holds its tilt"
+        );
+        let (mid_lo, mid_hi) = range(0.25);
+        let (tip_lo, tip_hi) = range(0.5);
+        assert!(tip_hi - tip_lo > 1.5 * (mid_hi - mid_lo) && mid_hi - mid_lo > 0.0);
+        // At the tip the swing is the scenario's: leaning with the wind (clockwise).
+        assert!(tip_lo < 0.1 - sway.lean && tip_hi - tip_lo <= 2.0 * sway.amplitude + 1e-9);
+    }
+
     #[test]
     fn quaternions_are_unit_length() {
         for a in [-3.0, -0.1, 0.0, 0.7, 2.5] {

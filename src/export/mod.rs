@@ -17,6 +17,7 @@ use std::fmt;
 use std::fs;
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
 
 pub use compose::compose;
 pub use wind::{UnknownWind, Wind};
@@ -72,7 +73,8 @@ pub struct ExportReport {
     pub plants: usize,
     /// Elements over all plants (a Blender object and a glTF mesh node each).
     pub elements: usize,
-    /// Ids of elements whose crop had stray specks cut off.
+    /// Ids of the elements whose crop had stray specks cut off (in a composed scene, once per
+    /// session that has them).
     pub trimmed: Vec<u32>,
     pub wind: Wind,
 }
@@ -194,6 +196,10 @@ pub fn export(
     write_scene(&dir.join(SCENE_DIR), &scene, PLANT_GLB, progress)
 }
 
+/// Numbers the temporary folders of one process, so two exports at once (a TUI and a watcher)
+/// never share one.
+static CALLS: AtomicU64 = AtomicU64::new(0);
+
 /// Writes `scene` into the folder `out` (textures, script, data, `glb_name`), whole or not at
 /// all.
 pub(crate) fn write_scene(
@@ -209,13 +215,18 @@ pub(crate) fn write_scene(
     let name = out
         .file_name()
         .map_or_else(|| "scene".to_owned(), |n| n.to_string_lossy().into_owned());
-    let tmp = parent.join(format!(".{name}.partial-{}", std::process::id()));
+    let tag = format!(
+        "{}-{}",
+        std::process::id(),
+        CALLS.fetch_add(1, Ordering::Relaxed)
+    );
+    let tmp = parent.join(format!(".{name}.partial-{tag}"));
     let result = fill(&tmp, scene, glb_name, progress);
     if let Err(e) = result {
         let _ = fs::remove_dir_all(&tmp);
         return Err(e);
     }
-    let old = parent.join(format!(".{name}.old-{}", std::process::id()));
+    let old = parent.join(format!(".{name}.old-{tag}"));
     let io = |path: &Path| {
         let path = path.to_owned();
         move |source| ExportError::Write { path, source }
@@ -226,23 +237,22 @@ pub(crate) fn write_scene(
         }
         fs::rename(out, &old).map_err(io(out))?;
     }
-    fs::rename(&tmp, out).map_err(io(out))?;
+    if let Err(e) = fs::rename(&tmp, out) {
+        // Put the earlier scene back rather than leave none.
+        let _ = fs::rename(&old, out);
+        let _ = fs::remove_dir_all(&tmp);
+        return Err(io(out)(e));
+    }
     if old.exists() {
         fs::remove_dir_all(&old).map_err(io(&old))?;
     }
-    let mut trimmed: Vec<u32> = scene
-        .plants
+    let trimmed = scene
+        .textures
         .iter()
-        .flat_map(|p| {
-            p.elements
-                .iter()
-                .map(move |e| &scene.sources[p.source].elements[e.source])
-        })
+        .map(|&(s, k)| &scene.sources[s].elements[k])
         .filter(|e| e.trimmed)
         .map(|e| e.entry.id)
         .collect();
-    trimmed.sort_unstable();
-    trimmed.dedup();
     Ok(ExportReport {
         dir: out.to_owned(),
         script: out.join(SCRIPT),

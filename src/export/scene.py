@@ -12,7 +12,8 @@ cosine from 1 at the anchor to 0 at the farthest tip, and drives a Soft Body mod
 force field carries ready keyframed scenarios (the actions wind.calm, wind.breeze, wind.gusty and
 wind.storm; switch the Wind object's action to change it). A camera and a sun frame the plants.
 The textures are read from textures/ next to this file and packed, so a saved .blend stands
-alone. Run from Blender's Text Editor, it adds the plants to the open file instead.
+alone. Run with a window (`blender FILE.blend --python scene.py`), it adds the plants to the open
+file instead of starting from an empty one.
 """
 
 import argparse
@@ -203,7 +204,8 @@ def add_plant(plant, images, frames):
 
 def add_wind(scene, chosen):
     """A wind force field (made by the operator: a plain empty has no field) with every
-    scenario keyframed as its own action, the chosen one assigned."""
+    scenario keyframed as its own action, the chosen one assigned. Only the field and its
+    direction are keyframed: keyframing visibility (hide_viewport) would stop the soft bodies."""
     coll = bpy.data.collections.new("Wind")
     scene.collection.children.link(coll)
     view_layer = bpy.context.view_layer

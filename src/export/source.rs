@@ -73,7 +73,7 @@ impl Source {
             elements.push(load_element(dir, entry)?);
         }
         Ok(Self {
-            dir: dir.to_owned(),
+            dir: std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_owned()),
             name: plant_name(dir),
             config,
             elements,
