@@ -4,11 +4,13 @@
 //! - [`synth`]: synthetic captures with exact ground truth ([`synth::truth`]).
 //! - [`pipeline`]: the automated pipeline from video + scan to elements.
 //! - [`review`]: the review TUI's pure state machine, keymap and views.
+//! - [`export`]: a session's elements as a Blender scene and a glTF scene, and composed scenes.
 //! - [`score`]: compares a session folder against a synthetic capture's truth.
 //! - [`watch`]: capture-machine mode's pure core (which files make a capture, the ledger).
 //! - [`cli`] parses the command line; [`runtime`] is the imperative shell that carries it out.
 
 pub mod cli;
+pub mod export;
 pub mod pipeline;
 pub mod review;
 pub mod runtime;

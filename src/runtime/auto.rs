@@ -28,6 +28,8 @@ pub struct Summary {
     pub agreement: f64,
     /// Wall time of the whole job.
     pub secs: f64,
+    /// The export's one-line result, when it exported.
+    pub exported: Option<String>,
 }
 
 impl Summary {
@@ -49,6 +51,7 @@ impl Summary {
             residual_px: proposal.residual_px,
             agreement: proposal.agreement,
             secs,
+            exported: None,
         }
     }
 }
@@ -110,10 +113,11 @@ pub fn process(
         vec![crate::scene::Decision::AcceptAll],
     )
     .with_context(|| format!("writing the session {}", out.display()))?;
-    // EXPORT: issue 5 goes here, once `crate::export` is on this branch:
-    //     crate::export::export(out, &crate::export::ExportOptions::default(), progress)
-    //         .with_context(|| format!("exporting {}", out.display()))?;
-    // An export failure then fails the job (the watcher reports it like any other), and the
-    // session folder written above stays for the TUI.
-    Ok(Summary::of(&proposal, out, started.elapsed().as_secs_f64()))
+    // An export failure fails the job (the watcher reports it like any other); the session
+    // folder written above stays for the TUI.
+    let exported = crate::export::export(out, &crate::export::ExportOptions::default(), progress)
+        .with_context(|| format!("exporting {}", out.display()))?;
+    let mut summary = Summary::of(&proposal, out, started.elapsed().as_secs_f64());
+    summary.exported = Some(exported.to_string());
+    Ok(summary)
 }

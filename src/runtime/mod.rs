@@ -4,6 +4,7 @@
 pub mod auto;
 pub mod catalog;
 pub mod decided;
+mod export;
 mod frames;
 mod progress;
 pub mod review_bench;
@@ -17,7 +18,7 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 
-use crate::cli::{Cli, Command, ScoreArgs, SynthArgs, WatchArgs};
+use crate::cli::{Cli, Command, SceneCommand, ScoreArgs, SynthArgs, WatchArgs};
 use crate::synth::preset::PRESETS;
 
 pub use progress::Reporter;
@@ -29,6 +30,10 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Some(Command::Score(a)) => Ok(score(&a)),
         Some(Command::Probe { video }) => probe(&video),
         Some(Command::Watch(a)) => watch_command(&a),
+        Some(Command::Export(a)) => export::export_command(&a),
+        Some(Command::Scene(SceneCommand::Compose { layout, out })) => {
+            export::compose_command(&layout, &out)
+        }
         Some(Command::Sheet { session, out, cols }) => {
             sheet::write(&session, &out, cols)?;
             eprintln!("sumie sheet: wrote {}", out.display());
@@ -215,6 +220,9 @@ fn main_job(cli: &Cli) -> Result<ExitCode> {
         let summary = auto::process(video, scan, &out, &params, &mut progress)?;
         reporter.finish();
         eprintln!("sumie: {summary}");
+        if let Some(exported) = &summary.exported {
+            eprintln!("sumie export: {exported}");
+        }
         return Ok(ExitCode::SUCCESS);
     }
     let started = std::time::Instant::now();

@@ -458,11 +458,23 @@ fn export(terminal: &mut ratatui::DefaultTerminal, review: &mut Review, assets: 
     let started = Instant::now();
     review.status = "exporting elements…".into();
     let _ = terminal.draw(|f| f.render_widget(&*review, f.area()));
-    match super::decided::write(&assets.dir, &review.session, &review.derived) {
-        Ok(n) => {
+    let result =
+        super::decided::write(&assets.dir, &review.session, &review.derived).and_then(|_| {
+            let dir = assets.dir.clone();
+            let scene = crate::export::export(
+                &dir,
+                &crate::export::ExportOptions::default(),
+                &mut |step, done, total| {
+                    review.status = format!("exporting: {step} {done}/{total}");
+                    let _ = terminal.draw(|f| f.render_widget(&*review, f.area()));
+                },
+            )?;
+            Ok(scene)
+        });
+    match result {
+        Ok(report) => {
             review.status = format!(
-                "exported {n} elements to {} in {:.1} s",
-                assets.dir.join(session::ELEMENTS_JSON).display(),
+                "exported {report} in {:.1} s (sumie export DIR --wind … for other winds)",
                 started.elapsed().as_secs_f64()
             );
             update(review, Action::Exported);
