@@ -254,6 +254,10 @@ pub struct SessionFile {
     pub undone: Vec<Decision>,
     #[serde(default)]
     pub place: ReviewPlace,
+    /// How many decisions there were when the review last exported (a session list shows it
+    /// as exported while that is all of them).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub exported: Option<usize>,
 }
 
 impl SessionFile {

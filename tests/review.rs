@@ -127,6 +127,7 @@ pub fn session() -> SessionFile {
         decisions: Vec::new(),
         undone: Vec::new(),
         place: ReviewPlace::default(),
+        exported: None,
     }
 }
 

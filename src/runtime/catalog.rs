@@ -18,11 +18,12 @@ const AUTOMATIC_DECISION: &str = "accept_all";
 /// Where a session stands, for a curator choosing what to open.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub enum SessionState {
-    /// Proposals written, no curator decision yet.
+    /// Proposals written (and, from `--auto` or the watcher, exported as proposed), no
+    /// curator decision yet.
     New,
-    /// A curator has made decisions in it.
+    /// A curator has made decisions in it since it was last exported.
     Reviewed,
-    /// It holds a `scene/` folder from the exporters.
+    /// The review exported it after its last decision.
     Exported,
     /// The capture's latest run failed (or its `session.json` cannot be read).
     Failed,
@@ -153,12 +154,16 @@ fn read_session(name: &str, dir: &Path) -> SessionSummary {
                     .filter(|d| d["decision"] != AUTOMATIC_DECISION)
                     .count()
             });
-            row.state = if dir.join("scene").is_dir() {
-                SessionState::Exported
-            } else if row.decisions > 0 {
-                SessionState::Reviewed
-            } else {
+            // `--auto` and the watcher export on their own; a session is the curator's
+            // "exported" once the review exported it after its last decision.
+            let all = v["decisions"].as_array().map_or(0, Vec::len);
+            let exported = v["exported"].as_u64().is_some_and(|n| n as usize == all);
+            row.state = if row.decisions == 0 {
                 SessionState::New
+            } else if exported && dir.join("scene").is_dir() {
+                SessionState::Exported
+            } else {
+                SessionState::Reviewed
             };
         }
         Err(why) => {
@@ -193,7 +198,12 @@ mod tests {
                              "scan_sheet": [{{"x": 0, "y": 0}}, {{"x": 1, "y": 0}}, {{"x": 1, "y": 1}}, {{"x": 0, "y": 1}}],
                              "candidates": [], "elements": [], "anchor": {{"x": 0, "y": 0}},
                              "agreement": 1.0, "residual_px": 0.1}},
-               "decisions": {decisions}}}"#
+               "decisions": {decisions}{exported}}}"#,
+            exported = if scene {
+                format!(r#", "exported": {}"#, decisions.matches("decision").count())
+            } else {
+                String::new()
+            }
         );
         fs::write(dir.join(SESSION_JSON), text).unwrap();
         if scene {
@@ -214,7 +224,12 @@ mod tests {
         let tmp = tempfile::tempdir().unwrap();
         session(tmp.path(), "a", "[]", false);
         session(tmp.path(), "b", r#"[{"decision": "accept_all"}]"#, false);
-        session(tmp.path(), "c", "[]", true);
+        session(
+            tmp.path(),
+            "c",
+            r#"[{"decision": "reject", "element": 1}]"#,
+            true,
+        );
         fs::write(
             tmp.path().join("d.error.txt"),
             "sumie watch could not process the capture d.\nerror: the video d.mp4 has no frames\n",

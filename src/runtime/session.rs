@@ -240,6 +240,7 @@ fn fill(dir: &Path, src: &Sources, p: &Proposal, decisions: Vec<Decision>) -> Re
         decisions,
         undone: Vec::new(),
         place: crate::scene::ReviewPlace::default(),
+        exported: None,
     };
     write_atomic(&dir.join(REGISTRATION_JSON), &json(&registration))?;
     write_atomic(&dir.join(ELEMENTS_JSON), &json(&elements))?;

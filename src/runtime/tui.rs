@@ -473,6 +473,11 @@ fn export(terminal: &mut ratatui::DefaultTerminal, review: &mut Review, assets: 
         });
     match result {
         Ok(report) => {
+            review.session.exported = Some(review.session.decisions.len());
+            if let Err(e) = save(review, assets) {
+                review.status = format!("exported, but session.json not saved: {e:#}");
+                return;
+            }
             review.status = format!(
                 "exported {report} in {:.1} s (sumie export DIR --wind … for other winds)",
                 started.elapsed().as_secs_f64()
