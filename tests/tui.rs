@@ -345,3 +345,33 @@ fn a_changed_keymap_file_is_picked_up_by_the_running_review() {
     t.keys(&["q"]);
     t.wait_exit();
 }
+
+#[test]
+fn a_folder_of_sessions_lists_their_states_and_opens_one() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("root");
+    std::fs::create_dir_all(&root).unwrap();
+    copy_session(&root);
+    std::fs::write(
+        root.join("bad.error.txt"),
+        "sumie watch could not process the capture bad.\nerror: no sheet of paper in view\n",
+    )
+    .unwrap();
+    let t = Tmux::start("list", &root, 120, 30);
+    let s = t.wait_for("sessions in");
+    assert!(s.contains("no sheet of paper in view"), "{s}");
+    assert!(
+        s.lines().any(|l| l.contains("orchid") && l.contains("new")),
+        "{s}"
+    );
+    t.keys(&["Down", "Enter"]);
+    t.wait_for("sumie · orchid.sumie · frame");
+    t.keys(&["n", "x"]);
+    wait_decisions(&root.join("orchid.sumie"), 2);
+    t.keys(&["q"]);
+    let s = t.wait_for("sessions in");
+    let row = s.lines().find(|l| l.contains("orchid")).unwrap();
+    assert!(row.contains("reviewed") && row.contains(" 1 "), "{row}");
+    t.keys(&["q"]);
+    assert_eq!(t.wait_exit(), "0");
+}

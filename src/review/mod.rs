@@ -6,6 +6,7 @@
 pub mod action;
 pub mod derive;
 pub mod keymap;
+pub mod listing;
 mod update;
 pub mod view;
 

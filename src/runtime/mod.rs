@@ -195,7 +195,11 @@ fn main_job(cli: &Cli) -> Result<ExitCode> {
                 dir.display()
             );
         }
-        tui::run(dir, &options)?;
+        if session::is_session(dir) {
+            tui::run(dir, &options)?;
+        } else {
+            tui::run_list(dir, &options)?;
+        }
         return Ok(ExitCode::SUCCESS);
     }
     let (Some(video), Some(scan)) = (&cli.video, &cli.scan) else {

@@ -341,6 +341,15 @@ struct Input {
     events: Receiver<std::io::Result<Event>>,
     paused: Arc<AtomicBool>,
     idle: Arc<AtomicBool>,
+    gone: Arc<AtomicBool>,
+}
+
+impl Drop for Input {
+    fn drop(&mut self) {
+        // Stop reading before the next screen starts its own reader.
+        self.gone.store(true, Ordering::Release);
+        self.pause();
+    }
 }
 
 impl Input {
@@ -348,9 +357,14 @@ impl Input {
         let (tx, events) = channel();
         let paused = Arc::new(AtomicBool::new(false));
         let idle = Arc::new(AtomicBool::new(false));
-        let (p, i) = (paused.clone(), idle.clone());
+        let gone = Arc::new(AtomicBool::new(false));
+        let (p, i, g) = (paused.clone(), idle.clone(), gone.clone());
         std::thread::spawn(move || {
             loop {
+                if g.load(Ordering::Acquire) {
+                    i.store(true, Ordering::Release);
+                    return;
+                }
                 if p.load(Ordering::Acquire) {
                     i.store(true, Ordering::Release);
                     std::thread::sleep(Duration::from_millis(10));
@@ -372,6 +386,7 @@ impl Input {
             events,
             paused,
             idle,
+            gone,
         }
     }
 
@@ -599,4 +614,103 @@ pub fn key(code: KeyCode, mods: KeyModifiers) -> Option<Key> {
         }
         .normalised(),
     )
+}
+
+/// The rows of the session list from `root`'s catalog, and each row's session folder.
+fn list_rows(root: &Path) -> Result<(Vec<crate::review::listing::Row>, Vec<Option<PathBuf>>)> {
+    Ok(super::catalog::catalog(root)?
+        .into_iter()
+        .map(|s| {
+            let openable = s.dir.as_deref().is_some_and(session::is_session);
+            let row = crate::review::listing::Row {
+                name: s.name,
+                state: s.state.label().to_owned(),
+                elements: s.elements,
+                decisions: s.decisions,
+                note: s.error.unwrap_or_default(),
+                openable,
+            };
+            (row, s.dir)
+        })
+        .unzip())
+}
+
+/// `sumie ROOT`: the sessions in a folder (what `sumie watch` fills); return opens one in the
+/// review, and quitting the review comes back to the list.
+pub fn run_list(root: &Path, opts: &Options) -> Result<()> {
+    use std::io::IsTerminal;
+    let (rows, mut dirs) = list_rows(root)?;
+    if rows.is_empty() {
+        bail!(
+            "{} holds no session folders (NAME.sumie/ with a session.json); make one with `sumie VIDEO SCAN --out DIR` or `sumie watch INBOX --out {}`",
+            root.display(),
+            root.display()
+        );
+    }
+    if !std::io::stdout().is_terminal() || !std::io::stdin().is_terminal() {
+        bail!(
+            "the session list needs a terminal; `sumie watch --status {}` prints it",
+            root.display()
+        );
+    }
+    let keymap = load_keymap(opts.keymap.as_deref())?;
+    let mut list = crate::review::listing::Listing::new(&root.display().to_string(), rows, keymap);
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [
+        signal_hook::consts::SIGTERM,
+        signal_hook::consts::SIGHUP,
+        signal_hook::consts::SIGINT,
+    ] {
+        signal_hook::flag::register(sig, stop.clone())?;
+    }
+    loop {
+        let mut terminal = ratatui::try_init()?;
+        let guard = TerminalGuard;
+        let input = Input::start();
+        let chosen = loop {
+            terminal.draw(|f| f.render_widget(&list, f.area()))?;
+            if stop.load(Ordering::Relaxed) {
+                return Ok(());
+            }
+            let ev = match input.events.recv_timeout(Duration::from_millis(200)) {
+                Ok(ev) => ev?,
+                Err(std::sync::mpsc::RecvTimeoutError::Timeout) => continue,
+                Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
+                    bail!("the terminal's input is gone")
+                }
+            };
+            let Event::Key(k) = ev else { continue };
+            if k.kind == KeyEventKind::Release {
+                continue;
+            }
+            let Some(key) = key(k.code, k.modifiers) else {
+                continue;
+            };
+            match list.press(key) {
+                Some(crate::review::listing::ListEffect::Open(i)) => break i,
+                Some(crate::review::listing::ListEffect::Refresh) => {
+                    let (rows, d) = list_rows(root)?;
+                    list.replace(rows);
+                    dirs = d;
+                    list.status = format!("read {} again", root.display());
+                }
+                Some(crate::review::listing::ListEffect::Quit) => return Ok(()),
+                None => {}
+            }
+        };
+        drop(input);
+        drop(guard);
+        let Some(dir) = dirs.get(chosen).cloned().flatten() else {
+            continue;
+        };
+        if let Err(e) = run(&dir, opts) {
+            list.status = format!("{}: {e:#}", list.rows[chosen].name);
+        }
+        if stop.load(Ordering::Relaxed) {
+            return Ok(());
+        }
+        let (rows, d) = list_rows(root)?;
+        list.replace(rows);
+        dirs = d;
+    }
 }
