@@ -3,6 +3,14 @@
 
 use serde::{Deserialize, Serialize};
 
+/// The session folder's files, named once for every layer.
+pub const SESSION_JSON: &str = "session.json";
+pub const REGISTRATION_JSON: &str = "registration.json";
+pub const ELEMENTS_JSON: &str = "elements.json";
+pub const ELEMENTS_DIR: &str = "elements";
+/// The pipeline's own crops, kept apart so exporting decisions never overwrites a proposal.
+pub const PROPOSAL_DIR: &str = "proposal";
+
 /// A 3×3 matrix, row-major, as the JSON files store it.
 pub type Mat3 = [[f64; 3]; 3];
 

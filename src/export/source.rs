@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use image::{DynamicImage, RgbaImage, imageops};
 
 use super::ExportError;
-use crate::runtime::session::ELEMENTS_JSON;
+use crate::scene::ELEMENTS_JSON;
 use crate::scene::{BoxNorm, ElementEntry, ElementsFile};
 
 /// The longest side a texture keeps; larger crops (from very high-resolution scans) are scaled

@@ -13,13 +13,9 @@ use crate::scene::{
     SessionInputs, SessionProposal,
 };
 
-/// The files of a session folder.
-pub const SESSION_JSON: &str = "session.json";
-pub const REGISTRATION_JSON: &str = "registration.json";
-pub const ELEMENTS_JSON: &str = "elements.json";
-pub const ELEMENTS_DIR: &str = "elements";
-/// The pipeline's own crops, kept apart so exporting decisions never overwrites a proposal.
-pub const PROPOSAL_DIR: &str = "proposal";
+pub use crate::scene::{
+    ELEMENTS_DIR, ELEMENTS_JSON, PROPOSAL_DIR, REGISTRATION_JSON, SESSION_JSON,
+};
 
 /// Writes `bytes` to `path` atomically: a temporary file beside it, fsynced, then renamed.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
