@@ -74,6 +74,21 @@ pub struct Element {
 }
 
 impl Element {
+    /// One proposed element on its own.
+    #[must_use]
+    pub fn proposed(e: &crate::scene::ProposedElement, state: ElementState) -> Self {
+        Self {
+            members: vec![e.id],
+            order: e.order,
+            keyframe: e.keyframe,
+            first_frame: e.first_frame,
+            strokes: e.strokes,
+            bbox_px: e.bbox_px,
+            area: e.area,
+            state,
+        }
+    }
+
     #[must_use]
     pub fn id(&self) -> u32 {
         self.members[0]
@@ -108,16 +123,7 @@ pub fn derive(session: &SessionFile, decisions: &[Decision]) -> Derived {
         .elements
         .iter()
         .filter(|e| e.part_of.is_none())
-        .map(|e| Element {
-            members: vec![e.id],
-            order: e.order,
-            keyframe: e.keyframe,
-            first_frame: e.first_frame,
-            strokes: e.strokes,
-            bbox_px: e.bbox_px,
-            area: e.area,
-            state: ElementState::Proposed,
-        })
+        .map(|e| Element::proposed(e, ElementState::Proposed))
         .collect();
     elements.sort_by_key(|e| e.order);
     let mut promoted = Vec::new();
@@ -213,16 +219,7 @@ fn apply(d: &mut Derived, session: &SessionFile, decision: &Decision, promoted: 
             let parts: Vec<Element> = ids
                 .iter()
                 .filter_map(|id| session.proposal.elements.iter().find(|e| e.id == *id))
-                .map(|e| Element {
-                    members: vec![e.id],
-                    order: e.order,
-                    keyframe: e.keyframe,
-                    first_frame: e.first_frame,
-                    strokes: e.strokes,
-                    bbox_px: e.bbox_px,
-                    area: e.area,
-                    state,
-                })
+                .map(|e| Element::proposed(e, state))
                 .collect();
             d.elements.splice(i..=i, parts);
         }

@@ -209,6 +209,19 @@ pub fn save(review: &Review, assets: &mut Assets) -> Result<()> {
     Ok(())
 }
 
+/// A flag SIGTERM, SIGHUP (an SSH drop) and SIGINT raise, which the loops check.
+fn stop_on_signals() -> Result<Arc<AtomicBool>> {
+    let stop = Arc::new(AtomicBool::new(false));
+    for sig in [
+        signal_hook::consts::SIGTERM,
+        signal_hook::consts::SIGHUP,
+        signal_hook::consts::SIGINT,
+    ] {
+        signal_hook::flag::register(sig, stop.clone())?;
+    }
+    Ok(stop)
+}
+
 /// Restores the terminal however the review ends.
 struct TerminalGuard;
 
@@ -229,14 +242,7 @@ pub fn run(dir: &Path, opts: &Options) -> Result<()> {
         );
     }
     let (mut review, mut assets) = load(dir, opts, colours())?;
-    let stop = Arc::new(AtomicBool::new(false));
-    for sig in [
-        signal_hook::consts::SIGTERM,
-        signal_hook::consts::SIGHUP,
-        signal_hook::consts::SIGINT,
-    ] {
-        signal_hook::flag::register(sig, stop.clone())?;
-    }
+    let stop = stop_on_signals()?;
     let (tx, events) = channel();
     let mut watcher = notify::recommended_watcher(tx)?;
     watcher.watch(dir, notify::RecursiveMode::NonRecursive)?;
@@ -655,14 +661,7 @@ pub fn run_list(root: &Path, opts: &Options) -> Result<()> {
     }
     let keymap = load_keymap(opts.keymap.as_deref())?;
     let mut list = crate::review::listing::Listing::new(&root.display().to_string(), rows, keymap);
-    let stop = Arc::new(AtomicBool::new(false));
-    for sig in [
-        signal_hook::consts::SIGTERM,
-        signal_hook::consts::SIGHUP,
-        signal_hook::consts::SIGINT,
-    ] {
-        signal_hook::flag::register(sig, stop.clone())?;
-    }
+    let stop = stop_on_signals()?;
     loop {
         let mut terminal = ratatui::try_init()?;
         let guard = TerminalGuard;
