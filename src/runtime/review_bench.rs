@@ -1,6 +1,6 @@
 //! `sumie review-bench DIR` (scripts/bench-review): the review's speed on a real session folder,
 //! drawn into an off-screen 200×60 buffer: reopening to the first screen, a redraw with the
-//! frame picture, and stepping a frame forward and back (decode + redraw).
+//! frame picture, and stepping a frame forward and back (decode + redraw) at key-repeat pace.
 
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -28,7 +28,7 @@ fn summary(name: &str, v: &mut [Duration], budget_ms: f64) {
     let max = ms(*v.last().expect("samples"));
     println!(
         "{name:<34} mean {mean:7.2} ms  p95 {p95:7.2} ms  max {max:7.2} ms  (budget {budget_ms} ms: {})",
-        if p95 <= budget_ms { "ok" } else { "OVER" }
+        if max <= budget_ms { "ok" } else { "OVER" }
     );
 }
 
@@ -70,6 +70,9 @@ pub fn run(dir: &Path) -> Result<()> {
     ] {
         let mut v = Vec::new();
         for _ in 0..100 {
+            // At a held key's repeat rate (30 a second), not faster: keys that come faster
+            // than frames are coalesced by the runtime anyway.
+            std::thread::sleep(Duration::from_millis(33));
             let started = Instant::now();
             for fx in update(&mut r, action) {
                 if let Effect::LoadFrame(f) = fx {
