@@ -703,3 +703,43 @@ fn exporting_writes_the_decided_elements_merged_and_without_the_rejected() {
         "proposals are kept"
     );
 }
+
+#[test]
+fn every_nudge_moves_its_way_and_backtab_picks_the_previous_corner() {
+    let mut r = review();
+    keys(&mut r, "e<backtab>");
+    let corner = |r: &Review| match &r.mode {
+        Mode::Registration(e) => (e.corner, e.corners[e.corner]),
+        m => panic!("not in registration mode: {m:?}"),
+    };
+    let (c, start) = corner(&r);
+    assert_eq!(c, 3, "back from the top-left is the bottom-left");
+    for (k, dx, dy) in [
+        ("<left>", -1.0, 0.0),
+        ("<right>", 1.0, 0.0),
+        ("<up>", 0.0, -1.0),
+        ("<down>", 0.0, 1.0),
+        ("<S-left>", -0.1, 0.0),
+        ("<S-right>", 0.1, 0.0),
+        ("<S-up>", 0.0, -0.1),
+        ("<S-down>", 0.0, 0.1),
+    ] {
+        let (_, before) = corner(&r);
+        keys(&mut r, k);
+        let (_, after) = corner(&r);
+        assert!(
+            (after.x - before.x - dx).abs() < 1e-9 && (after.y - before.y - dy).abs() < 1e-9,
+            "{k}: {before:?} → {after:?}"
+        );
+    }
+    let (_, end) = corner(&r);
+    assert!((end.x - start.x).abs() < 1e-9 && (end.y - start.y).abs() < 1e-9);
+    keys(&mut r, "<esc>A<left><up><down><down><S-left><S-right><ret>");
+    assert_eq!(
+        r.derived.anchor,
+        Point {
+            x: 480.0,
+            y: 1310.0
+        }
+    );
+}
