@@ -26,16 +26,8 @@ pub fn scene_json(scene: &Scene, texture_dir: &str) -> Value {
                 .map(|e| {
                     let se = &src.elements[e.source];
                     let c = e.centre();
-                    json!({
+                    se.with_config(json!({
                         "name": format!("{}.element_{:03}", p.name, se.entry.id),
-                        "id": se.entry.id,
-                        "order": se.entry.order,
-                        "keyframe": se.entry.keyframe,
-                        "strokes": se.entry.strokes,
-                        "image": se.entry.image,
-                        "bbox": se.entry.bbox,
-                        "bbox_px": se.entry.bbox_px,
-                        "trimmed": se.trimmed,
                         "texture": format!("{texture_dir}/{}", scene.texture_name(e.texture)),
                         "location": [c[0], -e.depth, c[1]],
                         "rotation_y": -e.tilt,
@@ -43,7 +35,7 @@ pub fn scene_json(scene: &Scene, texture_dir: &str) -> Value {
                         "grid": e.grid,
                         "flip_u": e.flip_u,
                         "centre_m": e.centre_m,
-                    })
+                    }))
                 })
                 .collect();
             json!({

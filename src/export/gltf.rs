@@ -74,17 +74,9 @@ pub fn glb(scene: &Scene, pngs: &[Vec<u8>]) -> Vec<u8> {
                 "name": format!("{}.element_{:03}", p.name, se.entry.id),
                 "mesh": mesh,
                 "rotation": quat_z(e.tilt),
-                "extras": {
-                    "id": se.entry.id,
-                    "order": se.entry.order,
-                    "keyframe": se.entry.keyframe,
-                    "strokes": se.entry.strokes,
-                    "image": se.entry.image,
-                    "bbox": se.entry.bbox,
-                    "bbox_px": se.entry.bbox_px,
-                    "trimmed": se.trimmed,
+                "extras": se.with_config(json!({
                     "stiffness": stiffness(e.centre_m, p.reach_m),
-                },
+                })),
             }));
             let angles = sway_angles(p, e.centre_m, e.tilt, sway, &times);
             let rotations: Vec<f32> = angles.iter().flat_map(|&a| quat_z(a)).collect();

@@ -37,6 +37,28 @@ pub struct SourceElement {
     pub ink: Vec<[f64; 2]>,
 }
 
+impl SourceElement {
+    /// `more` with the element's fields from `elements.json` (and whether it was trimmed)
+    /// added: what every output carries about an element.
+    #[must_use]
+    pub fn with_config(&self, more: serde_json::Value) -> serde_json::Value {
+        let mut v = serde_json::json!({
+            "id": self.entry.id,
+            "order": self.entry.order,
+            "keyframe": self.entry.keyframe,
+            "strokes": self.entry.strokes,
+            "image": self.entry.image,
+            "bbox": self.entry.bbox,
+            "bbox_px": self.entry.bbox_px,
+            "trimmed": self.trimmed,
+        });
+        if let (Some(v), serde_json::Value::Object(more)) = (v.as_object_mut(), more) {
+            v.extend(more);
+        }
+        v
+    }
+}
+
 /// A session folder ready to export.
 #[derive(Clone, Debug)]
 pub struct Source {
