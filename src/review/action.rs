@@ -116,12 +116,6 @@ pub enum Action {
     /// Backspace in a prompt.
     #[serde(skip)]
     Backspace,
-    /// The runtime decoded the frame that was asked for.
-    #[serde(skip)]
-    FrameReady(u64),
-    /// The runtime saved session.json.
-    #[serde(skip)]
-    Saved,
     /// session.json changed on disk, not by us.
     #[serde(skip)]
     ChangedOnDisk,
@@ -279,8 +273,6 @@ impl Action {
             Self::Resized(..) => "terminal resized",
             Self::Char(_) => "typed character",
             Self::Backspace => "backspace",
-            Self::FrameReady(_) => "frame decoded",
-            Self::Saved => "saved",
             Self::ChangedOnDisk => "session.json changed on disk",
             Self::KeymapReloaded => "keymap reloaded",
             Self::Exported => "exported",
@@ -299,7 +291,7 @@ mod tests {
             let n = a.name().expect("bindable actions have names");
             assert_eq!(Action::from_name(&n), Some(a), "{n}");
         }
-        assert_eq!(Action::Saved.name(), None);
+        assert_eq!(Action::Exported.name(), None);
         assert_eq!(Action::from_name("resized"), None);
     }
 }

@@ -70,7 +70,7 @@ pub fn update(r: &mut Review, a: Action) -> Vec<Effect> {
             r.help = !r.help;
             return Vec::new();
         }
-        Action::Saved | Action::FrameReady(_) | Action::Failed | Action::Exported => {
+        Action::Failed | Action::Exported => {
             return Vec::new();
         }
         Action::ChangedOnDisk => {
