@@ -315,7 +315,7 @@ fn a_session_json_changed_by_another_program_is_not_overwritten() {
         "not overwritten"
     );
     t.keys(&["L"]);
-    t.wait_for("reloaded session.json: 1 decisions");
+    t.wait_for("reloaded session.json: 1 decision");
     t.keys(&["x"]);
     let d = wait_decisions(&dir, 2);
     assert_eq!(d[0], Decision::Reject { element: 3 });

@@ -150,9 +150,14 @@ impl Review {
             .key_for(Table::Normal, Action::ToggleHelp)
             .map_or_else(String::new, |k| format!("; {k} for help"));
         let status = format!(
-            "{} elements, {} decisions{help}",
+            "{} elements, {} decision{}{help}",
             derived.elements.len(),
-            session.decisions.len()
+            session.decisions.len(),
+            if session.decisions.len() == 1 {
+                ""
+            } else {
+                "s"
+            }
         );
         Self {
             session,

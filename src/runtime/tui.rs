@@ -522,8 +522,13 @@ fn reload(review: &mut Review, assets: &mut Assets) {
             fresh.size = review.size;
             load_elements(&assets.dir, &mut fresh);
             fresh.status = format!(
-                "reloaded session.json: {} decisions",
-                fresh.session.decisions.len()
+                "reloaded session.json: {} decision{}",
+                fresh.session.decisions.len(),
+                if fresh.session.decisions.len() == 1 {
+                    ""
+                } else {
+                    "s"
+                }
             );
             let f = fresh.frame;
             *review = fresh;
