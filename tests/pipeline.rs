@@ -304,3 +304,35 @@ fn an_out_folder_that_is_not_a_session_is_left_alone() {
     );
     assert_eq!(std::fs::read_dir(&out).unwrap().count(), 1);
 }
+
+#[test]
+fn running_again_over_a_reviewed_session_never_replaces_the_review() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("orchid.sumie");
+    let (video, scan) = (fixture("orchid/capture.mp4"), fixture("orchid/scan.jpg"));
+    assert!(auto(&video, &scan, &out).status.success());
+    // A curator rejects an element.
+    let mut s = sumie::runtime::session::read(&out).unwrap();
+    s.decisions
+        .push(sumie::scene::Decision::Reject { element: 1 });
+    sumie::runtime::session::save(&out, &s).unwrap();
+    for _ in 0..2 {
+        let o = auto(&video, &scan, &out);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let kept = tmp.path().join("orchid.sumie.reviewed-1");
+    let review = sumie::runtime::session::read(&kept).expect("the review is kept");
+    assert_eq!(
+        review.decisions.last(),
+        Some(&sumie::scene::Decision::Reject { element: 1 })
+    );
+    assert!(
+        !tmp.path().join("orchid.sumie.reviewed-2").exists(),
+        "unreviewed runs go to .previous"
+    );
+    assert!(
+        tmp.path()
+            .join("orchid.sumie.previous/session.json")
+            .is_file()
+    );
+}

@@ -375,3 +375,39 @@ fn a_folder_of_sessions_lists_their_states_and_opens_one() {
     t.keys(&["q"]);
     assert_eq!(t.wait_exit(), "0");
 }
+
+#[test]
+fn a_session_folder_replaced_under_the_review_is_not_written_over() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = copy_session(tmp.path());
+    let t = Tmux::start("replaced", &dir, 160, 48);
+    t.wait_for("camera bump");
+    t.keys(&["n", "x"]);
+    wait_decisions(&dir, 2);
+    // What `sumie watch` does when the capture runs again: a new folder renamed into place.
+    let fresh = tmp.path().join("fresh.sumie");
+    let status = Command::new("cp")
+        .arg("-r")
+        .arg(fixture_session())
+        .arg(&fresh)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    std::fs::rename(&dir, tmp.path().join("orchid.sumie.reviewed-1")).unwrap();
+    std::fs::rename(&fresh, &dir).unwrap();
+    t.wait_for("CHANGED ON DISK");
+    t.keys(&["x"]);
+    t.wait_for("reload it first");
+    assert_eq!(
+        decisions(&dir),
+        vec![Decision::AcceptAll],
+        "the new run is left as it is"
+    );
+    t.keys(&["q"]);
+    assert_eq!(t.wait_exit(), "0");
+    assert_eq!(
+        decisions(&dir),
+        vec![Decision::AcceptAll],
+        "quitting does not write it either"
+    );
+}

@@ -30,6 +30,8 @@ pub struct Summary {
     pub secs: f64,
     /// The export's one-line result, when it exported.
     pub exported: Option<String>,
+    /// Where the session that was in `out` before was kept.
+    pub kept: Option<PathBuf>,
 }
 
 impl Summary {
@@ -52,6 +54,7 @@ impl Summary {
             agreement: proposal.agreement,
             secs,
             exported: None,
+            kept: None,
         }
     }
 }
@@ -74,7 +77,11 @@ impl fmt::Display for Summary {
             self.agreement * 100.0,
             self.secs,
             self.out.display()
-        )
+        )?;
+        if let Some(k) = &self.kept {
+            write!(f, " (the session there before is kept as {})", k.display())?;
+        }
+        Ok(())
     }
 }
 
@@ -106,7 +113,7 @@ pub fn process(
         method: params.method,
         merge: merges(params),
     };
-    session::write(
+    let kept = session::write(
         out,
         &sources,
         &proposal,
@@ -119,5 +126,6 @@ pub fn process(
         .with_context(|| format!("exporting {}", out.display()))?;
     let mut summary = Summary::of(&proposal, out, started.elapsed().as_secs_f64());
     summary.exported = Some(exported.to_string());
+    summary.kept = kept;
     Ok(summary)
 }

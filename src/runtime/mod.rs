@@ -238,9 +238,10 @@ fn main_job(cli: &Cli) -> Result<ExitCode> {
         method: cli.method,
         merge: !cli.no_merge,
     };
-    session::write(&out, &sources, &proposal, Vec::new())
+    let kept = session::write(&out, &sources, &proposal, Vec::new())
         .with_context(|| format!("writing the session {}", out.display()))?;
-    let summary = auto::Summary::of(&proposal, &out, started.elapsed().as_secs_f64());
+    let mut summary = auto::Summary::of(&proposal, &out, started.elapsed().as_secs_f64());
+    summary.kept = kept;
     eprintln!("sumie: {summary}");
     tui::run(&out, &options)?;
     Ok(ExitCode::SUCCESS)

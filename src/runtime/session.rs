@@ -77,8 +77,14 @@ pub struct Sources<'a> {
 }
 
 /// Writes the whole session folder for an accepted proposal to `out`. An existing session
-/// there is kept as `<out>.previous`.
-pub fn write(out: &Path, src: &Sources, p: &Proposal, decisions: Vec<Decision>) -> Result<()> {
+/// there is kept as `<out>.previous`, or as `<out>.reviewed-N` when a curator decided in it;
+/// the path it was kept at, if any.
+pub fn write(
+    out: &Path,
+    src: &Sources,
+    p: &Proposal,
+    decisions: Vec<Decision>,
+) -> Result<Option<PathBuf>> {
     check_out(out)?;
     let parent = out
         .parent()
@@ -102,18 +108,40 @@ pub fn write(out: &Path, src: &Sources, p: &Proposal, decisions: Vec<Decision>) 
         let _ = fs::remove_dir_all(&tmp);
         return Err(e);
     }
-    if out.exists() {
-        let previous = PathBuf::from(format!("{}.previous", out.display()));
-        if previous.exists() {
-            fs::remove_dir_all(&previous)
-                .with_context(|| format!("removing {}", previous.display()))?;
-        }
-        fs::rename(out, &previous)
-            .with_context(|| format!("keeping the old session as {}", previous.display()))?;
-    }
+    let kept = if out.exists() {
+        let kept = keep_aside(out)?;
+        fs::rename(out, &kept)
+            .with_context(|| format!("keeping the old session as {}", kept.display()))?;
+        Some(kept)
+    } else {
+        None
+    };
     fs::rename(&tmp, out)
         .with_context(|| format!("moving the new session into {}", out.display()))?;
-    Ok(())
+    Ok(kept)
+}
+
+/// Where the session in `out` goes when a new one replaces it: `out.previous` (replacing an
+/// older one there), but a session a curator has decided in is never replaced: it goes to the
+/// first free `out.reviewed-N`.
+fn keep_aside(out: &Path) -> Result<PathBuf> {
+    let reviewed = read(out).is_ok_and(|s| {
+        s.decisions
+            .iter()
+            .any(|d| !matches!(d, Decision::AcceptAll))
+    });
+    if reviewed {
+        return Ok((1..)
+            .map(|n| PathBuf::from(format!("{}.reviewed-{n}", out.display())))
+            .find(|p| !p.exists())
+            .expect("a free name"));
+    }
+    let previous = PathBuf::from(format!("{}.previous", out.display()));
+    if previous.exists() {
+        fs::remove_dir_all(&previous)
+            .with_context(|| format!("removing {}", previous.display()))?;
+    }
+    Ok(previous)
 }
 
 /// Pixels with any alpha in an RGBA buffer.

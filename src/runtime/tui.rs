@@ -204,9 +204,24 @@ pub fn poll_scan(review: &mut Review, assets: &mut Assets, wait: bool) {
 }
 
 /// Saves the review's session.json.
+/// Saves the review's session.json, unless the file on disk is no longer the one we last read
+/// or wrote (another program, or a watcher that replaced the whole folder): that is refused
+/// with [`ChangedOnDisk`], so nothing of theirs is overwritten.
 pub fn save(review: &Review, assets: &mut Assets) -> Result<()> {
+    if changed_on_disk(assets) {
+        return Err(ChangedOnDisk.into());
+    }
     assets.on_disk = session::save(&assets.dir, &review.session)?;
     Ok(())
+}
+
+/// session.json is not what this review last read or wrote.
+#[derive(Debug, thiserror::Error)]
+#[error("session.json changed on disk since this review read it; not overwritten")]
+pub struct ChangedOnDisk;
+
+fn changed_on_disk(assets: &Assets) -> bool {
+    std::fs::read(assets.dir.join(SESSION_JSON)).unwrap_or_default() != assets.on_disk
 }
 
 /// A flag SIGTERM, SIGHUP (an SSH drop) and SIGINT raise, which the loops check.
@@ -286,6 +301,7 @@ fn event_loop(
     (input, events): (&Input, &Receiver<notify::Result<notify::Event>>),
     keymaps: &[PathBuf],
 ) -> Result<()> {
+    let mut last_look = Instant::now();
     loop {
         poll_scan(review, assets, false);
         terminal.draw(|f| f.render_widget(&*review, f.area()))?;
@@ -316,6 +332,14 @@ fn event_loop(
         }
         for ev in events.try_iter().flatten() {
             watched(review, assets, &ev, keymaps, opts);
+        }
+        // notify follows a folder that was moved away (a watcher replacing the session), so
+        // look at the file itself now and then too.
+        if last_look.elapsed() > Duration::from_secs(1) {
+            last_look = Instant::now();
+            if !review.conflict && changed_on_disk(assets) {
+                update(review, Action::ChangedOnDisk);
+            }
         }
         if carry_out(terminal, review, assets, input, effects)? {
             return Ok(());
@@ -453,12 +477,17 @@ fn carry_out(
     let mut quit = false;
     for fx in effects {
         match fx {
-            Effect::Save => {
-                if let Err(e) = save(review, assets) {
+            Effect::Save => match save(review, assets) {
+                Ok(()) => {}
+                Err(e) if e.is::<ChangedOnDisk>() => {
+                    update(review, Action::ChangedOnDisk);
+                    review.status = "NOT SAVED: session.json changed on disk (another program, or sumie watch ran the capture again); L reloads it and the last decision is lost".into();
+                }
+                Err(e) => {
                     review.status = format!("NOT SAVED: {e:#}");
                     update(review, Action::Failed);
                 }
-            }
+            },
             // Only the last frame asked for matters when keys come faster than decoding.
             Effect::LoadFrame(f) => frame = Some(f),
             Effect::Export => {

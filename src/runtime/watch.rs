@@ -528,7 +528,7 @@ impl Watcher<'_> {
                 return;
             }
             Verdict::Changed { previous } => self.say(format!(
-                "changed {}: {files} differ from run {previous}; processing again, the old session is kept as {}.sumie.previous",
+                "changed {}: {files} differ from run {previous}; processing again, the old session is kept as {}.sumie.previous (or .reviewed-N if a curator decided in it)",
                 c.name, c.name
             )),
             Verdict::Resumed => self.say(format!(

@@ -97,6 +97,10 @@ fn ignored_name(name: &str) -> bool {
         || [".part", ".tmp", ".sumie", ".sumie.previous"]
             .iter()
             .any(|s| lower.ends_with(s))
+        // A reviewed session kept aside when its capture ran again.
+        || lower
+            .rsplit_once(".sumie.reviewed-")
+            .is_some_and(|(_, n)| n.bytes().all(|b| b.is_ascii_digit()))
 }
 
 /// A capture whose files are all complete: what the watcher hands to a job.
@@ -470,6 +474,7 @@ mod tests {
             "orchid.sumie/elements/element_000.png",
             "orchid.sumie/x.png",
             "orchid.sumie.previous/x.png",
+            "orchid.sumie.reviewed-2/x.png",
             ".orchid.sumie.partial-123/x.png",
         ] {
             assert_eq!(slot(p), None, "{p}");
