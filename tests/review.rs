@@ -442,7 +442,14 @@ fn toggles_views_and_outward_effects() {
     keys(&mut r, "vvv");
     assert_eq!(r.view, BigView::Frame);
     assert_eq!(keys(&mut r, "z"), vec![Effect::Zoom]);
+    assert_eq!(keys(&mut r, "E"), vec![], "four elements are undecided");
+    assert_eq!(
+        r.status,
+        "4 elements are not decided yet: E again exports them as proposed (rejected ones are left out)"
+    );
     assert_eq!(keys(&mut r, "E"), vec![Effect::Save, Effect::Export]);
+    keys(&mut r, "E<right>");
+    assert_eq!(keys(&mut r, "E"), vec![], "anything in between asks again");
     assert_eq!(keys(&mut r, "L"), vec![Effect::Reload]);
     assert_eq!(keys(&mut r, "q"), vec![Effect::Save, Effect::Quit]);
     assert!(r.quit);

@@ -128,6 +128,8 @@ pub struct Review {
     pub conflict: bool,
     /// The help overlay is open (over any mode).
     pub help: bool,
+    /// Export was asked for once with undecided elements; asking again goes ahead.
+    pub export_armed: bool,
     pub keymap: Keymap,
     pub size: (u16, u16),
     pub quit: bool,
@@ -178,6 +180,7 @@ impl Review {
             status,
             conflict: false,
             help: false,
+            export_armed: false,
             keymap,
             size: (120, 40),
             quit: false,

@@ -56,6 +56,9 @@ fn help_hint(r: &Review) -> String {
 
 /// Carries out one action.
 pub fn update(r: &mut Review, a: Action) -> Vec<Effect> {
+    if !matches!(a, Action::Export | Action::Resized(..)) {
+        r.export_armed = false;
+    }
     match a {
         Action::Resized(w, h) => {
             r.size = (w, h);
@@ -299,6 +302,23 @@ fn normal(r: &mut Review, a: Action) -> Vec<Effect> {
                 r.status = "session.json changed on disk: reload before exporting".into();
                 return Vec::new();
             }
+            let undecided = r
+                .derived
+                .elements
+                .iter()
+                .filter(|e| e.state == derive::ElementState::Proposed)
+                .count();
+            if undecided > 0 && !r.export_armed {
+                r.export_armed = true;
+                let key = key_name(r, Action::Export);
+                r.status = format!(
+                    "{undecided} element{} not decided yet: {key} again exports {} as proposed (rejected ones are left out)",
+                    if undecided == 1 { " is" } else { "s are" },
+                    if undecided == 1 { "it" } else { "them" }
+                );
+                return Vec::new();
+            }
+            r.export_armed = false;
             r.status = "exporting…".into();
             remember_place(r);
             vec![Effect::Save, Effect::Export]

@@ -1,6 +1,14 @@
 //! The imperative shell: the only layer that touches the terminal, files and the pipeline, and
 //! turns command-line requests into calls on the pure parts.
 
+/// `println!` for command output: a reader that went away (`sumie keys | head`) ends the
+/// program quietly, as a closed pipe should, instead of a panic.
+macro_rules! outln {
+    ($($t:tt)*) => {
+        $crate::runtime::out(format_args!($($t)*))
+    };
+}
+
 pub mod auto;
 pub mod catalog;
 pub mod decided;
@@ -22,6 +30,18 @@ use crate::cli::{Cli, Command, SceneCommand, ScoreArgs, SynthArgs, WatchArgs};
 use crate::synth::preset::PRESETS;
 
 pub use progress::Reporter;
+
+/// Writes one line of command output to stdout (see `outln!`).
+pub fn out(args: std::fmt::Arguments) {
+    let mut o = std::io::stdout().lock();
+    if let Err(e) = o.write_fmt(args).and_then(|()| o.write_all(b"\n")) {
+        if e.kind() == std::io::ErrorKind::BrokenPipe {
+            std::process::exit(0);
+        }
+        eprintln!("sumie: cannot write to stdout: {e}");
+        std::process::exit(1);
+    }
+}
 
 /// Carries out a parsed command line.
 pub fn run(cli: Cli) -> Result<ExitCode> {
@@ -58,7 +78,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
 fn synth(a: SynthArgs) -> Result<ExitCode> {
     if a.list {
         for p in PRESETS {
-            println!("{:<12} {}", p.name, p.about);
+            outln!("{:<12} {}", p.name, p.about);
         }
         return Ok(ExitCode::SUCCESS);
     }
@@ -106,7 +126,7 @@ fn probe(video: &std::path::Path) -> Result<ExitCode> {
     let n = frames.finish()?;
     reporter.finish();
     let secs = started.elapsed().as_secs_f64();
-    println!(
+    outln!(
         "{}: {n} frames ({} in the header), {}×{} at {:.2} fps, {:.1} s of video; decoded in {secs:.2} s ({:.0} frames/s)",
         video.display(),
         info.frames,
@@ -126,7 +146,7 @@ fn score(a: &ScoreArgs) -> ExitCode {
     {
         eprintln!("sumie score: no overlay: {e}");
     }
-    println!(
+    outln!(
         "{}",
         serde_json::to_string_pretty(&s).expect("a score serialises")
     );
@@ -142,7 +162,8 @@ fn score(a: &ScoreArgs) -> ExitCode {
 
 fn watch_command(a: &WatchArgs) -> Result<ExitCode> {
     if let Some(root) = &a.status {
-        print!("{}", watch::status(root)?);
+        let status = watch::status(root)?;
+        outln!("{}", status.trim_end());
         return Ok(ExitCode::SUCCESS);
     }
     let Some(inbox) = &a.inbox else {

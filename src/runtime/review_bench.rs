@@ -26,7 +26,7 @@ fn summary(name: &str, v: &mut [Duration], budget_ms: f64) {
     let mean = v.iter().map(|d| ms(*d)).sum::<f64>() / v.len().max(1) as f64;
     let p95 = ms(v[(v.len() * 95 / 100).min(v.len() - 1)]);
     let max = ms(*v.last().expect("samples"));
-    println!(
+    outln!(
         "{name:<34} mean {mean:7.2} ms  p95 {p95:7.2} ms  max {max:7.2} ms  (budget {budget_ms} ms: {})",
         if max <= budget_ms { "ok" } else { "OVER" }
     );
@@ -47,7 +47,7 @@ pub fn run(dir: &Path) -> Result<()> {
     let (mut r, mut assets) = tui::load(dir, &opts, Colours::True)?;
     tui::poll_scan(&mut r, &mut assets, true);
     update(&mut r, Action::Resized(200, 60));
-    println!(
+    outln!(
         "session {}: {} frames, {} elements; 200×60 cells",
         dir.display(),
         r.session.inputs.frames,
@@ -138,6 +138,6 @@ pub fn picture(dir: &Path, keys: &str, out: &Path) -> Result<()> {
         }
     }
     img.save(out)?;
-    println!("{}", crate::review::view::text(buf));
+    outln!("{}", crate::review::view::text(buf));
     Ok(())
 }

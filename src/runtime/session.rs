@@ -131,10 +131,10 @@ fn keep_aside(out: &Path) -> Result<PathBuf> {
             .any(|d| !matches!(d, Decision::AcceptAll))
     });
     if reviewed {
-        return Ok((1..)
+        return (1..=u32::MAX)
             .map(|n| PathBuf::from(format!("{}.reviewed-{n}", out.display())))
             .find(|p| !p.exists())
-            .expect("a free name"));
+            .context("no free name for the reviewed session");
     }
     let previous = PathBuf::from(format!("{}.previous", out.display()));
     if previous.exists() {

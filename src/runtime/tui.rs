@@ -63,12 +63,12 @@ pub fn print_keys(explicit: Option<&Path>) -> Result<()> {
         from += " + ";
         from += &f.display().to_string();
     }
-    println!("# keymap: {from}");
+    outln!("# keymap: {from}");
     for table in crate::review::Table::ALL {
-        println!("\n[{}]", table.name());
+        outln!("\n[{}]", table.name());
         for (action, keys) in map.bindings(table) {
             let ks: Vec<String> = keys.iter().map(ToString::to_string).collect();
-            println!(
+            outln!(
                 "{:<22} {:<24} {}",
                 ks.join(" "),
                 action.name().unwrap_or_default(),
@@ -601,7 +601,7 @@ fn zoom(terminal: &mut ratatui::DefaultTerminal, review: &mut Review, input: &In
     } else {
         graphics
     };
-    println!(
+    outln!(
         "\n{} ({with}) — press any key to go back",
         review.view.label()
     );
