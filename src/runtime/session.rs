@@ -280,7 +280,7 @@ pub enum OpenError {
     )]
     NotASession(PathBuf),
     #[error(
-        "{path} is not a sumie session file: {message}. It is left as it is; restore it from {path}.previous or re-run the pipeline"
+        "{path} is not a sumie session file: {message}. It is left as it is; an earlier copy may be in the folder's .previous or .reviewed-N sibling, or run the pipeline again"
     )]
     Corrupt { path: PathBuf, message: String },
     #[error(
