@@ -13,6 +13,9 @@ Examples:
   # Reopen a session folder in the review TUI (nothing is re-run)
   sumie painting.sumie
 
+  # A folder of sessions (what sumie watch fills): list them by state, open one
+  sumie ~/sessions
+
   # Batch: accept the pipeline's proposals and export, no TUI
   sumie --auto painting.mp4 painting-scan.png --out painting.sumie
 
@@ -66,7 +69,7 @@ pub struct Cli {
     pub command: Option<Command>,
 
     /// The video of the painting being made (any format OpenCV reads: .mp4, .avi, .mkv, …),
-    /// or a session folder to reopen in the review TUI.
+    /// a session folder to reopen in the review TUI, or a folder of session folders to list.
     #[arg(value_name = "VIDEO|SESSION_DIR")]
     pub video: Option<PathBuf>,
 

@@ -750,3 +750,18 @@ fn every_nudge_moves_its_way_and_backtab_picks_the_previous_corner() {
         }
     );
 }
+
+#[test]
+fn merging_elements_decided_differently_leaves_the_merge_to_decide() {
+    let mut r = review();
+    keys(&mut r, "nnx<up><up>m");
+    assert_eq!(r.derived.elements[0].members, vec![0, 1]);
+    assert_eq!(r.derived.elements[0].state, ElementState::Proposed);
+    let mut r = review();
+    keys(&mut r, "nnnxx<up>m");
+    let merged = &r.derived.elements[r.selected];
+    assert_eq!(
+        (merged.members.clone(), merged.state),
+        (vec![2, 3], ElementState::Rejected)
+    );
+}

@@ -201,7 +201,10 @@ fn apply(d: &mut Derived, session: &SessionFile, decision: &Decision, promoted: 
             e.strokes += g.strokes;
             e.area += g.area;
             e.bbox_px = union(e.bbox_px, g.bbox_px);
-            e.state = if a < b { e.state } else { g.state };
+            // Two decided alike stay so; otherwise the new element is the curator's to decide.
+            if e.state != g.state {
+                e.state = ElementState::Proposed;
+            }
         }
         Decision::Split { element } => {
             let Some(i) = d.holding(*element) else { return };

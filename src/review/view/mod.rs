@@ -28,7 +28,8 @@ impl Widget for &Review {
             Constraint::Length(1),
             Constraint::Min(10),
             Constraint::Length(4),
-            Constraint::Length(1),
+            // Two rows, so a long message (a drop reason, an export result) is read whole.
+            Constraint::Length(2),
         ])
         .areas(area);
         self.title(title, buf);
@@ -169,7 +170,9 @@ impl Review {
             spans.push(Span::raw(" "));
         }
         spans.push(Span::raw(self.status.clone()));
-        Paragraph::new(Line::from(spans)).render(area, buf);
+        Paragraph::new(Line::from(spans))
+            .wrap(Wrap { trim: false })
+            .render(area, buf);
     }
 
     fn help_overlay(&self, area: Rect, buf: &mut Buffer) {
@@ -225,10 +228,9 @@ impl Review {
         }
         if entries.len() > shown {
             let note = format!("… {} more: sumie keys lists all", entries.len() - shown);
-            Paragraph::new(note).render(
-                Rect::new(inner.x, inner.bottom().saturating_sub(1), inner.width, 1),
-                buf,
-            );
+            let at = Rect::new(inner.x, inner.bottom().saturating_sub(1), inner.width, 1);
+            Clear.render(at, buf);
+            Paragraph::new(note).render(at, buf);
         }
     }
 }

@@ -62,12 +62,12 @@ pub fn render(r: &Review, area: Rect, buf: &mut Buffer) {
         .collect();
     let at = cell(r.frame);
     let mut cursor = " ".repeat(at);
-    cursor.push('▲');
+    cursor.push('^');
     let label = format!(" {} ", r.frame);
     if at + 1 + label.len() <= width {
         cursor.push_str(&label);
     } else if at >= label.len() {
-        cursor = format!("{}{label}▲", " ".repeat(at - label.len()));
+        cursor = format!("{}{label}^", " ".repeat(at - label.len()));
     }
     let mut legend = Vec::new();
     for (s, name) in [
@@ -76,6 +76,7 @@ pub fn render(r: &Review, area: Rect, buf: &mut Buffer) {
         (CandidateState::Rejected, "rejected"),
         (CandidateState::Merged, "merged"),
         (CandidateState::Promoted, "promoted"),
+        (CandidateState::Replaced, "replaced"),
         (
             CandidateState::Dropped(crate::scene::DropStage::EmptyMask),
             "dropped",
