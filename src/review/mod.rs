@@ -108,6 +108,7 @@ pub struct Display {
 
 /// The whole state of a review.
 #[derive(Clone, Debug)]
+#[allow(clippy::struct_excessive_bools)] // independent flags of one screen, not a state machine
 pub struct Review {
     /// session.json as loaded, with `decisions` and `undone` kept current.
     pub session: SessionFile,
