@@ -146,7 +146,7 @@ impl DropStage {
             Self::FewerPixels => "fewer pixels than the last mask",
             Self::Intermediate => "element still being painted",
             Self::Duplicate => "near duplicate of the last keyframe",
-            Self::Occluded => "more occluded than the keyframe",
+            Self::Occluded => "no clearer than the keyframe",
         }
     }
 }

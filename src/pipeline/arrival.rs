@@ -727,10 +727,17 @@ fn pick_keyframe(
             frame: *f,
             pixels: u64::from(*o),
             dropped_by: Some(DropStage::Occluded),
-            reason: format!(
-                "{o} occluding px near the element vs {} in frame {}",
-                best.1, best.0
-            ),
+            reason: if *o == best.1 {
+                format!(
+                    "as clear as frame {} ({o} occluding px near the element), which comes first",
+                    best.0
+                )
+            } else {
+                format!(
+                    "{o} occluding px near the element vs {} in frame {}",
+                    best.1, best.0
+                )
+            },
         })
         .collect();
     cands.push(KeyframeCandidate {
