@@ -441,6 +441,13 @@ fn toggles_views_and_outward_effects() {
     assert_eq!(r.view, BigView::Paper);
     keys(&mut r, "vvv");
     assert_eq!(r.view, BigView::Frame);
+    assert_eq!(
+        keys(&mut r, "z"),
+        vec![],
+        "--no-images shows no pictures, zoomed or not"
+    );
+    assert_eq!(r.status, "pictures are off (--no-images)");
+    r.display.images = true;
     assert_eq!(keys(&mut r, "z"), vec![Effect::Zoom]);
     assert_eq!(keys(&mut r, "E"), vec![], "four elements are undecided");
     assert_eq!(

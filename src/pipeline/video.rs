@@ -15,6 +15,12 @@ use opencv::videoio::{
 
 use super::PipelineError;
 
+/// Keeps OpenCV's own warnings (a GStreamer backend tried and passed over, say) off stderr:
+/// sumie says what went wrong itself, one line per problem.
+pub fn quiet_logs() {
+    let _ = opencv::core::set_log_level(opencv::core::LogLevel::LOG_LEVEL_ERROR);
+}
+
 /// What the container says about the video.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct VideoInfo {

@@ -276,6 +276,10 @@ fn normal(r: &mut Review, a: Action) -> Vec<Effect> {
             r.status = format!("big picture: {}", r.view.label());
             Vec::new()
         }
+        Action::Zoom if !r.display.images => {
+            r.status = "pictures are off (--no-images)".into();
+            Vec::new()
+        }
         Action::Zoom => vec![Effect::Zoom],
         Action::Undo => {
             let Some(d) = r.session.decisions.pop() else {

@@ -45,6 +45,7 @@ pub fn out(args: std::fmt::Arguments) {
 
 /// Carries out a parsed command line.
 pub fn run(cli: Cli) -> Result<ExitCode> {
+    crate::pipeline::video::quiet_logs();
     match cli.command {
         Some(Command::Synth(a)) => synth(a),
         Some(Command::Score(a)) => Ok(score(&a)),

@@ -588,9 +588,13 @@ fn zoom(terminal: &mut ratatui::DefaultTerminal, review: &mut Review, input: &In
     crossterm::terminal::disable_raw_mode()?;
     input.resume();
     let (w, h) = crossterm::terminal::size().unwrap_or((80, 24));
+    // The largest size with the picture's own shape, a cell being about twice as tall as wide.
+    let (cols, rows) = (f64::from(w), f64::from(h.saturating_sub(2)) * 2.0);
+    let aspect = f64::from(img.width()) / f64::from(img.height().max(1));
+    let width = cols.min(rows * aspect).max(1.0);
     let config = viuer::Config {
-        width: Some(u32::from(w)),
-        height: Some(u32::from(h.saturating_sub(2))),
+        width: Some(width as u32),
+        height: Some(((width / aspect) / 2.0).max(1.0) as u32),
         absolute_offset: false,
         ..viuer::Config::default()
     };
