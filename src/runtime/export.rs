@@ -25,37 +25,37 @@ pub fn export_command(a: &ExportArgs) -> Result<ExitCode> {
 
 /// Exports the session `dir` and says what was written.
 pub fn export_session(dir: &Path, opts: &ExportOptions) -> Result<ExportReport> {
-    let started = std::time::Instant::now();
-    let mut reporter = Reporter::new("export");
-    let tty = std::io::stderr().is_terminal();
-    let report = crate::export::export(dir, opts, &mut |step, done, total| {
-        if tty {
-            reporter.update(step, done, total);
-        }
+    reported("export", |progress| {
+        crate::export::export(dir, opts, progress)
+            .with_context(|| format!("exporting {}", dir.display()))
     })
-    .with_context(|| format!("exporting {}", dir.display()))?;
-    reporter.finish();
-    eprintln!(
-        "sumie export: {report}; {:.1} s",
-        started.elapsed().as_secs_f64()
-    );
-    Ok(report)
 }
 
 pub fn compose_command(layout: &Path, out: &Path) -> Result<ExitCode> {
+    reported("scene compose", |progress| {
+        crate::export::compose(layout, out, progress)
+            .with_context(|| format!("composing {}", layout.display()))
+    })?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Runs `job` with a progress bar (on a terminal only) and prints its one-line result.
+fn reported(
+    name: &'static str,
+    job: impl FnOnce(crate::export::Progress) -> Result<ExportReport>,
+) -> Result<ExportReport> {
     let started = std::time::Instant::now();
-    let mut reporter = Reporter::new("compose");
+    let mut reporter = Reporter::new(name);
     let tty = std::io::stderr().is_terminal();
-    let report = crate::export::compose(layout, out, &mut |step, done, total| {
+    let report = job(&mut |step, done, total| {
         if tty {
             reporter.update(step, done, total);
         }
-    })
-    .with_context(|| format!("composing {}", layout.display()))?;
+    })?;
     reporter.finish();
     eprintln!(
-        "sumie scene compose: {report}; {:.1} s",
+        "sumie {name}: {report}; {:.1} s",
         started.elapsed().as_secs_f64()
     );
-    Ok(ExitCode::SUCCESS)
+    Ok(report)
 }
