@@ -1,6 +1,6 @@
 //! sumie turns a sumi-e painting (a video of it being painted and a scan) into a 2.5D plant.
 //!
-//! - [`scene`]: the session folder's types, shared by every layer.
+//! - [`scene`]: the session folder's types, shared by every layer; [`timing`]: its arrival map.
 //! - [`synth`]: synthetic captures with exact ground truth ([`synth::truth`]).
 //! - [`pipeline`]: the automated pipeline from video + scan to elements.
 //! - [`review`]: the review TUI's pure state machine, keymap and views.
@@ -17,4 +17,5 @@ pub mod runtime;
 pub mod scene;
 pub mod score;
 pub mod synth;
+pub mod timing;
 pub mod watch;

@@ -1,5 +1,5 @@
 //! Domain types shared by the pipeline, the review TUI and the exporters: the session folder's
-//! files as `../DESIGN.md` fixes them. No OpenCV here, so every layer can depend on it.
+//! files as `docs/session-folder.md` fixes them. No OpenCV here, so every layer can depend on it.
 
 use serde::{Deserialize, Serialize};
 
@@ -10,6 +10,8 @@ pub const ELEMENTS_JSON: &str = "elements.json";
 pub const ELEMENTS_DIR: &str = "elements";
 /// The pipeline's own crops, kept apart so exporting decisions never overwrites a proposal.
 pub const PROPOSAL_DIR: &str = "proposal";
+/// When each bit of ink arrived: a 16-bit grey PNG aligned with the scan ([`crate::timing`]).
+pub const ARRIVAL_PNG: &str = "timing/arrival.png";
 
 /// A 3×3 matrix, row-major, as the JSON files store it.
 pub type Mat3 = [[f64; 3]; 3];
@@ -63,6 +65,41 @@ pub struct ScanRef {
     pub height: u32,
 }
 
+/// What an element depicts: only plant elements go into the plant; inscriptions are kept for
+/// the curator (and may go into a scene as flat decals).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Role {
+    /// A leaf, petal, stalk segment or stem: part of the plant (the default when absent).
+    #[default]
+    Plant,
+    /// A signature or inscription: calligraphic strokes, not the plant.
+    Text,
+    /// A seal pressed in red paste.
+    Seal,
+}
+
+impl Role {
+    /// Whether this is the default role (so files may leave it out).
+    #[must_use]
+    pub fn is_plant(&self) -> bool {
+        *self == Self::Plant
+    }
+
+    /// A short word for the TUI and logs.
+    #[must_use]
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::Plant => "plant",
+            Self::Text => "text",
+            Self::Seal => "seal",
+        }
+    }
+}
+
+/// An inclusive range of video frames, `[first, last]` in JSON.
+pub type FrameSpan = [u64; 2];
+
 /// One element of `elements.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ElementEntry {
@@ -77,6 +114,13 @@ pub struct ElementEntry {
     pub strokes: u32,
     pub bbox_px: BoxPx,
     pub bbox: BoxNorm,
+    /// The frames in which its strokes were painted, `[first, last]`; absent in files written
+    /// before sumie recorded it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frames: Option<FrameSpan>,
+    /// What it depicts; absent means plant.
+    #[serde(default, skip_serializing_if = "Role::is_plant")]
+    pub role: Role,
 }
 
 /// `elements.json`: the configuration the paper writes (section 3.5).
@@ -87,6 +131,9 @@ pub struct ElementsFile {
     pub scan: ScanRef,
     /// The plant's root, normalised to the scan.
     pub anchor: Point,
+    /// The video's frame rate, so frame numbers can become seconds; absent in older files.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fps: Option<f64>,
     pub elements: Vec<ElementEntry>,
 }
 
@@ -104,10 +151,21 @@ pub struct RegistrationSegment {
     pub frame_to_scan: Mat3,
 }
 
+/// A camera lens's radial distortion, OpenCV's model: focal length max(width, height) px and
+/// centre ((width − 1)/2, (height − 1)/2) of the video frame.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Lens {
+    pub k1: f64,
+    pub k2: f64,
+}
+
 /// `registration.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RegistrationFile {
     pub segments: Vec<RegistrationSegment>,
+    /// With a lens, `frame_to_scan` maps undistorted frame pixels; none means no distortion.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lens: Option<Lens>,
 }
 
 impl RegistrationFile {
@@ -195,6 +253,23 @@ pub struct ProposedElement {
     /// it; not an element of its own unless split.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub part_of: Option<u32>,
+    /// The frames in which its strokes were painted.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub frames: Option<FrameSpan>,
+    /// What the pipeline thinks it depicts; absent means plant.
+    #[serde(default, skip_serializing_if = "Role::is_plant")]
+    pub role: Role,
+}
+
+/// A drop of ink on bare paper (splatter from a loaded brush): not an element, but listed so the
+/// review can show it and a curator can promote it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Speck {
+    /// The frame in which it landed.
+    pub frame: u64,
+    /// Its centre and box, scan pixels.
+    pub centre: Point,
+    pub bbox_px: BoxPx,
 }
 
 /// Everything the pipeline proposed.
@@ -214,6 +289,19 @@ pub struct SessionProposal {
     pub agreement: f64,
     /// Median distance of the sheet's edges from the registered outline, video px.
     pub residual_px: f64,
+    /// The lens distortion the registration undoes, if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lens: Option<Lens>,
+    /// Ink drops on bare paper, not elements.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub specks: Vec<Speck>,
+    /// What the pipeline was unsure of (a marginal scan match, say), in words for the curator.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
+    /// Every parameter the run used (the pipeline's `Params`, as `--params` TOML would set
+    /// them); absent in sessions made before sumie recorded them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub params: Option<serde_json::Value>,
 }
 
 /// A curator's decision, in the order made. Elements are named by their proposed `id`; a
@@ -240,6 +328,8 @@ pub enum Decision {
     SetAnchor { anchor: Point },
     /// One registration segment's homography corrected by hand.
     SetRegistration { segment: usize, frame_to_scan: Mat3 },
+    /// The element's role changed (plant, text or seal).
+    SetRole { element: u32, role: Role },
 }
 
 /// Where the curator was, so reopening a session lands on the same screen.

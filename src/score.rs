@@ -448,6 +448,7 @@ fn read_registration(session_dir: &Path, problems: &mut Vec<String>) -> Option<R
                     frame_to_scan: s.frame_to_scan.into(),
                 })
                 .collect(),
+            lens: None,
         }),
         Err(p) => {
             problems.push(p.to_string());

@@ -649,6 +649,8 @@ fn tiny_session(dir: &Path) {
             strokes: 1,
             bbox_px: *b,
             bbox: b.normalised(scan_w, scan_h),
+            frames: None,
+            role: sumie::scene::Role::Plant,
         });
     }
     let file = ElementsFile {
@@ -663,6 +665,7 @@ fn tiny_session(dir: &Path) {
             x: 0.5,
             y: 550.0 / 600.0,
         },
+        fps: None,
         elements: entries,
     };
     std::fs::write(

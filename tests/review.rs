@@ -45,6 +45,8 @@ fn element(
         image: format!("proposal/element_{id:03}.png"),
         area: u64::from(bbox.2 * bbox.3 / 3),
         part_of: None,
+        frames: None,
+        role: sumie::scene::Role::Plant,
     }
 }
 
@@ -123,6 +125,10 @@ pub fn session() -> SessionFile {
             },
             agreement: 0.98,
             residual_px: 0.2,
+            lens: None,
+            specks: Vec::new(),
+            warnings: Vec::new(),
+            params: None,
         },
         decisions: Vec::new(),
         undone: Vec::new(),

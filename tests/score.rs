@@ -236,6 +236,8 @@ fn write_session(dir: &Path, crops: &[Crop], registration: Option<&str>) {
             strokes: 1,
             bbox_px: c.bbox,
             bbox: c.bbox.normalised(SCAN_W, SCAN_H),
+            frames: None,
+            role: sumie::scene::Role::Plant,
         });
     }
     let file = ElementsFile {
@@ -247,6 +249,7 @@ fn write_session(dir: &Path, crops: &[Crop], registration: Option<&str>) {
             height: SCAN_H,
         },
         anchor: Point { x: 0.5, y: 0.9 },
+        fps: None,
         elements,
     };
     fs::write(

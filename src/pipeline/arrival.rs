@@ -252,6 +252,7 @@ impl Arrival {
         let mut out = Outcome {
             elements: Vec::new(),
             candidates: Vec::new(),
+            arrival: Vec::new(),
         };
         let next_first: Vec<u64> = grouped
             .iter()
@@ -279,6 +280,11 @@ impl Arrival {
             }
             e.settle_parts();
         }
+        let mut seen = vec![None; self.grid.len()];
+        for (j, &i) in self.cells.iter().enumerate() {
+            seen[i as usize] = Some(u64::from(self.at[j]));
+        }
+        out.arrival = super::grid::arrival_frames(&out.elements, self.grid.len(), |i| seen[i]);
         out
     }
 }
@@ -483,6 +489,8 @@ fn near(grid: Grid, i: usize, r: usize, hit: impl Fn(usize) -> bool) -> bool {
 pub struct Outcome {
     pub elements: Vec<GridElement>,
     pub candidates: Vec<crate::scene::KeyframeCandidate>,
+    /// Per grid cell, when its ink arrived (`None`: no element's ink).
+    pub arrival: Vec<Option<u64>>,
 }
 
 /// Runs of frames with arrivals: `(first, last)` frame, splitting at gaps longer than `gap`.
@@ -683,6 +691,7 @@ impl Group {
                 keyframe: done,
                 strokes: self.strokes.len() as u32,
                 first_frame: first,
+                last_frame: done,
                 parts,
             },
             done,

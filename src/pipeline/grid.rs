@@ -90,6 +90,8 @@ pub struct GridElement {
     pub strokes: u32,
     /// When its first ink appeared (orders elements).
     pub first_frame: u64,
+    /// When its last stroke was complete.
+    pub last_frame: u64,
     /// For an element merged from strokes: each stroke alone, so a curator can split it.
     pub parts: Vec<GridPart>,
 }
@@ -125,6 +127,29 @@ impl GridElement {
             self.parts.clear();
         }
     }
+}
+
+/// Per grid cell, when the ink of the elements arrived: the cell's own first-seen frame
+/// (`seen`) held inside the painting window of the earliest element that holds it, so a cell
+/// seen late (under a hand) still dates from its element.
+#[must_use]
+pub fn arrival_frames(
+    elements: &[GridElement],
+    len: usize,
+    seen: impl Fn(usize) -> Option<u64>,
+) -> Vec<Option<u64>> {
+    let mut out: Vec<Option<u64>> = vec![None; len];
+    for e in elements {
+        let (lo, hi) = (e.first_frame, e.last_frame.max(e.first_frame));
+        for (i, v) in e.mask.data.iter().enumerate() {
+            if *v == 0 {
+                continue;
+            }
+            let t = seen(i).unwrap_or(lo).clamp(lo, hi);
+            out[i] = Some(out[i].map_or(t, |o| o.min(t)));
+        }
+    }
+    out
 }
 
 #[cfg(test)]

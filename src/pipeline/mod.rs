@@ -116,6 +116,16 @@ pub struct Proposal {
     pub agreement: f64,
     /// Median distance (video px) between the sheet's edges and the registered outline.
     pub residual_px: f64,
+    /// When each bit of the elements' ink arrived, on the grid.
+    pub arrival: crate::timing::ArrivalMap,
+    /// The lens distortion the registration undoes, if any.
+    pub lens: Option<crate::scene::Lens>,
+    /// Ink drops on bare paper, not elements.
+    pub specks: Vec<crate::scene::Speck>,
+    /// What the pipeline was unsure of, for the summary, session.json and the review.
+    pub warnings: Vec<String>,
+    /// The parameters the run used, as session.json records them.
+    pub params: Option<serde_json::Value>,
 }
 
 /// Long stages report `(stage, done, total)`.
@@ -572,19 +582,26 @@ pub fn run(
     }
 
     let fps = if info.fps > 0.0 { info.fps } else { 30.0 };
-    let (elements, candidates): (Vec<GridElement>, Vec<KeyframeCandidate>) = match (arrival, paper)
-    {
-        (Some(a), _) => {
-            progress("elements", 0, 1);
-            let out = a.finish(fps);
-            (out.elements, out.candidates)
+    let (elements, candidates, arrived): (Vec<GridElement>, Vec<KeyframeCandidate>, Vec<_>) =
+        match (arrival, paper) {
+            (Some(a), _) => {
+                progress("elements", 0, 1);
+                let out = a.finish(fps);
+                (out.elements, out.candidates, out.arrival)
+            }
+            (None, Some(p)) => {
+                let out = p.finish().map_err(cv("finishing the paper method"))?;
+                (out.elements, out.candidates, out.arrival)
+            }
+            (None, None) => (Vec::new(), Vec::new(), Vec::new()),
+        };
+    let mut arrival_map =
+        crate::timing::ArrivalMap::empty(scan.width as u32, scan.height as u32, grid.scale as u32);
+    for (i, t) in arrived.iter().enumerate() {
+        if let Some(t) = t {
+            arrival_map.set(i, *t);
         }
-        (None, Some(p)) => {
-            let out = p.finish().map_err(cv("finishing the paper method"))?;
-            (out.elements, out.candidates)
-        }
-        (None, None) => (Vec::new(), Vec::new()),
-    };
+    }
     progress("project", 0, elements.len() as u64);
     let how = if params.method == Method::Paper {
         project::Inflate::Interpolate
@@ -636,6 +653,11 @@ pub fn run(
         anchor,
         agreement,
         residual_px: residuals.get(residuals.len() / 2).copied().unwrap_or(0.0),
+        arrival: arrival_map,
+        lens: None,
+        specks: Vec::new(),
+        warnings: Vec::new(),
+        params: None,
     })
 }
 

@@ -112,6 +112,8 @@ pub struct PaperOutcome {
     pub candidates: Vec<KeyframeCandidate>,
     /// The elements in painting order.
     pub elements: Vec<GridElement>,
+    /// Per grid cell, when its ink arrived (`None`: no element's ink).
+    pub arrival: Vec<Option<u64>>,
 }
 
 /// At or below this a raw Hu moment counts as zero, as in OpenCV's `matchShapes` (its `eps`).
@@ -262,9 +264,14 @@ impl PaperMethod {
     pub fn finish(self) -> opencv::Result<PaperOutcome> {
         let (candidates, keyframes) = self.selector.finish();
         let elements = extract_elements(self.grid, &keyframes, &self.first_on, &self.params)?;
+        let first_on = &self.first_on;
+        let arrival = super::grid::arrival_frames(&elements, self.grid.len(), |i| {
+            Some(first_on[i]).filter(|f| *f != u64::MAX)
+        });
         Ok(PaperOutcome {
             candidates,
             elements,
+            arrival,
         })
     }
 
@@ -706,6 +713,7 @@ fn extract_elements(
                 keyframe: k.frame,
                 strokes: 1,
                 first_frame,
+                last_frame: k.frame,
             });
         }
         // The union, not the last keyframe: ink a later keyframe lost to occlusion is still
@@ -751,6 +759,7 @@ fn merge_strokes(found: Vec<GridElement>, gap: u64) -> Vec<GridElement> {
         {
             last.mask = union(&last.mask, &e.mask);
             last.keyframe = e.keyframe;
+            last.last_frame = e.last_frame;
             last.strokes = 2;
             continue;
         }

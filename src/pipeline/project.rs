@@ -18,6 +18,9 @@ pub struct ScanElement {
     pub keyframe: u64,
     pub strokes: u32,
     pub first_frame: u64,
+    pub last_frame: u64,
+    /// What it depicts (the pipeline proposes; the curator may change it).
+    pub role: crate::scene::Role,
     /// A merged element's strokes, each cut out alone (empty otherwise).
     pub parts: Vec<ScanElement>,
 }
@@ -52,6 +55,8 @@ pub fn project(
                     keyframe: p.keyframe,
                     strokes: 1,
                     first_frame: p.first_frame,
+                    last_frame: p.keyframe,
+                    role: crate::scene::Role::Plant,
                     parts: Vec::new(),
                 });
             }
@@ -65,6 +70,8 @@ pub fn project(
             keyframe: e.keyframe,
             strokes: e.strokes,
             first_frame: e.first_frame,
+            last_frame: e.last_frame,
+            role: crate::scene::Role::Plant,
             parts,
         });
     }

@@ -3,7 +3,7 @@
 //! function of `session.json`, recomputed after every decision, so undo is just "one fewer".
 
 use crate::scene::{
-    BoxPx, Decision, DropStage, Mat3, Point, RegistrationSegment, SessionFile, homography,
+    BoxPx, Decision, DropStage, Mat3, Point, RegistrationSegment, Role, SessionFile, homography,
 };
 
 /// Where an element stands.
@@ -66,11 +66,14 @@ pub struct Element {
     pub order: u32,
     pub keyframe: u64,
     pub first_frame: u64,
+    /// The last frame in which its strokes were painted.
+    pub last_frame: u64,
     pub strokes: u32,
     /// The members' boxes together, in scan pixels.
     pub bbox_px: BoxPx,
     pub area: u64,
     pub state: ElementState,
+    pub role: Role,
 }
 
 impl Element {
@@ -82,10 +85,12 @@ impl Element {
             order: e.order,
             keyframe: e.keyframe,
             first_frame: e.first_frame,
+            last_frame: e.frames.map_or(e.keyframe, |f| f[1]),
             strokes: e.strokes,
             bbox_px: e.bbox_px,
             area: e.area,
             state,
+            role: e.role,
         }
     }
 
@@ -198,6 +203,7 @@ fn apply(d: &mut Derived, session: &SessionFile, decision: &Decision, promoted: 
             e.members.extend(g.members);
             e.keyframe = e.keyframe.max(g.keyframe);
             e.first_frame = e.first_frame.min(g.first_frame);
+            e.last_frame = e.last_frame.max(g.last_frame);
             e.strokes += g.strokes;
             e.area += g.area;
             e.bbox_px = union(e.bbox_px, g.bbox_px);
@@ -244,6 +250,11 @@ fn apply(d: &mut Derived, session: &SessionFile, decision: &Decision, promoted: 
         } => {
             if let Some(s) = d.registration.get_mut(*segment) {
                 s.frame_to_scan = *frame_to_scan;
+            }
+        }
+        Decision::SetRole { element, role } => {
+            if let Some(i) = d.holding(*element) {
+                d.elements[i].role = *role;
             }
         }
     }

@@ -566,6 +566,9 @@ pub fn describe(d: &Decision) -> String {
         Decision::SetRegistration { segment, .. } => {
             format!("registration of segment {} corrected", segment + 1)
         }
+        Decision::SetRole { element, role } => {
+            format!("element {element} marked {}", role.label())
+        }
     }
 }
 

@@ -49,6 +49,8 @@ pub fn write(dir: &Path, session: &SessionFile, derived: &Derived) -> Result<usi
             strokes: e.strokes,
             bbox_px: bbox,
             bbox: bbox.normalised(sw, sh),
+            frames: Some([e.first_frame, e.last_frame]),
+            role: e.role,
         });
     }
     let elements = ElementsFile {
@@ -63,6 +65,7 @@ pub fn write(dir: &Path, session: &SessionFile, derived: &Derived) -> Result<usi
             x: derived.anchor.x / f64::from(sw),
             y: derived.anchor.y / f64::from(sh),
         },
+        fps: (session.inputs.fps > 0.0).then_some(session.inputs.fps),
         elements: entries,
     };
     let live = dir.join(ELEMENTS_DIR);

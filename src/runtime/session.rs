@@ -14,7 +14,7 @@ use crate::scene::{
 };
 
 pub use crate::scene::{
-    ELEMENTS_DIR, ELEMENTS_JSON, PROPOSAL_DIR, REGISTRATION_JSON, SESSION_JSON,
+    ARRIVAL_PNG, ELEMENTS_DIR, ELEMENTS_JSON, PROPOSAL_DIR, REGISTRATION_JSON, SESSION_JSON,
 };
 
 /// Writes `bytes` to `path` atomically: a temporary file beside it, fsynced, then renamed.
@@ -179,6 +179,8 @@ fn fill(dir: &Path, src: &Sources, p: &Proposal, decisions: Vec<Decision>) -> Re
             image: kept,
             area: area(&e.rgba),
             part_of: None,
+            frames: Some([e.first_frame, e.last_frame]),
+            role: e.role,
         });
         entries.push(ElementEntry {
             id: k as u32,
@@ -188,6 +190,8 @@ fn fill(dir: &Path, src: &Sources, p: &Proposal, decisions: Vec<Decision>) -> Re
             strokes: e.strokes,
             bbox_px: e.bbox,
             bbox: e.bbox.normalised(p.scan_width, p.scan_height),
+            frames: Some([e.first_frame, e.last_frame]),
+            role: e.role,
         });
     }
     // Strokes of merged elements, numbered after the elements.
@@ -211,6 +215,8 @@ fn fill(dir: &Path, src: &Sources, p: &Proposal, decisions: Vec<Decision>) -> Re
                 image,
                 area: area(&part.rgba),
                 part_of: Some(k as u32),
+                frames: Some([part.first_frame, part.last_frame]),
+                role: e.role,
             });
             next_id += 1;
         }
@@ -228,10 +234,12 @@ fn fill(dir: &Path, src: &Sources, p: &Proposal, decisions: Vec<Decision>) -> Re
             height: p.scan_height,
         },
         anchor: anchor_norm,
+        fps: (p.video.fps > 0.0).then_some(p.video.fps),
         elements: entries,
     };
     let registration = RegistrationFile {
         segments: p.segments.clone(),
+        lens: p.lens,
     };
     let session = SessionFile {
         format: SessionFile::FORMAT.to_owned(),
@@ -260,12 +268,19 @@ fn fill(dir: &Path, src: &Sources, p: &Proposal, decisions: Vec<Decision>) -> Re
             anchor: p.anchor,
             agreement: p.agreement,
             residual_px: p.residual_px,
+            lens: p.lens,
+            specks: p.specks.clone(),
+            warnings: p.warnings.clone(),
+            params: p.params.clone(),
         },
         decisions,
         undone: Vec::new(),
         place: crate::scene::ReviewPlace::default(),
         exported: None,
     };
+    p.arrival
+        .write(&dir.join(ARRIVAL_PNG))
+        .context("writing the arrival map")?;
     write_atomic(&dir.join(REGISTRATION_JSON), &json(&registration))?;
     write_atomic(&dir.join(ELEMENTS_JSON), &json(&elements))?;
     write_atomic(&dir.join(SESSION_JSON), &json(&session))?;
