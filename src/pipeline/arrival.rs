@@ -281,7 +281,7 @@ impl Arrival {
             e.settle_parts();
         }
         let mut seen = vec![None; self.grid.len()];
-        for (j, &i) in self.cells.iter().enumerate() {
+        for (j, &i) in self.cells.iter().enumerate().filter(|(j, _)| reliable[*j]) {
             seen[i as usize] = Some(u64::from(self.at[j]));
         }
         out.arrival = super::grid::arrival_frames(&out.elements, self.grid.len(), |i| seen[i]);

@@ -129,9 +129,10 @@ impl GridElement {
     }
 }
 
-/// Per grid cell, when the ink of the elements arrived: the cell's own first-seen frame
-/// (`seen`) held inside the painting window of the earliest element that holds it, so a cell
-/// seen late (under a hand) still dates from its element.
+/// Per grid cell, when its ink arrived: for the elements' cells, the cell's own first-seen
+/// frame (`seen`) held inside the painting window of the earliest element that holds it, so a
+/// cell seen late (under a hand) still dates from its element; for ink in no element (specks,
+/// what the pipeline missed), the frame it was first seen.
 #[must_use]
 pub fn arrival_frames(
     elements: &[GridElement],
@@ -147,6 +148,11 @@ pub fn arrival_frames(
             }
             let t = seen(i).unwrap_or(lo).clamp(lo, hi);
             out[i] = Some(out[i].map_or(t, |o| o.min(t)));
+        }
+    }
+    for (i, o) in out.iter_mut().enumerate() {
+        if o.is_none() {
+            *o = seen(i);
         }
     }
     out
