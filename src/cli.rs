@@ -91,8 +91,14 @@ pub struct Cli {
 
     /// How frames become elements: `arrival` (per-pixel ink-arrival times; the default, and
     /// better) or `paper` (the paper's literal method, to reproduce and compare its figures).
-    #[arg(long, value_enum, default_value_t = crate::pipeline::Method::Arrival)]
-    pub method: crate::pipeline::Method,
+    #[arg(long, value_parser = method_parser())]
+    pub method: Option<crate::pipeline::Method>,
+
+    /// A TOML file of pipeline parameters over the defaults, e.g. `[arrival]` then
+    /// `dark_fraction = 0.1`; `sumie params` prints every one with its unit and reason.
+    /// session.json records the parameters a run used, and the summary names those changed.
+    #[arg(long, value_name = "FILE")]
+    pub params: Option<PathBuf>,
 
     /// A keymap file merged over the default and your own ($XDG_CONFIG_HOME/sumie/keymap.toml);
     /// keymaps/vim.toml is one. `sumie keys` prints the result.
@@ -248,8 +254,21 @@ pub struct WatchArgs {
     pub no_merge: bool,
 
     /// How frames become elements (as `sumie --method`).
-    #[arg(long, value_enum, default_value_t = crate::pipeline::Method::Arrival)]
-    pub method: crate::pipeline::Method,
+    #[arg(long, value_parser = method_parser())]
+    pub method: Option<crate::pipeline::Method>,
+
+    /// Pipeline parameters over the defaults (as `sumie --params`).
+    #[arg(long, value_name = "FILE")]
+    pub params: Option<PathBuf>,
+}
+
+/// `--method`'s names, with their lines in `--help`.
+fn method_parser() -> impl clap::builder::TypedValueParser<Value = crate::pipeline::Method> {
+    use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
+    PossibleValuesParser::new(
+        crate::pipeline::Method::ALL.map(|(_, name, help)| PossibleValue::new(name).help(help)),
+    )
+    .map(|s| s.parse().expect("a possible value is a method"))
 }
 
 fn positive_secs(s: &str) -> Result<f64, String> {

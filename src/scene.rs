@@ -26,6 +26,23 @@ pub struct Point {
     pub y: f64,
 }
 
+impl Point {
+    /// Euclidean distance to `o`.
+    #[must_use]
+    pub fn dist(self, o: Self) -> f64 {
+        (self.x - o.x).hypot(self.y - o.y)
+    }
+
+    /// The point a fraction `t` of the way to `o`.
+    #[must_use]
+    pub fn lerp(self, o: Self, t: f64) -> Self {
+        Self {
+            x: self.x + (o.x - self.x) * t,
+            y: self.y + (o.y - self.y) * t,
+        }
+    }
+}
+
 /// A box in whole pixels.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct BoxPx {

@@ -50,12 +50,12 @@ fn run(dir: &Path, truth: &Truth, grid: Grid) -> PaperOutcome {
         )
         .expect("the frame warps");
         method
-            .push(index, &rectified)
+            .push_mat(index, &rectified)
             .expect("a rectified frame is accepted");
         index += 1;
     }
     assert_eq!(index, truth.video.frames, "every frame decodes");
-    method.finish().expect("the method finishes")
+    method.finish_stream().expect("the method finishes")
 }
 
 /// The sheet's quadrilateral from the truth, mapped into the grid and filled.

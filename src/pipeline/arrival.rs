@@ -4,21 +4,37 @@
 //! that disagree — a running prefix sum, O(1) memory per cell — so hands, brushes and shadows
 //! that pass over it are outvoted. Strokes are then bursts of arrivals in time.
 
-use super::grid::{Grid, GridElement, GridMask};
+use serde::{Deserialize, Serialize};
+
+use super::grid::{Grid, GridElement, GridMask, GridStroke};
 
 /// Tunables of the arrival method.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct ArrivalParams {
-    /// A pixel is dark when it is this fraction darker than the local paper.
+    /// A cell is dark when it is this share darker than the local paper (0–1): sensor noise
+    /// and paper fibre move a cell by a few percent, the palest wash darkens it by a quarter.
     pub dark_fraction: f32,
-    /// Arrivals further apart than this (seconds) start a new stroke.
+    /// Arrivals further apart than this (s) start a new stroke: a brush lift within a stroke
+    /// is shorter, the trip to the ink dish between elements is over a second.
     pub stroke_gap_s: f64,
-    /// A frame counts toward a stroke when at least this fraction of the ink arrives in it…
+    /// A frame counts toward a stroke when at least this share of the ink arrives in it…
     pub min_burst_fraction: f64,
     /// …and this many cells.
     pub min_burst_cells: usize,
-    /// Strokes smaller than this fraction of the ink are noise, folded into neighbours.
+    /// Strokes smaller than this share of the ink are noise, folded into neighbours.
     pub min_stroke_fraction: f64,
+    /// A cell's arrival is trusted when, after it, dark readings outnumber light ones by this
+    /// share of the readings counted (0–1); ink that never settles dark is not timed.
+    pub reliable_margin: f64,
+    /// A stroke's last frame is this quantile of its cells' arrivals (0–1), so a tapering tip
+    /// that arrives a cell at a time still counts while a stray late cell does not.
+    pub tail_quantile: f64,
+    /// Cells arriving up to this many stroke gaps after a burst still date its end.
+    pub tail_slack_gaps: f64,
+    /// A stroke starts and ends at the centroids of its earliest and latest cells, this share
+    /// of them (0–1).
+    pub end_share: f64,
     /// Merge consecutive strokes into one element (two-stroke leaves)…
     pub merge: bool,
     /// …when the second starts within this many seconds of the first ending…
@@ -29,6 +45,28 @@ pub struct ArrivalParams {
     pub occlusion_cell: usize,
     /// More dark bare-paper pixels than this in a cell (or its neighbours) hide the ink there.
     pub occluded_px: u8,
+    /// Bare paper for occlusion counting is at least this many cells from the scan's ink (the
+    /// video is blurrier than the scan)…
+    pub bare_clear_ink: usize,
+    /// …and this many from the sheet's edge (edge cells blend paper with the table).
+    pub bare_clear_edge: usize,
+    /// Older ink an element painted over: at most this share of its brightness before…
+    pub darken_ratio: f32,
+    /// …and at least this many grey levels darker (on the 0–255 paper-relative scale).
+    pub darken_levels: f32,
+    /// A leaf laid along an older one hides up to this share of the sheet's width of itself
+    /// (~40 mm on a 300 mm sheet): darkened ink is grown from the element this far and no
+    /// further…
+    pub darken_reach_share: f64,
+    /// …but at least this many cells…
+    pub darken_reach_min: usize,
+    /// …and only when this many cells are darkened (a pale neighbour's flicker is fewer).
+    pub darken_min_cells: usize,
+    /// A crossing's gap in a later stroke is closed across a run of older ink no longer than
+    /// this (cells): the widest leaf crossed at 45°.
+    pub crossing_max_run: usize,
+    /// How many alternative keyframes to report per element, spread over its window.
+    pub keyframe_alternatives: usize,
 }
 
 impl Default for ArrivalParams {
@@ -39,12 +77,73 @@ impl Default for ArrivalParams {
             min_burst_fraction: 0.0005,
             min_burst_cells: 2,
             min_stroke_fraction: 0.006,
+            reliable_margin: 0.2,
+            tail_quantile: 0.97,
+            tail_slack_gaps: 3.0,
+            end_share: 0.15,
             merge: true,
             merge_gap_s: 0.7,
             merge_reach: 2.0,
             occlusion_cell: 8,
             occluded_px: 2,
+            bare_clear_ink: 2,
+            bare_clear_edge: 4,
+            darken_ratio: 0.7,
+            darken_levels: 8.0,
+            darken_reach_share: 0.125,
+            darken_reach_min: 4,
+            darken_min_cells: 3,
+            crossing_max_run: 24,
+            keyframe_alternatives: 6,
         }
+    }
+}
+
+/// The coarse grid over which occlusion is counted: each occlusion cell holds how many dark
+/// bare-paper pixels it saw in a frame.
+#[derive(Clone, Copy, Debug)]
+struct Occlusion {
+    width: usize,
+    cell: usize,
+    cols: usize,
+    rows: usize,
+    /// More than this many dark pixels in a cell or a neighbour hides the ink there.
+    limit: u8,
+}
+
+impl Occlusion {
+    fn new(grid: Grid, p: &ArrivalParams) -> Self {
+        let cell = p.occlusion_cell.max(1);
+        Self {
+            width: grid.width,
+            cell,
+            cols: grid.width.div_ceil(cell),
+            rows: grid.height.div_ceil(cell),
+            limit: p.occluded_px,
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.cols * self.rows
+    }
+
+    /// The occlusion cell holding grid index `i`.
+    fn of(&self, i: usize) -> usize {
+        (i / self.width / self.cell) * self.cols + (i % self.width) / self.cell
+    }
+
+    /// Occlusion cell `k` and its neighbours.
+    fn around(&self, k: usize) -> impl Iterator<Item = usize> + use<> {
+        let (cols, rows) = (self.cols, self.rows);
+        let (cx, cy) = (k % cols, k / cols);
+        (cy.saturating_sub(1)..=(cy + 1).min(rows - 1)).flat_map(move |yy| {
+            (cx.saturating_sub(1)..=(cx + 1).min(cols - 1)).map(move |xx| yy * cols + xx)
+        })
+    }
+
+    /// Whether grid index `i` is hidden in a frame whose counts are `occ`.
+    fn blocked(&self, occ: &[u8], i: usize) -> bool {
+        self.around(self.of(i)).any(|k| occ[k] > self.limit)
     }
 }
 
@@ -63,9 +162,7 @@ pub struct Arrival {
     at: Vec<u32>,
     /// Non-ink cells, for occlusion counting.
     bare: Vec<u32>,
-
-    occ_cols: usize,
-    occ_rows: usize,
+    occlusion: Occlusion,
     frames: u32,
     /// Every frame's readings, on disk so memory stays flat however long the video.
     log: Log,
@@ -79,31 +176,31 @@ impl Arrival {
             .filter(|&i| ink.data[i] != 0 && sheet.data[i] != 0)
             .map(|i| i as u32)
             .collect();
-        // Bare paper: clear of ink by two cells (the video is blurrier than the scan) and of
-        // the sheet's edge by four (edge cells blend paper with the table).
+        let off_sheet = GridMask::from_fn(grid.width, grid.height, |x, y| {
+            sheet.data[y * grid.width + x] == 0
+        });
         let bare = (0..grid.len())
             .filter(|&i| {
                 sheet.data[i] != 0
-                    && !near(grid, i, 2, |j| ink.data[j] != 0)
-                    && !near(grid, i, 4, |j| sheet.data[j] == 0)
+                    && !ink.near(i, params.bare_clear_ink)
+                    && !off_sheet.near(i, params.bare_clear_edge)
             })
             .map(|i| i as u32)
             .collect();
         let n = cells.len();
-        let c = params.occlusion_cell.max(1);
+        let occlusion = Occlusion::new(grid, &params);
         Self {
             grid,
             params,
             cells,
-            log: Log::new(n, grid.width.div_ceil(c) * grid.height.div_ceil(c)),
+            log: Log::new(n, occlusion.len()),
             sum: vec![0; n],
             best: vec![0; n],
             counted: vec![0; n],
             counted_at_best: vec![0; n],
             at: vec![0; n],
             bare,
-            occ_cols: grid.width.div_ceil(c),
-            occ_rows: grid.height.div_ceil(c),
+            occlusion,
             frames: 0,
         }
     }
@@ -118,39 +215,31 @@ impl Arrival {
     /// both row-major grid-sized; 0 in `grey` means "not seen in this frame". A dark ink cell
     /// near something dark on bare paper (a hand, a sleeve, a shadow) is not counted: it may be
     /// the occluder. So a cell painted under the brush arrives right after its last light frame.
-    pub fn push(&mut self, grey: &[u8], paper: &[u8]) {
+    pub fn push_cells(&mut self, grey: &[u8], paper: &[u8]) {
         let k = 1.0 - self.params.dark_fraction;
         let dark = |i: usize| f32::from(grey[i]) < f32::from(paper[i]) * k;
         let t = self.frames + 1;
-        let c = self.params.occlusion_cell.max(1);
-        let mut occ = vec![0u8; self.occ_cols * self.occ_rows];
+        let occlusion = self.occlusion;
+        let mut occ = vec![0u8; occlusion.len()];
         for &i in &self.bare {
             let i = i as usize;
             if grey[i] != 0 && dark(i) {
-                let (x, y) = (i % self.grid.width, i / self.grid.width);
-                let o = &mut occ[(y / c) * self.occ_cols + x / c];
+                let o = &mut occ[occlusion.of(i)];
                 *o = o.saturating_add(1);
             }
         }
         // Occluded: an occlusion cell (or a neighbour) holds more than a few dark bare pixels.
         let blocked: Vec<bool> = (0..occ.len())
-            .map(|j| {
-                let (cx, cy) = (j % self.occ_cols, j / self.occ_cols);
-                (cy.saturating_sub(1)..=(cy + 1).min(self.occ_rows - 1)).any(|yy| {
-                    (cx.saturating_sub(1)..=(cx + 1).min(self.occ_cols - 1))
-                        .any(|xx| occ[yy * self.occ_cols + xx] > self.params.occluded_px)
-                })
-            })
+            .map(|k| occlusion.around(k).any(|n| occ[n] > occlusion.limit))
             .collect();
         for (j, &i) in self.cells.iter().enumerate() {
             let i = i as usize;
-            let (x, y) = (i % self.grid.width, i / self.grid.width);
             if grey[i] == 0 {
                 continue;
             }
             // Dark next to an occluder may be the occluder; light is light whatever is near.
             let d = dark(i);
-            if d && blocked[(y / c) * self.occ_cols + x / c] {
+            if d && blocked[occlusion.of(i)] {
                 continue;
             }
             self.sum[j] += if d { 1 } else { -1 };
@@ -179,7 +268,7 @@ impl Arrival {
 
     /// Ends the stream: strokes, grouped into elements, with keyframes.
     #[must_use]
-    pub fn finish(mut self, fps: f64) -> Outcome {
+    pub fn finish_stream(mut self, fps: f64) -> Outcome {
         let n = self.cells.len();
         let frames = self.frames as usize;
         // A cell that never settles dark (margin ≤ 0) has no trustworthy arrival.
@@ -194,7 +283,7 @@ impl Arrival {
             .map(|j| {
                 // Mostly dark in the readings counted since arrival (skipped ones say nothing).
                 let after = f64::from(self.counted[j] - self.counted_at_best[j]).max(1.0);
-                f64::from(self.sum[j] - self.best[j]) / after > 0.2
+                f64::from(self.sum[j] - self.best[j]) / after > self.params.reliable_margin
             })
             .collect();
         let mut hist = vec![0usize; frames + 1];
@@ -226,19 +315,23 @@ impl Arrival {
         }
         fill_labels(&mut label, &is_ink, self.grid.width, self.grid.height);
 
+        let slack = (gap as f64 * self.params.tail_slack_gaps).round() as u64;
         let mut strokes: Vec<Stroke> = bursts
             .iter()
             .enumerate()
             .map(|(b, &(s, e))| {
+                let cells = Cells {
+                    label: &label,
+                    ink: &self.cells,
+                    at: &self.at,
+                };
                 Stroke::from_label(
-                    &label,
+                    &cells,
                     b as u32,
                     self.grid,
-                    s as u64,
-                    e as u64,
-                    &self.cells,
-                    &self.at,
-                    gap as u64 * 3,
+                    (s as u64, e as u64),
+                    slack,
+                    &self.params,
                 )
             })
             .collect();
@@ -253,6 +346,14 @@ impl Arrival {
             elements: Vec::new(),
             candidates: Vec::new(),
             arrival: Vec::new(),
+            strokes: strokes
+                .iter()
+                .map(|s| GridStroke {
+                    mask: s.mask.clone(),
+                    first_frame: s.first,
+                    last_frame: s.last,
+                })
+                .collect(),
         };
         let next_first: Vec<u64> = grouped
             .iter()
@@ -265,12 +366,12 @@ impl Arrival {
         for ((mut e, done), next) in grouped.into_iter().zip(next_first) {
             let window = self.occlusion_near(&e.mask, done, next);
             windows.push((done, next.max(done + 1) - 1));
-            let (kf, cands) = pick_keyframe(&window, next, done);
+            let (kf, cands) = pick_keyframe(&window, next, done, self.params.keyframe_alternatives);
             e.keyframe = kf;
             out.candidates.extend(cands);
             out.elements.push(e);
         }
-        fill_crossings(&mut out.elements);
+        fill_crossings(&mut out.elements, self.params.crossing_max_run);
         self.add_darkened(&mut out.elements, &windows);
         for e in &mut out.elements {
             let last = e.parts.len().saturating_sub(1);
@@ -299,7 +400,7 @@ impl Arrival {
                 break;
             };
             for (j, &i) in self.cells.iter().enumerate() {
-                if cells[j] != 0 && !self.blocked(&occ, i as usize) {
+                if cells[j] != 0 && !self.occlusion.blocked(&occ, i as usize) {
                     readings[j].push(cells[j]);
                 }
             }
@@ -316,30 +417,13 @@ impl Arrival {
             .collect()
     }
 
-    /// Whether the occlusion cell holding grid index `i` (or a neighbour) is occluded in `occ`.
-    fn blocked(&self, occ: &[u8], i: usize) -> bool {
-        let c = self.params.occlusion_cell.max(1);
-        let (cx, cy) = ((i % self.grid.width) / c, (i / self.grid.width) / c);
-        (cy.saturating_sub(1)..=(cy + 1).min(self.occ_rows - 1)).any(|yy| {
-            (cx.saturating_sub(1)..=(cx + 1).min(self.occ_cols - 1))
-                .any(|xx| occ[yy * self.occ_cols + xx] > self.params.occluded_px)
-        })
-    }
-
     /// For each frame in `from..to`, how many dark bare-paper pixels lie near `mask`.
     fn occlusion_near(&mut self, mask: &GridMask, from: u64, to: u64) -> Window {
-        let c = self.params.occlusion_cell.max(1);
-        let mut near = std::collections::BTreeSet::new();
-        for (i, v) in mask.data.iter().enumerate() {
-            if *v != 0 {
-                let (cx, cy) = ((i % self.grid.width) / c, (i / self.grid.width) / c);
-                for yy in cy.saturating_sub(1)..=(cy + 1).min(self.occ_rows - 1) {
-                    for xx in cx.saturating_sub(1)..=(cx + 1).min(self.occ_cols - 1) {
-                        near.insert(yy * self.occ_cols + xx);
-                    }
-                }
-            }
-        }
+        let occlusion = self.occlusion;
+        let near: std::collections::BTreeSet<usize> = mask
+            .cells()
+            .flat_map(|i| occlusion.around(occlusion.of(i)))
+            .collect();
         (from..to.min(u64::from(self.frames)))
             .map_while(|f| {
                 let (_, occ) = self.log.read(f)?;
@@ -368,13 +452,17 @@ impl Arrival {
                         && elements[k].mask.data[i] == 0
                         && b > 0.0
                         && a > 0.0
-                        && a < 0.7 * b
-                        && b - a >= 8.0;
+                        && a < self.params.darken_ratio * b
+                        && b - a >= self.params.darken_levels;
                 }
-                // A leaf laid along an older one hides up to an eighth of the sheet's width of
-                // itself (~40 mm): reach that far and no further.
-                let reach = self.grid.width / 8;
-                for i in grow_into(&dark, &elements[k].mask, w, h, reach.max(4), 3) {
+                let reach = ((w as f64 * self.params.darken_reach_share) as usize)
+                    .max(self.params.darken_reach_min);
+                for i in grow_into(
+                    &dark,
+                    &elements[k].mask,
+                    reach,
+                    self.params.darken_min_cells,
+                ) {
                     elements[k].mask.data[i] = 255;
                 }
             }
@@ -389,23 +477,11 @@ impl Arrival {
 /// Cells of `set` reachable from `mask` through `set` (8-connected) in at most `reach` steps,
 /// if at least `min` are: the old ink an element darkened is next to its own ink, and a
 /// darkened run far from it (a pale neighbour's flicker) is not its.
-fn grow_into(
-    set: &[bool],
-    mask: &GridMask,
-    w: usize,
-    h: usize,
-    reach: usize,
-    min: usize,
-) -> Vec<usize> {
-    let neighbours = |i: usize| {
-        let (x, y) = (i % w, i / w);
-        (y.saturating_sub(1)..=(y + 1).min(h - 1)).flat_map(move |yy| {
-            (x.saturating_sub(1)..=(x + 1).min(w - 1)).map(move |xx| yy * w + xx)
-        })
-    };
-    let mut seen = vec![false; w * h];
-    let mut frontier: Vec<usize> = (0..w * h)
-        .filter(|&i| set[i] && neighbours(i).any(|j| mask.data[j] != 0))
+fn grow_into(set: &[bool], mask: &GridMask, reach: usize, min: usize) -> Vec<usize> {
+    let neighbours = |i: usize| mask.neighbours(i, 1);
+    let mut seen = vec![false; set.len()];
+    let mut frontier: Vec<usize> = (0..set.len())
+        .filter(|&i| set[i] && mask.near(i, 1))
         .collect();
     for &i in &frontier {
         seen[i] = true;
@@ -477,20 +553,14 @@ impl Log {
     }
 }
 
-/// Whether any cell within `r` cells of `i` (a square) satisfies `hit`.
-fn near(grid: Grid, i: usize, r: usize, hit: impl Fn(usize) -> bool) -> bool {
-    let (x, y) = (i % grid.width, i / grid.width);
-    (y.saturating_sub(r)..=(y + r).min(grid.height - 1)).any(|yy| {
-        (x.saturating_sub(r)..=(x + r).min(grid.width - 1)).any(|xx| hit(yy * grid.width + xx))
-    })
-}
-
 /// What the arrival method proposes.
 pub struct Outcome {
     pub elements: Vec<GridElement>,
     pub candidates: Vec<crate::scene::KeyframeCandidate>,
     /// Per grid cell, when its ink arrived (`None`: no element's ink).
     pub arrival: Vec<Option<u64>>,
+    /// The strokes found, before they were grouped into elements.
+    pub strokes: Vec<GridStroke>,
 }
 
 /// Runs of frames with arrivals: `(first, last)` frame, splitting at gaps longer than `gap`.
@@ -558,18 +628,28 @@ struct Stroke {
     half_width: f64,
 }
 
+/// Every ink cell's label and arrival, as strokes are cut from them.
+struct Cells<'a> {
+    /// Per grid cell, its burst (`u32::MAX`: none).
+    label: &'a [u32],
+    /// The ink cells' grid indices, and parallel to them their arrival frames.
+    ink: &'a [u32],
+    at: &'a [u32],
+}
+
 impl Stroke {
-    #[allow(clippy::too_many_arguments)] // One call site; a struct would only rename them.
+    /// Burst `b` (frames `span`) as a stroke: its cells, and its real end from its own cells
+    /// that arrived up to `slack` frames later.
     fn from_label(
-        label: &[u32],
+        cells: &Cells,
         b: u32,
         grid: Grid,
-        first: u64,
-        last: u64,
-        cells: &[u32],
-        at: &[u32],
+        span: (u64, u64),
         slack: u64,
+        p: &ArrivalParams,
     ) -> Self {
+        let (first, last) = span;
+        let label = cells.label;
         let mut mask = GridMask::empty(grid);
         for (i, l) in label.iter().enumerate() {
             if *l == b {
@@ -577,8 +657,9 @@ impl Stroke {
             }
         }
         let mut timed: Vec<(u32, usize)> = cells
+            .ink
             .iter()
-            .zip(at)
+            .zip(cells.at)
             .filter(|(i, _)| label[**i as usize] == b)
             .map(|(i, t)| (*t, *i as usize))
             .collect();
@@ -590,7 +671,9 @@ impl Stroke {
                 s.iter().map(|(_, i)| (i / grid.width) as f64).sum::<f64>() / n,
             )
         };
-        let k = (timed.len() * 15 / 100).max(1).min(timed.len());
+        let k = ((timed.len() as f64 * p.end_share) as usize)
+            .max(1)
+            .min(timed.len());
         let area = mask.count() as f64;
         let span = {
             let (a, b) = (centroid(&timed[..k]), centroid(&timed[timed.len() - k..]));
@@ -604,7 +687,7 @@ impl Stroke {
             .filter(|t| (first..=last + slack).contains(t))
             .collect();
         let last = own
-            .get(own.len().saturating_sub(1) * 97 / 100)
+            .get((own.len().saturating_sub(1) as f64 * p.tail_quantile) as usize)
             .copied()
             .unwrap_or(last)
             .max(last);
@@ -616,19 +699,6 @@ impl Stroke {
             first,
             last,
         }
-    }
-
-    fn touches(&self, o: &Self) -> bool {
-        let (w, h) = (self.mask.width, self.mask.height);
-        (0..w * h).any(|i| {
-            o.mask.data[i] != 0 && {
-                let (x, y) = (i % w, i / w);
-                (y.saturating_sub(1)..=(y + 1).min(h - 1)).any(|yy| {
-                    (x.saturating_sub(1)..=(x + 1).min(w - 1))
-                        .any(|xx| self.mask.data[yy * w + xx] != 0)
-                })
-            }
-        })
     }
 }
 
@@ -647,7 +717,7 @@ fn group(strokes: &[Stroke], p: &ArrivalParams, fps: f64) -> Vec<Group> {
             let soon = (s.first.saturating_sub(prev.last) as f64) <= p.merge_gap_s * fps;
             let reach = p.merge_reach * 2.0 * prev.half_width.max(s.half_width);
             let near = (s.start.0 - prev.end.0).hypot(s.start.1 - prev.end.1) <= reach;
-            if p.merge && soon && near && prev.touches(s) {
+            if p.merge && soon && near && prev.mask.touches(&s.mask) {
                 g.strokes.push(s.clone());
                 continue;
             }
@@ -667,9 +737,7 @@ impl Group {
     fn into_element(self, grid: Grid) -> (GridElement, u64) {
         let mut mask = GridMask::empty(grid);
         for s in &self.strokes {
-            for (m, v) in mask.data.iter_mut().zip(&s.mask.data) {
-                *m |= *v;
-            }
+            mask.union_with(&s.mask);
         }
         let first = self.strokes.first().map_or(0, |s| s.first);
         let done = self.strokes.last().map_or(0, |s| s.last);
@@ -706,6 +774,7 @@ fn pick_keyframe(
     window: &Window,
     next_first: u64,
     done: u64,
+    alternatives: usize,
 ) -> (u64, Vec<crate::scene::KeyframeCandidate>) {
     use crate::scene::{DropStage, KeyframeCandidate};
     let usable: Vec<&(u64, u32)> = window.iter().filter(|(f, _)| *f < next_first).collect();
@@ -727,7 +796,7 @@ fn pick_keyframe(
         );
     };
     // Report a handful of frames across the window so the curator sees the alternatives.
-    let step = (usable.len() / 6).max(1);
+    let step = (usable.len() / alternatives.max(1)).max(1);
     let mut cands: Vec<KeyframeCandidate> = usable
         .iter()
         .step_by(step)
@@ -764,18 +833,15 @@ fn pick_keyframe(
 
 /// Where a later element crosses an earlier one, the crossing arrived with the earlier one;
 /// give it to the later element too, closing its gap across the older ink it crossed.
-fn fill_crossings(elements: &mut [GridElement]) {
+fn fill_crossings(elements: &mut [GridElement], max_run: usize) {
     for k in 1..elements.len() {
         let (older, rest) = elements.split_at_mut(k);
         let new = &mut rest[0];
-        let (w, h) = (new.mask.width, new.mask.height);
-        let mut older_ink = vec![false; w * h];
+        let mut older_ink = GridMask::new(new.mask.width, new.mask.height);
         for e in older.iter() {
-            for (o, v) in older_ink.iter_mut().zip(&e.mask.data) {
-                *o |= *v != 0;
-            }
+            older_ink.union_with(&e.mask);
         }
-        let gaps = crossing_gaps(&new.mask, &older_ink, w, h);
+        let gaps = crossing_gaps(&new.mask, &older_ink, max_run);
         for i in gaps {
             new.mask.data[i] = 255;
         }
@@ -783,10 +849,9 @@ fn fill_crossings(elements: &mut [GridElement]) {
 }
 
 /// Older-ink cells lying between two parts of `new` along a straight run (horizontal,
-/// vertical or diagonal) of older ink no longer than `MAX_RUN`: the gap a crossing leaves.
-#[allow(clippy::needless_range_loop)] // `i` indexes three parallel grids.
-fn crossing_gaps(new: &GridMask, older: &[bool], w: usize, h: usize) -> Vec<usize> {
-    const MAX_RUN: usize = 24;
+/// vertical or diagonal) of older ink no longer than `max_run`: the gap a crossing leaves.
+fn crossing_gaps(new: &GridMask, older: &GridMask, max_run: usize) -> Vec<usize> {
+    let (w, h) = (new.width, new.height);
     let on = |x: i64, y: i64| {
         x >= 0
             && y >= 0
@@ -799,17 +864,17 @@ fn crossing_gaps(new: &GridMask, older: &[bool], w: usize, h: usize) -> Vec<usiz
             && y >= 0
             && (x as usize) < w
             && (y as usize) < h
-            && older[y as usize * w + x as usize]
+            && older.data[y as usize * w + x as usize] != 0
     };
     let mut out = Vec::new();
     for i in 0..w * h {
-        if new.data[i] != 0 || !older[i] {
+        if new.data[i] != 0 || older.data[i] == 0 {
             continue;
         }
         let (x, y) = ((i % w) as i64, (i / w) as i64);
         // Walk across older ink until the new stroke resumes (Some(steps)) or bare paper shows.
         let reach = |sx: i64, sy: i64| -> Option<usize> {
-            for s in 1..=MAX_RUN as i64 {
+            for s in 1..=max_run as i64 {
                 let (px, py) = (x + sx * s, y + sy * s);
                 if on(px, py) {
                     return Some(s as usize);
@@ -822,7 +887,7 @@ fn crossing_gaps(new: &GridMask, older: &[bool], w: usize, h: usize) -> Vec<usiz
         };
         let hits = [(1, 0), (0, 1), (1, 1), (1, -1)]
             .iter()
-            .filter(|(dx, dy)| matches!((reach(*dx, *dy), reach(-dx, -dy)), (Some(a), Some(b)) if a + b <= MAX_RUN))
+            .filter(|(dx, dy)| matches!((reach(*dx, *dy), reach(-dx, -dy)), (Some(a), Some(b)) if a + b <= max_run))
             .count();
         // New ink on both sides of a short run of older ink: the crossing.
         if hits >= 1 {
@@ -845,13 +910,7 @@ mod tests {
     }
 
     fn mask(g: Grid, f: impl Fn(usize, usize) -> bool) -> GridMask {
-        GridMask {
-            width: g.width,
-            height: g.height,
-            data: (0..g.len())
-                .map(|i| if f(i % g.width, i / g.width) { 255 } else { 0 })
-                .collect(),
-        }
+        GridMask::from_fn(g.width, g.height, f)
     }
 
     #[test]
@@ -870,7 +929,7 @@ mod tests {
         let mut a = Arrival::new(g, &ink, &sheet, ArrivalParams::default());
         for t in 0..40 {
             let dark = (8..12).contains(&t) || (t >= 20 && !(25..28).contains(&t));
-            a.push(&[if dark { 60 } else { 200 }, 200], &[200, 200]);
+            a.push_cells(&[if dark { 60 } else { 200 }, 200], &[200, 200]);
         }
         assert_eq!(a.at[0], 20);
     }
@@ -906,9 +965,9 @@ mod tests {
                     }
                 })
                 .collect();
-            a.push(&grey, &vec![200; g.len()]);
+            a.push_cells(&grey, &vec![200; g.len()]);
         }
-        let out = a.finish(30.0);
+        let out = a.finish_stream(30.0);
         assert_eq!(out.elements.len(), 2);
         assert!(out.elements[0].first_frame < out.elements[1].first_frame);
         assert_eq!(out.elements[0].mask.count(), 10);
@@ -919,9 +978,9 @@ mod tests {
     fn a_crossing_gap_is_closed_but_a_side_by_side_neighbour_is_not() {
         let g = grid(21, 21);
         // New stroke: horizontal band y 9..=11, cut at x 9..=11 by an older vertical band.
-        let older: Vec<bool> = (0..g.len()).map(|i| (9..=11).contains(&(i % 21))).collect();
+        let older = mask(g, |x, _| (9..=11).contains(&x));
         let new = mask(g, |x, y| (9..=11).contains(&y) && !(9..=11).contains(&x));
-        let gaps = crossing_gaps(&new, &older, 21, 21);
+        let gaps = crossing_gaps(&new, &older, 24);
         let want: Vec<usize> = (9..=11)
             .flat_map(|y| (9..=11).map(move |x| y * 21 + x))
             .collect();

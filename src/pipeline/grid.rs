@@ -63,14 +63,52 @@ pub struct GridMask {
     pub data: Vec<u8>,
 }
 
+/// A mask from rows of 0/1, for tests that read like the figure: `mask![0, 1; 1, 1]`.
+#[macro_export]
+macro_rules! mask {
+    ($($($v:expr),+);+ $(;)?) => {{
+        let rows: Vec<Vec<u8>> = vec![$(vec![$($v),+]),+];
+        $crate::pipeline::grid::GridMask::from_rows(&rows)
+    }};
+}
+
 impl GridMask {
     #[must_use]
     pub fn empty(grid: Grid) -> Self {
+        Self::new(grid.width, grid.height)
+    }
+
+    /// An empty `width`×`height` mask.
+    #[must_use]
+    pub fn new(width: usize, height: usize) -> Self {
         Self {
-            width: grid.width,
-            height: grid.height,
-            data: vec![0; grid.len()],
+            width,
+            height,
+            data: vec![0; width * height],
         }
+    }
+
+    /// Cells set where `on(x, y)` holds.
+    #[must_use]
+    pub fn from_fn(width: usize, height: usize, on: impl Fn(usize, usize) -> bool) -> Self {
+        Self {
+            width,
+            height,
+            data: (0..width * height)
+                .map(|i| u8::from(on(i % width, i / width)) * 255)
+                .collect(),
+        }
+    }
+
+    /// A mask from rows of zeros and non-zeros (see [`mask!`]).
+    ///
+    /// # Panics
+    /// If the rows are not all the same length.
+    #[must_use]
+    pub fn from_rows(rows: &[Vec<u8>]) -> Self {
+        let w = rows.first().map_or(0, Vec::len);
+        assert!(rows.iter().all(|r| r.len() == w), "ragged mask rows");
+        Self::from_fn(w, rows.len(), |x, y| rows[y][x] != 0)
     }
 
     /// Number of set cells.
@@ -78,6 +116,186 @@ impl GridMask {
     pub fn count(&self) -> usize {
         self.data.iter().filter(|v| **v != 0).count()
     }
+
+    #[must_use]
+    pub fn is_set(&self, i: usize) -> bool {
+        self.data[i] != 0
+    }
+
+    pub fn set(&mut self, i: usize) {
+        self.data[i] = 255;
+    }
+
+    /// Indices of the set cells.
+    pub fn cells(&self) -> impl Iterator<Item = usize> + '_ {
+        self.data
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| **v != 0)
+            .map(|(i, _)| i)
+    }
+
+    /// The cells within `r` of cell `i` (a square, clipped to the mask), `i` included.
+    pub fn neighbours(&self, i: usize, r: usize) -> impl Iterator<Item = usize> + use<> {
+        let (w, h) = (self.width, self.height);
+        let (x, y) = (i % w, i / w);
+        (y.saturating_sub(r)..=(y + r).min(h.saturating_sub(1))).flat_map(move |yy| {
+            (x.saturating_sub(r)..=(x + r).min(w.saturating_sub(1))).map(move |xx| yy * w + xx)
+        })
+    }
+
+    /// Whether a set cell lies within `r` of cell `i` (a square).
+    #[must_use]
+    pub fn near(&self, i: usize, r: usize) -> bool {
+        self.neighbours(i, r).any(|j| self.data[j] != 0)
+    }
+
+    /// Sets every cell set in `o`.
+    pub fn union_with(&mut self, o: &Self) {
+        for (a, b) in self.data.iter_mut().zip(&o.data) {
+            *a |= *b;
+        }
+    }
+
+    /// Clears every cell set in `o`.
+    pub fn subtract(&mut self, o: &Self) {
+        for (a, b) in self.data.iter_mut().zip(&o.data) {
+            if *b != 0 {
+                *a = 0;
+            }
+        }
+    }
+
+    /// `self` without `o`.
+    #[must_use]
+    pub fn minus(&self, o: &Self) -> Self {
+        let mut m = self.clone();
+        m.subtract(o);
+        m
+    }
+
+    /// Cells set in both.
+    #[must_use]
+    pub fn intersection(&self, o: &Self) -> Self {
+        Self {
+            width: self.width,
+            height: self.height,
+            data: self
+                .data
+                .iter()
+                .zip(&o.data)
+                .map(|(a, b)| if *a != 0 && *b != 0 { 255 } else { 0 })
+                .collect(),
+        }
+    }
+
+    /// Cells set in either.
+    #[must_use]
+    pub fn union(&self, o: &Self) -> Self {
+        let mut m = self.clone();
+        m.union_with(o);
+        m
+    }
+
+    /// Cells within `r` of a set cell (a square structuring element).
+    #[must_use]
+    pub fn dilate(&self, r: usize) -> Self {
+        if r == 0 {
+            return self.clone();
+        }
+        // Separable: a square dilation is a row pass and then a column pass.
+        let (w, h) = (self.width, self.height);
+        let mut rows = vec![0u8; w * h];
+        for y in 0..h {
+            for x in 0..w {
+                let (lo, hi) = (x.saturating_sub(r), (x + r).min(w - 1));
+                if self.data[y * w + lo..=y * w + hi].iter().any(|v| *v != 0) {
+                    rows[y * w + x] = 255;
+                }
+            }
+        }
+        Self::from_fn(w, h, |x, y| {
+            let (lo, hi) = (y.saturating_sub(r), (y + r).min(h - 1));
+            (lo..=hi).any(|yy| rows[yy * w + x] != 0)
+        })
+    }
+
+    /// Cells whose whole `r`-square lies set; cells off the mask count as unset.
+    #[must_use]
+    pub fn erode(&self, r: usize) -> Self {
+        let (w, h) = (self.width, self.height);
+        let off = Self::from_fn(w, h, |x, y| self.data[y * w + x] == 0);
+        Self::from_fn(w, h, |x, y| {
+            self.data[y * w + x] != 0
+                && x >= r
+                && y >= r
+                && x + r < w
+                && y + r < h
+                && !off.near(y * w + x, r)
+        })
+    }
+
+    /// Whether some set cell of `self` is at or 8-next to a set cell of `o`.
+    #[must_use]
+    pub fn touches(&self, o: &Self) -> bool {
+        self.cells().any(|i| o.near(i, 1))
+    }
+
+    /// The 8-connected pieces of the set cells, each as its cell indices, largest first.
+    #[must_use]
+    pub fn components(&self) -> Vec<Vec<usize>> {
+        let mut seen = vec![false; self.data.len()];
+        let mut out = Vec::new();
+        for start in self.cells() {
+            if seen[start] {
+                continue;
+            }
+            seen[start] = true;
+            let mut piece = vec![start];
+            let mut k = 0;
+            while k < piece.len() {
+                let i = piece[k];
+                k += 1;
+                for j in self.neighbours(i, 1) {
+                    if self.data[j] != 0 && !seen[j] {
+                        seen[j] = true;
+                        piece.push(j);
+                    }
+                }
+            }
+            out.push(piece);
+        }
+        out.sort_by_key(|p| std::cmp::Reverse(p.len()));
+        out
+    }
+
+    /// The mask as rows of `#` and `.`, for test failures.
+    #[must_use]
+    pub fn picture(&self) -> String {
+        self.data
+            .chunks(self.width.max(1))
+            .map(|row| {
+                row.iter()
+                    .map(|v| if *v != 0 { '#' } else { '.' })
+                    .collect::<String>()
+            })
+            .collect::<Vec<_>>()
+            .join("\n")
+    }
+}
+
+/// Asserts two masks are equal, printing both as pictures when they are not.
+#[macro_export]
+macro_rules! assert_masks_eq {
+    ($got:expr, $want:expr) => {{
+        let (got, want) = (&$got, &$want);
+        assert!(
+            got == want,
+            "masks differ\ngot:\n{}\nwant:\n{}",
+            got.picture(),
+            want.picture()
+        );
+    }};
 }
 
 /// One element as a stage proposes it, on the grid.
@@ -94,6 +312,15 @@ pub struct GridElement {
     pub last_frame: u64,
     /// For an element merged from strokes: each stroke alone, so a curator can split it.
     pub parts: Vec<GridPart>,
+}
+
+/// One stroke as a method found it, before grouping into elements (the stage harness checks
+/// strokes on their own).
+#[derive(Clone, Debug, PartialEq)]
+pub struct GridStroke {
+    pub mask: GridMask,
+    pub first_frame: u64,
+    pub last_frame: u64,
 }
 
 /// One stroke of a merged element.
@@ -162,6 +389,54 @@ pub fn arrival_frames(
 mod tests {
     use super::*;
     use crate::scene::{Point, apply};
+
+    #[test]
+    fn dilating_a_cell_by_one_makes_its_square() {
+        let m = mask![0, 0, 0, 0; 0, 1, 0, 0; 0, 0, 0, 0];
+        assert_masks_eq!(m.dilate(1), mask![1, 1, 1, 0; 1, 1, 1, 0; 1, 1, 1, 0]);
+        assert_masks_eq!(m.dilate(0), m);
+    }
+
+    #[test]
+    fn eroding_keeps_only_cells_whose_square_is_inside() {
+        let m = mask![1, 1, 1, 1; 1, 1, 1, 1; 1, 1, 1, 1; 0, 1, 1, 1];
+        assert_masks_eq!(
+            m.erode(1),
+            mask![0, 0, 0, 0; 0, 1, 1, 0; 0, 0, 1, 0; 0, 0, 0, 0]
+        );
+    }
+
+    #[test]
+    fn touching_is_eight_connected_and_a_gap_is_not_touching() {
+        let a = mask![1, 0, 0; 0, 0, 0; 0, 0, 0];
+        let diagonal = mask![0, 0, 0; 0, 1, 0; 0, 0, 0];
+        let apart = mask![0, 0, 1; 0, 0, 0; 0, 0, 0];
+        assert!(a.touches(&diagonal) && diagonal.touches(&a));
+        assert!(!a.touches(&apart));
+    }
+
+    #[test]
+    fn union_minus_and_intersection_are_set_operations() {
+        let a = mask![1, 1, 0];
+        let b = mask![0, 1, 1];
+        assert_masks_eq!(a.union(&b), mask![1, 1, 1]);
+        assert_masks_eq!(a.minus(&b), mask![1, 0, 0]);
+        assert_masks_eq!(a.intersection(&b), mask![0, 1, 0]);
+    }
+
+    #[test]
+    fn components_are_eight_connected_pieces_largest_first() {
+        let m = mask![1, 0, 0, 1; 0, 1, 0, 1; 0, 0, 0, 1];
+        let pieces = m.components();
+        assert_eq!(pieces, vec![vec![3, 7, 11], vec![0, 5]]);
+    }
+
+    #[test]
+    fn neighbours_are_clipped_at_the_edges() {
+        let m = GridMask::new(3, 2);
+        assert_eq!(m.neighbours(0, 1).collect::<Vec<_>>(), vec![0, 1, 3, 4]);
+        assert_eq!(m.neighbours(5, 2).count(), 6);
+    }
 
     #[test]
     fn grid_cell_centres_map_to_the_centre_of_their_scan_block() {

@@ -10,12 +10,13 @@ use opencv::core::{self, Mat, Point, Scalar, Size, Vector};
 use opencv::imgproc;
 use opencv::prelude::*;
 
-use super::grid::{Grid, GridElement, GridMask};
+use super::grid::{Grid, GridElement, GridMask, GridStroke};
 use crate::scene::{DropStage, KeyframeCandidate};
 
 /// The method's parameters. `Default` holds the paper's values where it gives one; the others are
 /// ours, each with its reason.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct PaperParams {
     /// Adaptive threshold block = `block_fraction`·min(w, h), made odd. Paper §3.2: "We found
     /// 0.5 × min(frame_width, frame_height) to be a good block size."
@@ -114,6 +115,8 @@ pub struct PaperOutcome {
     pub elements: Vec<GridElement>,
     /// Per grid cell, when its ink arrived (`None`: no element's ink).
     pub arrival: Vec<Option<u64>>,
+    /// Each keyframe difference before two-stroke merging.
+    pub strokes: Vec<GridStroke>,
 }
 
 /// At or below this a raw Hu moment counts as zero, as in OpenCV's `matchShapes` (its `eps`).
@@ -181,18 +184,10 @@ impl PaperMethod {
             grid.width,
             grid.height
         );
-        let on = erode(
-            &GridMask {
-                width: grid.width,
-                height: grid.height,
-                data: inside
-                    .data
-                    .iter()
-                    .map(|&v| if v == 0 { 0 } else { 255 })
-                    .collect(),
-            },
-            params.margin,
-        );
+        let on = GridMask::from_fn(grid.width, grid.height, |x, y| {
+            inside.data[y * grid.width + x] != 0
+        })
+        .erode(params.margin.max(0) as usize);
         let off = GridMask {
             width: grid.width,
             height: grid.height,
@@ -210,9 +205,15 @@ impl PaperMethod {
         }
     }
 
+    /// The grid's width and height.
+    #[must_use]
+    pub fn size(&self) -> (usize, usize) {
+        (self.grid.width, self.grid.height)
+    }
+
     /// One frame, grey (CV_8UC1, grid.width × grid.height), already rectified to the grid.
     /// Frames come in order.
-    pub fn push(&mut self, index: u64, frame: &Mat) -> opencv::Result<()> {
+    pub fn push_mat(&mut self, index: u64, frame: &Mat) -> opencv::Result<()> {
         let (w, h) = (self.grid.width as i32, self.grid.height as i32);
         if frame.cols() != w || frame.rows() != h || frame.typ() != core::CV_8UC1 {
             return Err(opencv::Error::new(
@@ -261,9 +262,10 @@ impl PaperMethod {
 
     /// Ends the stream: keyframe candidates (every frame whose mask was considered, with its
     /// fate and reason) and elements in painting order.
-    pub fn finish(self) -> opencv::Result<PaperOutcome> {
+    pub fn finish_stream(self) -> opencv::Result<PaperOutcome> {
         let (candidates, keyframes) = self.selector.finish();
-        let elements = extract_elements(self.grid, &keyframes, &self.first_on, &self.params)?;
+        let (strokes, elements) =
+            extract_elements(self.grid, &keyframes, &self.first_on, &self.params)?;
         let first_on = &self.first_on;
         let arrival = super::grid::arrival_frames(&elements, self.grid.len(), |i| {
             Some(first_on[i]).filter(|f| *f != u64::MAX)
@@ -272,6 +274,7 @@ impl PaperMethod {
             candidates,
             elements,
             arrival,
+            strokes,
         })
     }
 
@@ -297,26 +300,6 @@ impl PaperMethod {
         core::bitwise_and(&ink, &self.inside, &mut on_paper, &core::no_array())?;
         Ok(on_paper)
     }
-}
-
-/// `m` shrunk by `r` cells (a square neighbourhood); cells off the grid count as off.
-fn erode(m: &GridMask, r: i32) -> GridMask {
-    let mut out = m.clone();
-    for _ in 0..r.max(0) {
-        let off = GridMask {
-            width: m.width,
-            height: m.height,
-            data: out.data.iter().map(|&v| 255 - v).collect(),
-        };
-        for (i, v) in out.data.iter_mut().enumerate() {
-            let (x, y) = (i % m.width, i / m.width);
-            let edge = x == 0 || y == 0 || x + 1 == m.width || y + 1 == m.height;
-            if *v != 0 && (edge || near_cell(&off, i)) {
-                *v = 0;
-            }
-        }
-    }
-    out
 }
 
 /// `fraction`·min(w, h), rounded down and made odd (OpenCV wants an odd block of at least 3).
@@ -555,7 +538,7 @@ impl KeyframeSelector {
                     );
                     return;
                 }
-                let fresh = minus(&open.mask, &key.mask).count();
+                let fresh = open.mask.minus(&key.mask).count();
                 c.reason = format!(
                     "keyframe: {fresh} px new since keyframe {} (IoU {sim:.3})",
                     key.frame
@@ -596,16 +579,16 @@ fn progression(
     if gap > p.progression_gap {
         return None;
     }
-    let growth = minus(&next.mask, &open.mask);
+    let growth = next.mask.minus(&open.mask);
     let added = growth.count();
     if added < p.min_growth {
         return None;
     }
     let fresh = match key {
-        Some(k) => minus(&open.mask, k),
+        Some(k) => open.mask.minus(k),
         None => open.mask.clone(),
     };
-    touches(&growth, &fresh).then(|| {
+    growth.touches(&fresh).then(|| {
         format!(
             "still being painted: its {} new px grow by {added} px, touching, by frame {}",
             fresh.count(),
@@ -625,70 +608,10 @@ fn tolerant_iou(a: &GridMask, b: &GridMask) -> f64 {
     }
     let near = |m: &GridMask, n: &GridMask| {
         (0..m.data.len())
-            .filter(|&i| m.data[i] != 0 && near_cell(n, i))
+            .filter(|&i| m.data[i] != 0 && n.near(i, 1))
             .count()
     };
     (near(a, b) + near(b, a)) as f64 / total as f64
-}
-
-/// Whether `m` has a set cell at or 8-next to cell `i`.
-fn near_cell(m: &GridMask, i: usize) -> bool {
-    let (x, y) = ((i % m.width) as isize, (i / m.width) as isize);
-    (-1..=1).any(|dy| {
-        (-1..=1).any(|dx| {
-            let (nx, ny) = (x + dx, y + dy);
-            nx >= 0
-                && ny >= 0
-                && (nx as usize) < m.width
-                && (ny as usize) < m.height
-                && m.data[ny as usize * m.width + nx as usize] != 0
-        })
-    })
-}
-
-/// Whether some cell of `a` is at or 8-next to a cell of `b`.
-fn touches(a: &GridMask, b: &GridMask) -> bool {
-    (0..a.data.len()).any(|i| a.data[i] != 0 && near_cell(b, i))
-}
-
-/// `a` without `b`.
-fn minus(a: &GridMask, b: &GridMask) -> GridMask {
-    GridMask {
-        width: a.width,
-        height: a.height,
-        data: a
-            .data
-            .iter()
-            .zip(&b.data)
-            .map(|(&x, &y)| if x != 0 && y == 0 { 255 } else { 0 })
-            .collect(),
-    }
-}
-
-fn intersection(a: &GridMask, b: &GridMask) -> GridMask {
-    GridMask {
-        width: a.width,
-        height: a.height,
-        data: a
-            .data
-            .iter()
-            .zip(&b.data)
-            .map(|(&x, &y)| if x != 0 && y != 0 { 255 } else { 0 })
-            .collect(),
-    }
-}
-
-fn union(a: &GridMask, b: &GridMask) -> GridMask {
-    GridMask {
-        width: a.width,
-        height: a.height,
-        data: a
-            .data
-            .iter()
-            .zip(&b.data)
-            .map(|(&x, &y)| if x != 0 || y != 0 { 255 } else { 0 })
-            .collect(),
-    }
 }
 
 /// §3.4: each keyframe's ink that no earlier keyframe had is a new element; gaps older ink cut
@@ -699,11 +622,11 @@ fn extract_elements(
     keyframes: &[Keyframe],
     first_on: &[u64],
     p: &PaperParams,
-) -> opencv::Result<Vec<GridElement>> {
+) -> opencv::Result<(Vec<GridStroke>, Vec<GridElement>)> {
     let mut older = GridMask::empty(grid);
     let mut found = Vec::new();
     for k in keyframes {
-        let fresh = without_specks(&minus(&k.mask, &older), p.min_contour_area)?;
+        let fresh = without_specks(&k.mask.minus(&older), p.min_contour_area)?;
         if fresh.count() > 0 {
             let first_frame = first_ink(&fresh, first_on, p.first_ink_quantile)
                 .map_or(k.frame, |f| f.min(k.frame));
@@ -718,15 +641,23 @@ fn extract_elements(
         }
         // The union, not the last keyframe: ink a later keyframe lost to occlusion is still
         // old when it shows again.
-        older = union(&older, &k.mask);
+        older.union_with(&k.mask);
     }
+    let strokes = found
+        .iter()
+        .map(|e| GridStroke {
+            mask: e.mask.clone(),
+            first_frame: e.first_frame,
+            last_frame: e.last_frame,
+        })
+        .collect();
     let mut elements = if p.merge {
         merge_strokes(found, p.merge_gap)
     } else {
         found
     };
     elements.sort_by_key(|e| (e.first_frame, e.keyframe));
-    Ok(elements)
+    Ok((strokes, elements))
 }
 
 /// The `q`-quantile of the first-ink frames of `mask`'s cells.
@@ -755,9 +686,9 @@ fn merge_strokes(found: Vec<GridElement>, gap: u64) -> Vec<GridElement> {
         if let Some(last) = out.last_mut()
             && last.strokes == 1
             && e.first_frame.saturating_sub(last.keyframe) <= gap
-            && touches(&e.mask, &last.mask)
+            && e.mask.touches(&last.mask)
         {
-            last.mask = union(&last.mask, &e.mask);
+            last.mask.union_with(&e.mask);
             last.keyframe = e.keyframe;
             last.last_frame = e.last_frame;
             last.strokes = 2;
@@ -830,7 +761,7 @@ fn fill_gaps(element: &GridMask, older: &GridMask, p: &PaperParams) -> opencv::R
         core::BORDER_CONSTANT,
         Scalar::all(0.0),
     )?;
-    let region = minus(&intersection(&from_mat(&near)?, older), element);
+    let region = from_mat(&near)?.intersection(older).minus(element);
     if region.count() == 0 {
         return Ok(element.clone());
     }
@@ -879,7 +810,7 @@ fn sides_touched(element: &GridMask, patches: &[usize], label: usize) -> usize {
             .collect(),
     };
     let mut rim: Vec<bool> = (0..element.data.len())
-        .map(|i| element.data[i] != 0 && near_cell(&at_patch, i))
+        .map(|i| element.data[i] != 0 && at_patch.near(i, 1))
         .collect();
     let mut groups = 0;
     for start in 0..rim.len() {
@@ -940,32 +871,11 @@ fn from_mat(m: &Mat) -> opencv::Result<GridMask> {
 mod tests {
     use super::*;
 
-    /// A mask from rows of 0/1, like the paper's figures: `mask![0, 1; 1, 1]`.
-    macro_rules! mask {
-        ($($($v:literal),+);+ $(;)?) => {{
-            let rows: &[&[u8]] = &[$(&[$($v),+]),+];
-            GridMask {
-                width: rows[0].len(),
-                height: rows.len(),
-                data: rows
-                    .iter()
-                    .flat_map(|r| r.iter().map(|&v| if v == 0 { 0 } else { 255 }))
-                    .collect(),
-            }
-        }};
-    }
-
-    fn show(m: &GridMask) -> String {
-        m.data
-            .chunks(m.width)
-            .map(|r| r.iter().map(|&v| if v == 0 { '.' } else { '#' }).collect())
-            .collect::<Vec<String>>()
-            .join("\n")
-    }
+    use crate::mask;
 
     #[track_caller]
     fn assert_masks_eq(got: &GridMask, want: &GridMask) {
-        assert!(got == want, "got\n{}\n\nwant\n{}", show(got), show(want));
+        crate::assert_masks_eq!(got, want);
     }
 
     /// Parameters sized for masks of a few cells.
@@ -1200,21 +1110,21 @@ mod tests {
         for deg in [90.0, 60.0, 45.0] {
             let older = band(60, 50, (30.0, 25.0), deg, 6.0);
             let stroke = band(60, 50, (30.0, 25.0), 0.0, 6.0);
-            let cut = minus(&stroke, &older);
+            let cut = stroke.minus(&older);
             assert_eq!(
                 pieces(&cut),
                 2,
                 "{deg}°: the older stroke cuts it\n{}",
-                show(&cut)
+                cut.picture()
             );
             let filled = fill_gaps(&cut, &older, &PaperParams::default()).unwrap();
-            assert_eq!(pieces(&filled), 1, "{deg}°: bridged\n{}", show(&filled));
-            let lost = minus(&stroke, &filled).count();
-            let claimed = minus(&filled, &stroke).count();
+            assert_eq!(pieces(&filled), 1, "{deg}°: bridged\n{}", filled.picture());
+            let lost = stroke.minus(&filled).count();
+            let claimed = filled.minus(&stroke).count();
             assert!(
                 lost * 10 < stroke.count() && claimed * 20 < stroke.count(),
                 "{deg}°: {lost} cells of the stroke missed, {claimed} of older ink claimed\n{}",
-                show(&filled)
+                filled.picture()
             );
         }
     }
@@ -1256,7 +1166,9 @@ mod tests {
                 mask: both,
             },
         ];
-        extract_elements(grid_of(&keys[0].mask), &keys, &first_on, p).unwrap()
+        extract_elements(grid_of(&keys[0].mask), &keys, &first_on, p)
+            .unwrap()
+            .1
     }
 
     #[test]
@@ -1303,7 +1215,7 @@ mod tests {
                 mask: both,
             },
         ];
-        let e = extract_elements(grid_of(&keys[0].mask), &keys, &first_on, &tiny()).unwrap();
+        let (_, e) = extract_elements(grid_of(&keys[0].mask), &keys, &first_on, &tiny()).unwrap();
         assert_eq!(e.iter().map(|e| e.strokes).collect::<Vec<_>>(), [1, 1]);
     }
 
@@ -1347,9 +1259,9 @@ mod tests {
         let inside = square(grid, 0, 0, 40);
         let mut m = PaperMethod::new(grid, &inside, PaperParams::default());
         for i in 0..30 {
-            m.push(i, &frame(&GridMask::empty(grid))).unwrap();
+            m.push_mat(i, &frame(&GridMask::empty(grid))).unwrap();
         }
-        let out = m.finish().unwrap();
+        let out = m.finish_stream().unwrap();
         assert_eq!(out.candidates.len(), 30);
         assert!(
             out.candidates
@@ -1379,9 +1291,9 @@ mod tests {
             } else {
                 blot.clone()
             };
-            m.push(i, &frame(&ink)).unwrap();
+            m.push_mat(i, &frame(&ink)).unwrap();
         }
-        let out = m.finish().unwrap();
+        let out = m.finish_stream().unwrap();
         let kept: Vec<_> = out
             .candidates
             .iter()
@@ -1401,12 +1313,12 @@ mod tests {
         let grid = Grid::new(20, 20, 1);
         let inside = square(grid, 0, 0, 20);
         let mut m = PaperMethod::new(grid, &inside, PaperParams::default());
-        assert!(m.push(0, &Mat::default()).is_err());
+        assert!(m.push_mat(0, &Mat::default()).is_err());
         let small = frame(&GridMask::empty(Grid::new(10, 20, 1)));
-        assert!(m.push(1, &small).is_err());
+        assert!(m.push_mat(1, &small).is_err());
         let colour =
             Mat::new_rows_cols_with_default(20, 20, core::CV_8UC3, Scalar::all(0.0)).unwrap();
-        assert!(m.push(2, &colour).is_err());
-        assert!(m.finish().unwrap().elements.is_empty());
+        assert!(m.push_mat(2, &colour).is_err());
+        assert!(m.finish_stream().unwrap().elements.is_empty());
     }
 }

@@ -9,6 +9,26 @@ use super::grid::{Grid, GridElement};
 use super::scan::Scan;
 use crate::scene::{BoxPx, Point};
 
+/// Tunables of the projection.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ProjectParams {
+    /// The anchor is the middle of the ink in this bottom share of the plant's height (0–1):
+    /// a plant's base is a few millimetres tall, its roots' ink spreads sideways below that.
+    pub anchor_band_share: f64,
+    /// …but at least this many scan px, so a flat base still gives a band.
+    pub anchor_band_min_px: usize,
+}
+
+impl Default for ProjectParams {
+    fn default() -> Self {
+        Self {
+            anchor_band_share: 0.02,
+            anchor_band_min_px: 2,
+        }
+    }
+}
+
 /// An element at scan resolution.
 #[derive(Clone, Debug)]
 pub struct ScanElement {
@@ -175,7 +195,7 @@ fn bounds(
 /// The plant's root: sumi-e plants grow from the bottom of the sheet, so the anchor is the
 /// middle of the lowest ink, in scan pixels.
 #[must_use]
-pub fn anchor(elements: &[ScanElement]) -> Point {
+pub fn anchor(elements: &[ScanElement], params: &ProjectParams) -> Point {
     let mut pts: Vec<(usize, usize)> = Vec::new();
     for e in elements {
         let (w, h) = (e.bbox.width as usize, e.bbox.height as usize);
@@ -191,7 +211,8 @@ pub fn anchor(elements: &[ScanElement]) -> Point {
         return Point { x: 0.0, y: 0.0 };
     };
     let top = pts.iter().map(|p| p.1).min().unwrap_or(bottom);
-    let band = ((bottom - top) / 50).max(2);
+    let band = (((bottom - top) as f64 * params.anchor_band_share) as usize)
+        .max(params.anchor_band_min_px);
     let low: Vec<&(usize, usize)> = pts.iter().filter(|p| p.1 + band >= bottom).collect();
     let n = low.len().max(1) as f64;
     Point {

@@ -5,7 +5,9 @@
 
 use opencv::core::{CV_8UC1, Mat, Point as CvPoint, Scalar, Size, Vector};
 use opencv::prelude::*;
+use serde::{Deserialize, Serialize};
 
+use super::PipelineError;
 use crate::scene::{Mat3, Point, apply};
 
 /// A line `a·x + b·y = c` with `(a, b)` a unit normal.
@@ -108,8 +110,39 @@ impl Quad {
         self.0
             .iter()
             .zip(&o.0)
-            .map(|(p, q)| (p.x - q.x).hypot(p.y - q.y))
+            .map(|(p, q)| p.dist(*q))
             .fold(0.0, f64::max)
+    }
+
+    /// The unit normal of edge `k` that points into the quad.
+    #[must_use]
+    pub fn inward_normal(&self, k: usize) -> (f64, f64) {
+        let (a, b) = self.edge(k);
+        let line = Line::through(a, b);
+        if line.distance(self.centre()) < 0.0 {
+            (-line.a, -line.b)
+        } else {
+            (line.a, line.b)
+        }
+    }
+
+    /// The length of the top edge.
+    #[must_use]
+    pub fn top_width(&self) -> f64 {
+        self.0[0].dist(self.0[1])
+    }
+
+    /// The homography taking this quad's corners to `to`'s.
+    pub fn homography_to(&self, to: &Self) -> Result<Mat3, PipelineError> {
+        crate::scene::homography(&self.0, &to.0).ok_or_else(|| {
+            PipelineError::cv(
+                "fitting the homography",
+                opencv::Error::new(
+                    opencv::core::StsError,
+                    "the sheet's corners are degenerate (three in a line)",
+                ),
+            )
+        })
     }
 
     /// Area by the shoelace formula.
@@ -124,19 +157,47 @@ impl Quad {
     }
 }
 
-/// Tunables of the paper finder.
-#[derive(Clone, Copy, Debug)]
+/// Tunables of the paper finder and the feature fit.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct RegisterParams {
-    /// The sheet must cover at least this fraction of the image.
+    /// The sheet must cover at least this share of the image (0–1): a webcam framing a sheet
+    /// shows it over a third of the frame or more; a tenth rules out a bright mug or a window.
     pub min_area: f64,
-    /// Contrast (grey levels) an edge profile must show to be trusted.
+    /// Contrast (grey levels) an edge profile must show to be trusted: paper on a wooden
+    /// table steps by 60 and more, sensor noise and table grain by under 10.
     pub min_contrast: f64,
-    /// Edge samples farther than this from the fitted line are outliers (px).
+    /// Edge samples farther than this from the fitted line are outliers (px): a hand or a
+    /// shadow over the edge; paper edges are straight to a few tenths of a pixel.
     pub outlier_px: f64,
-    /// A bump is declared when the edges move by more than this (px)…
-    pub bump_px: f64,
-    /// …for this many frames in a row.
-    pub bump_frames: usize,
+    /// A refined quad whose corners moved more than this from the rough one (px) is refused:
+    /// the Hough lines are within a few px of the edges, so more means a wrong edge.
+    pub max_refine_px: f64,
+    /// How far either side of an edge's last place to look for it (px), so a bump of up to
+    /// about 2 % of a 640 px frame is still seen as a shift and not as a lost edge.
+    pub edge_search_px: f64,
+    /// Hough votes a side must get, as a share of the image's short side (0–1): a sheet's
+    /// edge spans most of it, a ruled line in the table's grain a small part.
+    pub hough_votes_share: f64,
+    /// The scan's sheet is where its tint differs from the bed's by at least this
+    /// ([`scan_contrast`] units: 12 per grey level of tint).
+    pub scan_bed_level: f64,
+    /// A sheet found on the scanner bed must cover this share of the scan (0–1); otherwise
+    /// the scan is taken to be cropped to the sheet.
+    pub scan_min_sheet_share: f64,
+    /// ORB features detected per image for the feature fit.
+    pub features: i32,
+    /// Feature pairs farther apart than this after the corner registration are mismatches
+    /// (grid px): the corners alone are within a cell.
+    pub feature_tolerance: f64,
+    /// Fewer inlier pairs than this and the corners stand alone: a handful of matches on a
+    /// sparse painting are more noise than constraint.
+    pub min_feature_pairs: usize,
+    /// RANSAC's reprojection threshold for the feature fit (video px).
+    pub ransac_px: f64,
+    /// The corners' weight in the joint fit, per feature pair: the sheet's edges are fitted
+    /// along hundreds of sub-pixel samples, a feature only at the grid's resolution.
+    pub corner_weight: f64,
 }
 
 impl Default for RegisterParams {
@@ -145,8 +206,16 @@ impl Default for RegisterParams {
             min_area: 0.08,
             min_contrast: 25.0,
             outlier_px: 0.8,
-            bump_px: 1.5,
-            bump_frames: 4,
+            max_refine_px: 25.0,
+            edge_search_px: 12.0,
+            hough_votes_share: 0.12,
+            scan_bed_level: 40.0,
+            scan_min_sheet_share: 0.3,
+            features: 1500,
+            feature_tolerance: 2.0,
+            min_feature_pairs: 12,
+            ransac_px: 6.0,
+            corner_weight: 0.75,
         }
     }
 }
@@ -231,17 +300,13 @@ fn edge_offset(img: &Grey, p: Point, normal_in: (f64, f64), min_contrast: f64) -
 /// samples it rests on.
 fn refine_edge(
     img: &Grey,
-    a: Point,
-    b: Point,
-    inside: Point,
+    quad: &Quad,
+    k: usize,
     params: &RegisterParams,
 ) -> Option<(Line, usize)> {
-    let line = Line::through(a, b);
-    let mut n = (line.a, line.b);
-    if line.distance(inside) < 0.0 {
-        n = (-n.0, -n.1);
-    }
-    let len = (b.x - a.x).hypot(b.y - a.y);
+    let (a, b) = quad.edge(k);
+    let n = quad.inward_normal(k);
+    let len = a.dist(b);
     let samples = (len / 3.0).clamp(8.0, 400.0) as usize;
     let mut pts = Vec::with_capacity(samples);
     for i in 0..samples {
@@ -279,32 +344,25 @@ fn refine_edge(
 /// Refines a rough quad to sub-pixel corners; `None` when an edge cannot be seen.
 #[must_use]
 pub fn refine(img: &Grey, rough: &Quad, params: &RegisterParams) -> Option<(Quad, usize)> {
-    let c = rough.centre();
     let mut lines = Vec::with_capacity(4);
     let mut support = usize::MAX;
     for k in 0..4 {
-        let (a, b) = rough.edge(k);
-        let (l, n) = refine_edge(img, a, b, c, params)?;
+        let (l, n) = refine_edge(img, rough, k, params)?;
         support = support.min(n);
         lines.push(l);
     }
     let corner = |k: usize| lines[(k + 3) % 4].meet(&lines[k]);
     let q = Quad([corner(0)?, corner(1)?, corner(2)?, corner(3)?]);
-    (q.max_distance(rough) < 25.0).then_some((q, support))
+    (q.max_distance(rough) < params.max_refine_px).then_some((q, support))
 }
 
 /// Median offsets (px) of each edge of `quad` in `img`: how far the sheet's edges have moved.
 /// `None` for an edge too occluded to tell.
 #[must_use]
 pub fn edge_shift(img: &Grey, quad: &Quad, params: &RegisterParams) -> [Option<f64>; 4] {
-    let c = quad.centre();
     std::array::from_fn(|k| {
         let (a, b) = quad.edge(k);
-        let line = Line::through(a, b);
-        let mut n = (line.a, line.b);
-        if line.distance(c) < 0.0 {
-            n = (-n.0, -n.1);
-        }
+        let n = quad.inward_normal(k);
         let mut offs: Vec<f64> = (0..24)
             .filter_map(|i| {
                 let u = 0.08 + 0.84 * f64::from(i) / 23.0;
@@ -312,7 +370,7 @@ pub fn edge_shift(img: &Grey, quad: &Quad, params: &RegisterParams) -> [Option<f
                     x: a.x + (b.x - a.x) * u,
                     y: a.y + (b.y - a.y) * u,
                 };
-                edge_offset_wide(img, p, n, params.min_contrast)
+                edge_offset_wide(img, p, n, params)
             })
             .collect();
         if offs.len() < 8 {
@@ -323,14 +381,17 @@ pub fn edge_shift(img: &Grey, quad: &Quad, params: &RegisterParams) -> [Option<f
     })
 }
 
-/// Like [`edge_offset`], searching ±12 px so a bumped edge is still found.
-fn edge_offset_wide(img: &Grey, p: Point, n: (f64, f64), min_contrast: f64) -> Option<f64> {
+/// Like [`edge_offset`], searching `edge_search_px` either side so a bumped edge is still found.
+fn edge_offset_wide(img: &Grey, p: Point, n: (f64, f64), params: &RegisterParams) -> Option<f64> {
+    let min_contrast = params.min_contrast;
     // Nearly always the edge is where it was: look there first.
     if let Some(o) = edge_offset(img, p, n, min_contrast) {
         return Some(o);
     }
-    [-3.0, 3.0, -6.0, 6.0, -9.0, 9.0, -12.0, 12.0]
-        .into_iter()
+    // edge_offset sees ±3 px around its point: step by 3 px outwards.
+    let steps = (params.edge_search_px / 3.0).ceil() as i32;
+    (1..=steps)
+        .flat_map(|k| [-3.0 * f64::from(k), 3.0 * f64::from(k)])
         .find_map(|s: f64| {
             let q = Point {
                 x: p.x + n.0 * s,
@@ -426,7 +487,7 @@ pub fn find_rough(
         CvPoint::new(0, 0),
     )?;
     let mut lines: Vector<opencv::core::Vec2f> = Vector::new();
-    let votes = (f64::from(w.min(h)) * 0.12) as i32;
+    let votes = (f64::from(w.min(h)) * params.hough_votes_share) as i32;
     opencv::imgproc::hough_lines(
         &outline,
         &mut lines,
@@ -556,10 +617,22 @@ pub fn feature_pairs(
     scan_grid: &Mat,
     to_grid: &Mat3,
     grid_to_scan: &Mat3,
-    tolerance: f64,
+    params: &RegisterParams,
 ) -> opencv::Result<Vec<(Point, Point)>> {
     use opencv::features2d::{BFMatcher, ORB, ORB_ScoreType};
-    let mut orb = ORB::create(1500, 1.2, 4, 15, 0, 2, ORB_ScoreType::HARRIS_SCORE, 15, 10)?;
+    let tolerance = params.feature_tolerance;
+    // ORB's own defaults but for fewer pyramid levels (the grid is small) and a 15 px patch.
+    let mut orb = ORB::create(
+        params.features,
+        1.2,
+        4,
+        15,
+        0,
+        2,
+        ORB_ScoreType::HARRIS_SCORE,
+        15,
+        10,
+    )?;
     let (mut ka, mut kb) = (Vector::new(), Vector::new());
     let (mut da, mut db) = (Mat::default(), Mat::default());
     orb.detect_and_compute(rect, &opencv::core::no_array(), &mut ka, &mut da, false)?;
@@ -593,16 +666,159 @@ pub fn feature_pairs(
                 y: f64::from(b.y),
             },
         );
-        if (pa.x - pb.x).hypot(pa.y - pb.y) <= tolerance {
+        if pa.dist(pb) <= tolerance {
             out.push((apply(&from_grid, pa), apply(grid_to_scan, pb)));
         }
     }
     Ok(out)
 }
 
+/// The sheet's corners and matched painted features together (section 3.1's
+/// overconstraining): RANSAC keeps the features that agree, and one least-squares fit takes
+/// both. Too few features leave the corners alone.
+pub fn overconstrained(
+    frame: &Quad,
+    scan: &Quad,
+    pairs: &[(Point, Point)],
+    params: &RegisterParams,
+) -> Result<Mat3, PipelineError> {
+    let min = params.min_feature_pairs.max(4);
+    if pairs.len() < min {
+        return frame.homography_to(scan);
+    }
+    let cv = |what| move |e| PipelineError::cv(what, e);
+    let pts = |v: &mut dyn Iterator<Item = Point>| -> Vector<opencv::core::Point2f> {
+        v.map(|p| opencv::core::Point2f::new(p.x as f32, p.y as f32))
+            .collect()
+    };
+    let (src, dst) = (
+        pts(&mut pairs.iter().map(|p| p.0)),
+        pts(&mut pairs.iter().map(|p| p.1)),
+    );
+    let mut mask = Mat::default();
+    opencv::calib3d::find_homography(
+        &src,
+        &dst,
+        &mut mask,
+        opencv::calib3d::RANSAC,
+        params.ransac_px,
+    )
+    .map_err(cv("fitting features"))?;
+    let keep: Vec<&(Point, Point)> = pairs
+        .iter()
+        .zip(mask.data_bytes().map_err(cv("reading inliers"))?)
+        .filter(|(_, m)| **m != 0)
+        .map(|(p, _)| p)
+        .collect();
+    if keep.len() < min {
+        return frame.homography_to(scan);
+    }
+    let weight = (params.corner_weight * keep.len() as f64).ceil() as usize;
+    let mut a: Vec<Point> = keep.iter().map(|p| p.0).collect();
+    let mut b: Vec<Point> = keep.iter().map(|p| p.1).collect();
+    for _ in 0..weight {
+        a.extend(frame.0);
+        b.extend(scan.0);
+    }
+    // Method 0: plain least squares over every point (the outliers are already gone).
+    let h = opencv::calib3d::find_homography(
+        &pts(&mut a.into_iter()),
+        &pts(&mut b.into_iter()),
+        &mut Mat::default(),
+        0,
+        params.ransac_px,
+    )
+    .map_err(cv("fitting corners and features"))?;
+    let mut m = [[0.0; 3]; 3];
+    for (i, row) in m.iter_mut().enumerate() {
+        for (j, v) in row.iter_mut().enumerate() {
+            *v = *h
+                .at_2d::<f64>(i as i32, j as i32)
+                .map_err(cv("reading the homography"))?;
+        }
+    }
+    Ok(m)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn features_and_corners_fit_one_homography_and_outliers_are_ignored() {
+        let h: Mat3 = [[5.8, 0.3, -1100.0], [-0.05, 5.9, -90.0], [0.0, 0.0007, 1.0]];
+        let frame = Quad([
+            Point { x: 190.0, y: 50.0 },
+            Point { x: 430.0, y: 48.0 },
+            Point { x: 475.0, y: 444.0 },
+            Point { x: 165.0, y: 446.0 },
+        ]);
+        let scan = frame.map(&h);
+        let mut pairs: Vec<(Point, Point)> = (0..40)
+            .map(|k| {
+                let p = Point {
+                    x: 200.0 + f64::from(k % 8) * 30.0,
+                    y: 80.0 + f64::from(k / 8) * 70.0,
+                };
+                (p, apply(&h, p))
+            })
+            .collect();
+        // Five bad matches, far off.
+        for k in 0..5 {
+            let p = Point {
+                x: 250.0 + f64::from(k) * 20.0,
+                y: 300.0,
+            };
+            let q = apply(&h, p);
+            pairs.push((
+                p,
+                Point {
+                    x: q.x + 80.0,
+                    y: q.y - 60.0,
+                },
+            ));
+        }
+        let fit = overconstrained(&frame, &scan, &pairs, &RegisterParams::default()).unwrap();
+        for p in [Point { x: 300.0, y: 250.0 }, Point { x: 180.0, y: 420.0 }] {
+            let (a, b) = (apply(&fit, p), apply(&h, p));
+            assert!(a.dist(b) < 0.05, "{a:?} vs {b:?}");
+        }
+    }
+
+    #[test]
+    fn too_few_features_leave_the_corners_alone() {
+        let frame = Quad([
+            Point { x: 0.0, y: 0.0 },
+            Point { x: 100.0, y: 0.0 },
+            Point { x: 100.0, y: 100.0 },
+            Point { x: 0.0, y: 100.0 },
+        ]);
+        let scan = frame.map(&[[2.0, 0.0, 5.0], [0.0, 2.0, 7.0], [0.0, 0.0, 1.0]]);
+        let junk = vec![(Point { x: 10.0, y: 10.0 }, Point { x: 900.0, y: 900.0 }); 3];
+        let fit = overconstrained(&frame, &scan, &junk, &RegisterParams::default()).unwrap();
+        let q = apply(&fit, Point { x: 50.0, y: 50.0 });
+        assert!(
+            (q.x - 105.0).abs() < 1e-6 && (q.y - 107.0).abs() < 1e-6,
+            "{q:?}"
+        );
+    }
+
+    #[test]
+    fn the_inward_normal_points_to_the_centre() {
+        let q = Quad([
+            Point { x: 0.0, y: 0.0 },
+            Point { x: 10.0, y: 0.0 },
+            Point { x: 10.0, y: 20.0 },
+            Point { x: 0.0, y: 20.0 },
+        ]);
+        let n = [0, 1, 2, 3].map(|k| q.inward_normal(k));
+        let close =
+            |a: (f64, f64), b: (f64, f64)| (a.0 - b.0).abs() < 1e-12 && (a.1 - b.1).abs() < 1e-12;
+        assert!(close(n[0], (0.0, 1.0)), "{n:?}");
+        assert!(close(n[1], (-1.0, 0.0)), "{n:?}");
+        assert!(close(n[2], (0.0, -1.0)), "{n:?}");
+        assert!(close(n[3], (1.0, 0.0)), "{n:?}");
+    }
 
     #[test]
     fn lines_meet_where_they_cross() {
@@ -689,7 +905,7 @@ mod tests {
             .expect("a sheet");
         let want = Point { x: 250.6, y: 200.2 };
         let got = q.0[2];
-        assert!((got.x - want.x).hypot(got.y - want.y) < 0.2, "{got:?}");
+        assert!(got.dist(want) < 0.2, "{got:?}");
     }
 
     #[test]

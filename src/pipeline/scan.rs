@@ -17,15 +17,30 @@ pub const MIN_SIDE: i32 = 300;
 pub const MAX_SIDE: i32 = 30_000;
 
 /// Tunables of the scan's ink mask.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct ScanParams {
     /// A pixel is ink when it is this many grey levels darker than the paper.
     pub ink_delta: f64,
+    /// Bare paper's grey level is this quantile of the sheet's pixels (0–1): bare paper is
+    /// most of a sumi-e sheet, so the upper quartile is paper, not ink.
+    pub paper_quantile: f64,
+    /// The paper level is measured this far inside the sheet's edge (share of its size, 0–1),
+    /// clear of the edge's shadow on the bed.
+    pub paper_inset: f64,
+    /// A grid cell is ink when this share of its scan pixels are (0–1): a quarter keeps a
+    /// thin tip one cell wide.
+    pub cell_share: f64,
 }
 
 impl Default for ScanParams {
     fn default() -> Self {
-        Self { ink_delta: 12.0 }
+        Self {
+            ink_delta: 12.0,
+            paper_quantile: 0.75,
+            paper_inset: 0.02,
+            cell_share: 0.25,
+        }
     }
 }
 
@@ -82,10 +97,12 @@ pub fn load(path: &Path, params: &ScanParams, reg: &RegisterParams) -> Result<Sc
             y: f64::from(h) - 0.5,
         },
     ]);
-    let found = register::find_paper(&contrast, reg, Some(40.0))
+    let found = register::find_paper(&contrast, reg, Some(reg.scan_bed_level))
         .map_err(cv("finding the sheet in the scan"))?;
     let (sheet, sheet_found) = match found {
-        Some((q, _)) if q.area() > 0.3 * f64::from(w) * f64::from(h) => (q, true),
+        Some((q, _)) if q.area() > reg.scan_min_sheet_share * f64::from(w) * f64::from(h) => {
+            (q, true)
+        }
         _ => (corners, false),
     };
     let mut grey = Mat::default();
@@ -93,8 +110,7 @@ pub fn load(path: &Path, params: &ScanParams, reg: &RegisterParams) -> Result<Sc
         .map_err(cv("converting the scan to grey"))?;
     let g = grey.data_bytes().map_err(cv("reading the scan"))?;
     let (wu, hu) = (w as usize, h as usize);
-    // Bare paper dominates a sumi-e sheet, so the upper quartile inside the sheet is paper.
-    let inner = inside_mask(&sheet, wu, hu, 0.02);
+    let inner = inside_mask(&sheet, wu, hu, params.paper_inset);
     let mut levels: Vec<u8> = g
         .iter()
         .zip(&inner)
@@ -102,7 +118,9 @@ pub fn load(path: &Path, params: &ScanParams, reg: &RegisterParams) -> Result<Sc
         .map(|(v, _)| *v)
         .collect();
     levels.sort_unstable();
-    let paper_level = f64::from(levels.get(levels.len() * 3 / 4).copied().unwrap_or(255));
+    let at = ((levels.len() as f64 * params.paper_quantile) as usize)
+        .min(levels.len().saturating_sub(1));
+    let paper_level = f64::from(levels.get(at).copied().unwrap_or(255));
     let cut = paper_level - params.ink_delta;
     let ink = g
         .iter()
@@ -159,8 +177,9 @@ pub fn inside_mask(q: &Quad, w: usize, h: usize, inset: f64) -> Vec<bool> {
 }
 
 impl Scan {
-    /// The scan's ink on `grid`: a cell is ink when a quarter of its pixels are.
-    pub fn ink_on(&self, grid: Grid) -> opencv::Result<GridMask> {
+    /// The scan's ink on `grid`: a cell is ink when `share` of its pixels are.
+    pub fn ink_on(&self, grid: Grid, share: f64) -> opencv::Result<GridMask> {
+        let cut = (share.clamp(0.0, 1.0) * 255.0).round() as u8;
         let full = Mat::new_rows_cols_with_data(self.height as i32, self.width as i32, &self.ink)?;
         Ok(GridMask {
             width: grid.width,
@@ -168,7 +187,7 @@ impl Scan {
             data: area_resize(&full, grid)?
                 .data_bytes()?
                 .iter()
-                .map(|v| if *v >= 64 { 255 } else { 0 })
+                .map(|v| if *v >= cut.max(1) { 255 } else { 0 })
                 .collect(),
         })
     }

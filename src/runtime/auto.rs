@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 
-use crate::pipeline::{Method, Params, Progress, Proposal};
+use crate::pipeline::{Params, Progress, Proposal};
 use crate::runtime::session;
 
 /// What one run made, for the log line and the watcher's ledger.
@@ -32,6 +32,10 @@ pub struct Summary {
     pub exported: Option<String>,
     /// Where the session that was in `out` before was kept.
     pub kept: Option<PathBuf>,
+    /// The parameters that differ from the defaults (`--params`), as `path = value (default d)`.
+    pub params_changed: Vec<String>,
+    /// What the pipeline was unsure of.
+    pub warnings: Vec<String>,
 }
 
 impl Summary {
@@ -55,6 +59,13 @@ impl Summary {
             secs,
             exported: None,
             kept: None,
+            params_changed: proposal
+                .params
+                .clone()
+                .and_then(|v| serde_json::from_value::<Params>(v).ok())
+                .map(|p| p.changes())
+                .unwrap_or_default(),
+            warnings: proposal.warnings.clone(),
         }
     }
 }
@@ -81,15 +92,17 @@ impl fmt::Display for Summary {
         if let Some(k) = &self.kept {
             write!(f, " (the session there before is kept as {})", k.display())?;
         }
+        if !self.params_changed.is_empty() {
+            write!(
+                f,
+                "; parameters changed from the defaults: {}",
+                self.params_changed.join(", ")
+            )?;
+        }
+        for w in &self.warnings {
+            write!(f, "\nwarning: {w}")?;
+        }
         Ok(())
-    }
-}
-
-/// Whether `params` merge two-stroke elements, for `session.json`.
-fn merges(params: &Params) -> bool {
-    match params.method {
-        Method::Arrival => params.arrival.merge,
-        Method::Paper => params.paper.merge,
     }
 }
 
@@ -111,7 +124,7 @@ pub fn process(
         video,
         scan,
         method: params.method,
-        merge: merges(params),
+        merge: params.merges(),
     };
     let kept = session::write(
         out,

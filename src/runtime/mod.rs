@@ -176,10 +176,7 @@ fn watch_command(a: &WatchArgs) -> Result<ExitCode> {
         settle: std::time::Duration::from_secs_f64(a.settle),
         jobs: usize::from(a.jobs),
         poll: a.poll.map(std::time::Duration::from_secs_f64),
-        params: crate::pipeline::Params {
-            method: a.method,
-            ..crate::pipeline::Params::with_merge(!a.no_merge)
-        },
+        params: pipeline_params(a.method, a.no_merge, a.params.as_deref())?,
     };
     let stop = watch::Stop::new();
     let mut signals = signal_hook::iterator::Signals::new([
@@ -236,10 +233,7 @@ fn main_job(cli: &Cli) -> Result<ExitCode> {
     let out = cli.out.clone().unwrap_or_else(|| default_out(video));
     // Refuse a bad --out before spending minutes on the video.
     session::check_out(&out)?;
-    let params = crate::pipeline::Params {
-        method: cli.method,
-        ..crate::pipeline::Params::with_merge(!cli.no_merge)
-    };
+    let params = pipeline_params(cli.method, cli.no_merge, cli.params.as_deref())?;
     let mut reporter = Reporter::new("pipeline");
     let mut progress = |step, done, total| reporter.update(step, done, total);
     if cli.auto {
@@ -257,8 +251,8 @@ fn main_job(cli: &Cli) -> Result<ExitCode> {
     let sources = session::Sources {
         video,
         scan,
-        method: cli.method,
-        merge: !cli.no_merge,
+        method: params.method,
+        merge: params.merges(),
     };
     let kept = session::write(&out, &sources, &proposal, Vec::new())
         .with_context(|| format!("writing the session {}", out.display()))?;
@@ -267,6 +261,27 @@ fn main_job(cli: &Cli) -> Result<ExitCode> {
     eprintln!("sumie: {summary}");
     tui::run(&out, &options)?;
     Ok(ExitCode::SUCCESS)
+}
+
+/// The pipeline's parameters: the defaults, a `--params` file over them, then the flags.
+fn pipeline_params(
+    method: Option<crate::pipeline::Method>,
+    no_merge: bool,
+    file: Option<&std::path::Path>,
+) -> Result<crate::pipeline::Params> {
+    let mut p = crate::pipeline::Params::default();
+    if let Some(path) = file {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("reading the parameters file {}", path.display()))?;
+        p = p.overridden_by(path, &text)?;
+    }
+    if let Some(m) = method {
+        p.method = m;
+    }
+    if no_merge {
+        p.set_merge(false);
+    }
+    Ok(p)
 }
 
 /// `<video-stem>.sumie` next to the video.

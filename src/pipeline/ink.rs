@@ -1,0 +1,191 @@
+//! One interface for every ink method: frames rectified to the paper grid go in, one at a
+//! time, and elements, keyframe candidates and per-cell arrival times come out. The arrival
+//! method and the paper's literal method sit behind it, so the main loop, the stage harness
+//! and any new method are wired the same way.
+
+use opencv::core::{Mat, Scalar, Size};
+use opencv::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::grid::{Grid, GridElement, GridMask, GridStroke};
+use super::{Method, Params, PipelineError};
+use crate::scene::KeyframeCandidate;
+
+/// How the local brightness of bare paper is estimated in each rectified frame.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LightParams {
+    /// Re-estimate the light every this many frames: room light drifts over seconds.
+    pub every_frames: u64,
+    /// Work at 1/this of the grid's resolution: light varies over centimetres.
+    pub downscale: i32,
+    /// The max filter's side at that resolution (cells): wider than the widest stroke, so
+    /// ink and hands do not pull the paper's level down.
+    pub window: i32,
+    /// Then smoothed by a Gaussian of this sigma (cells at that resolution).
+    pub blur_sigma: f64,
+}
+
+impl Default for LightParams {
+    fn default() -> Self {
+        Self {
+            every_frames: 3,
+            downscale: 4,
+            window: 7,
+            blur_sigma: 3.0,
+        }
+    }
+}
+
+/// One frame on the paper grid: what a method sees.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GridFrame {
+    /// The video frame's index.
+    pub index: u64,
+    /// Grey level per cell, row-major; 0 where the frame did not see the cell.
+    pub grey: Vec<u8>,
+    /// The local brightness of bare paper per cell.
+    pub paper: Vec<u8>,
+}
+
+impl GridFrame {
+    /// A frame from a grid-sized grey image, estimating its paper light.
+    pub fn from_grey(
+        index: u64,
+        grey: Vec<u8>,
+        grid: Grid,
+        light: &LightParams,
+    ) -> Result<Self, PipelineError> {
+        let m = Mat::new_rows_cols_with_data(grid.height as i32, grid.width as i32, &grey)
+            .and_then(|m| m.try_clone())
+            .map_err(|e| PipelineError::cv("reading a grid frame", e))?;
+        let paper = paper_light(&m, light)
+            .and_then(|l| l.data_bytes().map(<[u8]>::to_vec))
+            .map_err(|e| PipelineError::cv("estimating the paper's light", e))?;
+        Ok(Self { index, grey, paper })
+    }
+}
+
+/// What a method proposes once the frames end.
+#[derive(Clone, Debug, Default)]
+pub struct MethodOutcome {
+    /// In painting order.
+    pub elements: Vec<GridElement>,
+    pub candidates: Vec<KeyframeCandidate>,
+    /// Per grid cell, the frame its ink arrived (`None`: no ink timed there).
+    pub arrival: Vec<Option<u64>>,
+    /// The strokes before grouping (empty when a method has no such stage).
+    pub strokes: Vec<GridStroke>,
+}
+
+/// A method: frames in order, then the outcome.
+pub trait InkMethod: Send {
+    /// One frame, in order.
+    fn push(&mut self, frame: &GridFrame) -> Result<(), PipelineError>;
+    /// Ends the stream. `fps` turns the method's times in seconds into frames.
+    fn finish(self: Box<Self>, fps: f64) -> Result<MethodOutcome, PipelineError>;
+}
+
+/// The method `params` names, over `grid`, knowing the scan's `ink` and the `sheet`.
+#[must_use]
+pub fn start(params: &Params, grid: Grid, ink: &GridMask, sheet: &GridMask) -> Box<dyn InkMethod> {
+    match params.method {
+        Method::Arrival => Box::new(super::arrival::Arrival::new(
+            grid,
+            ink,
+            sheet,
+            params.arrival,
+        )),
+        Method::Paper => Box::new(super::paper::PaperMethod::new(grid, sheet, params.paper)),
+    }
+}
+
+/// The local brightness of bare paper: a max filter (the sheet is the brightest thing on the
+/// table, so hands and ink do not pull it down), smoothed, at a fraction of the resolution.
+pub fn paper_light(grey: &Mat, p: &LightParams) -> opencv::Result<Mat> {
+    let (w, h) = (grey.cols(), grey.rows());
+    let d = p.downscale.max(1);
+    let mut small = Mat::default();
+    opencv::imgproc::resize(
+        grey,
+        &mut small,
+        Size::new((w / d).max(1), (h / d).max(1)),
+        0.0,
+        0.0,
+        opencv::imgproc::INTER_AREA,
+    )?;
+    let k = opencv::imgproc::get_structuring_element(
+        opencv::imgproc::MORPH_RECT,
+        Size::new(p.window.max(1), p.window.max(1)),
+        opencv::core::Point::new(-1, -1),
+    )?;
+    let mut dil = Mat::default();
+    opencv::imgproc::dilate(
+        &small,
+        &mut dil,
+        &k,
+        opencv::core::Point::new(-1, -1),
+        1,
+        opencv::core::BORDER_REPLICATE,
+        Scalar::all(0.0),
+    )?;
+    let mut blur = Mat::default();
+    opencv::imgproc::gaussian_blur(
+        &dil,
+        &mut blur,
+        Size::new(0, 0),
+        p.blur_sigma,
+        p.blur_sigma,
+        opencv::core::BORDER_REPLICATE,
+    )?;
+    let mut big = Mat::default();
+    opencv::imgproc::resize(
+        &blur,
+        &mut big,
+        Size::new(w, h),
+        0.0,
+        0.0,
+        opencv::imgproc::INTER_LINEAR,
+    )?;
+    Ok(big)
+}
+
+impl InkMethod for super::arrival::Arrival {
+    fn push(&mut self, frame: &GridFrame) -> Result<(), PipelineError> {
+        self.push_cells(&frame.grey, &frame.paper);
+        Ok(())
+    }
+
+    fn finish(self: Box<Self>, fps: f64) -> Result<MethodOutcome, PipelineError> {
+        let out = (*self).finish_stream(fps);
+        Ok(MethodOutcome {
+            elements: out.elements,
+            candidates: out.candidates,
+            arrival: out.arrival,
+            strokes: out.strokes,
+        })
+    }
+}
+
+impl InkMethod for super::paper::PaperMethod {
+    fn push(&mut self, frame: &GridFrame) -> Result<(), PipelineError> {
+        let (w, h) = self.size();
+        let m = Mat::new_rows_cols_with_data(h as i32, w as i32, &frame.grey)
+            .and_then(|m| m.try_clone())
+            .map_err(|e| PipelineError::cv("reading a grid frame", e))?;
+        self.push_mat(frame.index, &m)
+            .map_err(|e| PipelineError::cv("detecting ink (paper method)", e))
+    }
+
+    fn finish(self: Box<Self>, _fps: f64) -> Result<MethodOutcome, PipelineError> {
+        let out = (*self)
+            .finish_stream()
+            .map_err(|e| PipelineError::cv("finishing the paper method", e))?;
+        Ok(MethodOutcome {
+            elements: out.elements,
+            candidates: out.candidates,
+            arrival: out.arrival,
+            strokes: out.strokes,
+        })
+    }
+}
