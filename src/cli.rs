@@ -131,6 +131,26 @@ pub enum Command {
     #[command(after_help = "Example:\n  sumie score /tmp/orchid.sumie /tmp/orchid")]
     Score(ScoreArgs),
 
+    /// Run ink methods on synthetic captures rendered straight onto the paper grid and measure
+    /// each stage against its own truth (the stage harness).
+    ///
+    /// No camera, encoder or decoder: each frame is drawn on the grid the pipeline would use,
+    /// with the hand, shadow, light and noise of the video. Figures per capture: arrival times
+    /// (share of ink cells timed, and timed within -2..+15 frames of the truth), strokes
+    /// (recall, precision), elements (recall, precision, mean IoU on the grid), the worst
+    /// stroke's share held by one element, overlaps held by both owners, keyframes in their
+    /// window, and painting order. Without --preset, every preset at seeds 1-3.
+    #[command(
+        after_help = "Examples:\n  sumie stages\n  sumie stages --preset bamboo --seed 2 --method paper\n  sumie stages --params mine.toml --json"
+    )]
+    Stages(StagesArgs),
+
+    /// Print every pipeline parameter with its default, as a TOML file for --params.
+    #[command(
+        after_help = "Example:\n  sumie params > mine.toml   # edit, then: sumie --auto … --params mine.toml"
+    )]
+    Params,
+
     /// Decode a whole video as the pipeline does and report its frames and decoding speed.
     ///
     /// Checks a capture is readable end to end before a long run, and is the baseline the
@@ -310,6 +330,29 @@ pub struct SynthArgs {
     /// Where to write the capture (created if missing).
     #[arg(value_name = "OUTDIR", required_unless_present = "list")]
     pub out: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+pub struct StagesArgs {
+    /// One preset (`sumie synth --list`); every preset when left out.
+    #[arg(long)]
+    pub preset: Option<String>,
+    /// Seeds to run (repeat or comma-separate); 1, 2 and 3 when left out.
+    #[arg(long, value_delimiter = ',')]
+    pub seed: Vec<u64>,
+    /// The ink method (as `sumie --method`).
+    #[arg(long, value_parser = method_parser())]
+    pub method: Option<crate::pipeline::Method>,
+    /// Pipeline parameters over the defaults (as `sumie --params`).
+    #[arg(long, value_name = "FILE")]
+    pub params: Option<PathBuf>,
+    /// Print the figures as JSON lines instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    /// Also draw each capture's arrival errors (green right, red early, blue late, grey
+    /// untimed) beside its found elements into DIR/PRESET-SEED-METHOD.png.
+    #[arg(long, value_name = "DIR")]
+    pub pictures: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]

@@ -16,6 +16,7 @@ pub mod review;
 pub mod runtime;
 pub mod scene;
 pub mod score;
+pub mod stages;
 pub mod synth;
 pub mod timing;
 pub mod watch;

@@ -749,7 +749,7 @@ fn read_crop(path: &Path, id: u32, bbox: BoxPx, problems: &mut Vec<String>) -> O
 /// One-to-one assignment of rows to columns maximising the total weight, for any shape of
 /// matrix (rows must all have the same length). Returns `(row, column)` pairs sorted by row; the
 /// smaller side is fully assigned. Non-finite weights count as 0.
-fn assign(weights: &[Vec<f64>]) -> Vec<(usize, usize)> {
+pub(crate) fn assign(weights: &[Vec<f64>]) -> Vec<(usize, usize)> {
     let rows = weights.len();
     let cols = weights.first().map_or(0, Vec::len);
     if rows == 0 || cols == 0 || weights.iter().any(|r| r.len() != cols) {
@@ -783,7 +783,7 @@ fn assign(weights: &[Vec<f64>]) -> Vec<(usize, usize)> {
 
 /// The fraction of pairs `i < j` whose truth orders compare the same way as their session
 /// orders; 1 for a single element and 0 for none.
-fn order_agreement(orders: &[(u32, u32)]) -> f64 {
+pub(crate) fn order_agreement(orders: &[(u32, u32)]) -> f64 {
     match orders.len() {
         0 => 0.0,
         1 => 1.0,

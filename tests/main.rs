@@ -7,6 +7,7 @@ mod pipeline;
 mod quality;
 mod review;
 mod score;
+mod stages;
 mod synth;
 mod tui;
 mod watch;

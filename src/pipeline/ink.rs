@@ -48,21 +48,58 @@ pub struct GridFrame {
     pub paper: Vec<u8>,
 }
 
-impl GridFrame {
-    /// A frame from a grid-sized grey image, estimating its paper light.
-    pub fn from_grey(
-        index: u64,
-        grey: Vec<u8>,
-        grid: Grid,
-        light: &LightParams,
-    ) -> Result<Self, PipelineError> {
-        let m = Mat::new_rows_cols_with_data(grid.height as i32, grid.width as i32, &grey)
+/// Turns grid-sized grey images into [`GridFrame`]s, re-estimating the paper's light every
+/// [`LightParams::every_frames`] frames (and whenever the grid's size changes).
+pub struct Light {
+    params: LightParams,
+    grid: Grid,
+    paper: Option<Vec<u8>>,
+}
+
+impl Light {
+    #[must_use]
+    pub fn new(grid: Grid, params: LightParams) -> Self {
+        Self {
+            params,
+            grid,
+            paper: None,
+        }
+    }
+
+    /// Frame `index`, grey per grid cell.
+    pub fn frame(&mut self, index: u64, grey: Vec<u8>) -> Result<GridFrame, PipelineError> {
+        if grey.len() != self.grid.len() {
+            return Err(PipelineError::cv(
+                "reading a grid frame",
+                opencv::Error::new(
+                    opencv::core::StsBadArg,
+                    format!(
+                        "frame {index} has {} cells, the grid {}",
+                        grey.len(),
+                        self.grid.len()
+                    ),
+                ),
+            ));
+        }
+        if self.paper.is_none() || index.is_multiple_of(self.params.every_frames.max(1)) {
+            let m = Mat::new_rows_cols_with_data(
+                self.grid.height as i32,
+                self.grid.width as i32,
+                &grey,
+            )
             .and_then(|m| m.try_clone())
             .map_err(|e| PipelineError::cv("reading a grid frame", e))?;
-        let paper = paper_light(&m, light)
-            .and_then(|l| l.data_bytes().map(<[u8]>::to_vec))
-            .map_err(|e| PipelineError::cv("estimating the paper's light", e))?;
-        Ok(Self { index, grey, paper })
+            self.paper = Some(
+                paper_light(&m, &self.params)
+                    .and_then(|l| l.data_bytes().map(<[u8]>::to_vec))
+                    .map_err(|e| PipelineError::cv("estimating the paper's light", e))?,
+            );
+        }
+        Ok(GridFrame {
+            index,
+            grey,
+            paper: self.paper.clone().expect("the light was just estimated"),
+        })
     }
 }
 

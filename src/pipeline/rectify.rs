@@ -7,18 +7,16 @@ use opencv::prelude::*;
 
 use super::PipelineError;
 use super::grid::Grid;
-use super::ink::{GridFrame, LightParams, paper_light};
+use super::ink::{GridFrame, Light, LightParams};
 use super::track::Registered;
 use crate::scene::{Mat3, Point, apply, invert, mul};
 
 /// Rectifies frames into one grid.
 pub struct Rectifier {
     grid: Grid,
-    light: LightParams,
+    light: Light,
     /// The current warp as remap tables, with the frame→grid homography they were built for.
     maps: Option<(Mat3, Mat, Mat)>,
-    /// The paper's brightness, refreshed every few frames.
-    paper: Mat,
     /// Per segment, the homography its frames were rectified with and its last frame.
     finals: Vec<Option<(Mat3, Mat)>>,
 }
@@ -28,9 +26,8 @@ impl Rectifier {
     pub fn new(grid: Grid, light: LightParams) -> Self {
         Self {
             grid,
-            light,
+            light: Light::new(grid, light),
             maps: None,
-            paper: Mat::default(),
             finals: Vec::new(),
         }
     }
@@ -56,22 +53,8 @@ impl Rectifier {
             Scalar::all(0.0),
         )
         .map_err(cv("rectifying a frame"))?;
-        if r.index.is_multiple_of(self.light.every_frames.max(1))
-            || self.paper.empty()
-            || self.paper.size().ok() != rect.size().ok()
-        {
-            self.paper =
-                paper_light(&rect, &self.light).map_err(cv("estimating the paper's light"))?;
-        }
-        let frame = GridFrame {
-            index: r.index,
-            grey: rect.data_bytes().map_err(cv("reading a frame"))?.to_vec(),
-            paper: self
-                .paper
-                .data_bytes()
-                .map_err(cv("reading a frame"))?
-                .to_vec(),
-        };
+        let grey = rect.data_bytes().map_err(cv("reading a frame"))?.to_vec();
+        let frame = self.light.frame(r.index, grey)?;
         // Keep each segment's last frame: its painted features overconstrain the corners.
         if self.finals.len() <= r.segment {
             self.finals.resize_with(r.segment + 1, || None);

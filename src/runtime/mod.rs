@@ -18,6 +18,7 @@ mod progress;
 pub mod review_bench;
 pub mod session;
 mod sheet;
+mod stages;
 pub mod tui;
 pub mod watch;
 
@@ -50,6 +51,13 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Some(Command::Synth(a)) => synth(a),
         Some(Command::Score(a)) => Ok(score(&a)),
         Some(Command::Probe { video }) => probe(&video),
+        Some(Command::Stages(a)) => {
+            stages::command(&a, &pipeline_params(a.method, false, a.params.as_deref())?)
+        }
+        Some(Command::Params) => {
+            outln!("{}", stages::default_params_toml());
+            Ok(ExitCode::SUCCESS)
+        }
         Some(Command::Watch(a)) => watch_command(&a),
         Some(Command::Export(a)) => export::export_command(&a),
         Some(Command::Scene(SceneCommand::Compose { layout, out })) => {

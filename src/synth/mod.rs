@@ -5,6 +5,7 @@
 
 pub mod contact;
 mod cv;
+pub mod grid;
 pub mod preset;
 pub mod scan;
 pub mod stroke;
@@ -220,19 +221,17 @@ fn mask_name(e: usize) -> String {
     format!("truth/element_{e:03}.png")
 }
 
-fn build_truth(
+/// Per element, the frames in which its ink was laid down and its keyframe window (complete,
+/// and the next element not yet begun), from when the brush reached each of its pixels.
+pub(crate) fn element_windows(
     plan: &Plan,
     timeline: &Timeline,
-    video_rasters: &[StrokeRaster],
-    used_poses: &[usize],
-    sr: &scan::ScanRender,
-    format: ScanFormat,
-) -> opencv::Result<Truth> {
+    rasters: &[StrokeRaster],
+    frames: u64,
+) -> Vec<(FrameRange, FrameRange)> {
     let fps = plan.fps;
-    let frames = used_poses.len() as u64;
-    // When each element's ink first and last appears in the video.
     let mut ink_times = vec![(f64::MAX, f64::MIN); plan.elements.len()];
-    for ((r, &(t0, t1)), &e) in video_rasters
+    for ((r, &(t0, t1)), &e) in rasters
         .iter()
         .zip(&timeline.stroke_times)
         .zip(&timeline.stroke_element)
@@ -247,10 +246,33 @@ fn build_truth(
         .iter()
         .map(|t| frame_at_or_after(t.0, fps))
         .collect();
-    let done: Vec<u64> = ink_times
-        .iter()
-        .map(|t| frame_at_or_after(t.1, fps))
-        .collect();
+    (0..plan.elements.len())
+        .map(|e| {
+            let done = frame_at_or_after(ink_times[e].1, fps);
+            (
+                FrameRange {
+                    first: first[e],
+                    last: done,
+                },
+                FrameRange {
+                    first: done,
+                    last: first.get(e + 1).map_or(frames.saturating_sub(1), |n| n - 1),
+                },
+            )
+        })
+        .collect()
+}
+
+fn build_truth(
+    plan: &Plan,
+    timeline: &Timeline,
+    video_rasters: &[StrokeRaster],
+    used_poses: &[usize],
+    sr: &scan::ScanRender,
+    format: ScanFormat,
+) -> opencv::Result<Truth> {
+    let frames = used_poses.len() as u64;
+    let windows = element_windows(plan, timeline, video_rasters, frames);
     let elements = plan
         .elements
         .iter()
@@ -261,14 +283,8 @@ fn build_truth(
             order: e as u32,
             strokes: el.strokes.len() as u32,
             pale: el.pale,
-            painted: FrameRange {
-                first: first[e],
-                last: done[e],
-            },
-            keyframe_window: FrameRange {
-                first: done[e],
-                last: first.get(e + 1).map_or(frames - 1, |n| n - 1),
-            },
+            painted: windows[e].0,
+            keyframe_window: windows[e].1,
             mask: mask_name(e),
             bbox_px: sr.masks[e].bbox,
         })
@@ -305,7 +321,7 @@ fn build_truth(
             file: VIDEO_FILE.to_owned(),
             width: video::WIDTH as u32,
             height: video::HEIGHT as u32,
-            fps,
+            fps: plan.fps,
             frames,
         },
         scan: TruthScan {

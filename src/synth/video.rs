@@ -11,7 +11,7 @@ use super::cv::{self, CvResult};
 use super::preset::{PAPER_MM, Plan};
 use super::stroke::StrokeRaster;
 use super::timeline::{DISH, Timeline, Tip};
-use crate::scene::{Mat3, invert, mul};
+use crate::scene::{Mat3, invert};
 
 pub const WIDTH: usize = 640;
 pub const HEIGHT: usize = 480;
@@ -35,12 +35,44 @@ pub fn paper_corners_mm() -> [(f64, f64); 4] {
     [(0.0, 0.0), (w, 0.0), (w, h), (0.0, h)]
 }
 
-/// One camera pose, made ready for fast per-frame compositing.
+/// How an image sees the paper: a camera pose (the video's frames) or the paper grid itself
+/// (the stage harness's frames), as the homography from paper millimetres to its pixels.
+#[derive(Clone, Copy, Debug)]
+pub struct View {
+    pub mm_to_image: Mat3,
+    pub width: usize,
+    pub height: usize,
+    /// 3 for BGR (the video), 1 for grey (what an ink method sees, rendered directly).
+    pub channels: usize,
+}
+
+/// OpenCV's BGR-to-grey weights.
+const GREY: [f32; 3] = [0.114, 0.587, 0.299];
+
+/// A BGR colour as a `channels`-channel pixel value.
+fn colour_in(c: [f64; 3], channels: usize) -> Scalar {
+    if channels == 1 {
+        Scalar::all(c.iter().zip(GREY).map(|(v, k)| v * f64::from(k)).sum())
+    } else {
+        Scalar::new(c[0], c[1], c[2], 0.0)
+    }
+}
+
+/// One view, made ready for fast per-frame compositing: the table with the paper over it is
+/// kept as a base image, and only the pixels an inked canvas pixel touches are redone.
 struct PoseRender {
-    mm_to_frame: Mat3,
-    canvas_to_frame: Mat3,
+    view: View,
     background: Vec<u8>,
+    /// How much of each pixel the sheet covers (0–1).
     alpha: Vec<f32>,
+    /// Per pixel (and channel), the paper canvas sampled bilinearly there.
+    paper: Vec<f32>,
+    /// Table and paper blended: every frame starts from this.
+    base: Vec<u8>,
+    /// Per canvas pixel, the view pixels that sample it and with what weight (CSR: `refs[i]`
+    /// for canvas pixel `i` is `taps[starts[i]..starts[i + 1]]`).
+    starts: Vec<u32>,
+    taps: Vec<(u32, f32)>,
 }
 
 /// The paper as the video sees it: per-pixel paper colour and ink transmittance.
@@ -50,6 +82,8 @@ struct VideoCanvas {
     paper: Vec<[f32; 3]>,
     transmittance: Vec<f32>,
     image: Vec<u8>,
+    /// The same in grey, for grey views.
+    grey: Vec<u8>,
 }
 
 impl VideoCanvas {
@@ -74,6 +108,7 @@ impl VideoCanvas {
             paper,
             transmittance: vec![1.0; width * height],
             image: vec![0; width * height * 3],
+            grey: vec![0; width * height],
         };
         for i in 0..width * height {
             c.repaint(i);
@@ -81,11 +116,24 @@ impl VideoCanvas {
         c
     }
 
+    /// Pixel `i` in BGR.
+    fn pixel(&self, i: usize) -> [u8; 3] {
+        [
+            self.image[i * 3],
+            self.image[i * 3 + 1],
+            self.image[i * 3 + 2],
+        ]
+    }
+
     fn repaint(&mut self, i: usize) {
         let t = self.transmittance[i];
+        let mut grey = 0.0;
         for (ch, tint) in INK_TINT.iter().enumerate() {
-            self.image[i * 3 + ch] = (self.paper[i][ch] * t.powf(*tint)).round() as u8;
+            let v = self.paper[i][ch] * t.powf(*tint);
+            self.image[i * 3 + ch] = v.round() as u8;
+            grey += v * GREY[ch];
         }
+        self.grey[i] = round_u8(grey);
     }
 }
 
@@ -110,16 +158,13 @@ fn table(u: f64, v: f64, n: &Perlin) -> [f64; 3] {
 }
 
 impl PoseRender {
-    fn new(corners: [(f64, f64); 4], canvas: &VideoCanvas, seed: u32) -> CvResult<Self> {
-        let mm_to_frame = cv::homography(paper_corners_mm(), corners)?;
-        let canvas_to_mm = invert(&mm_to_canvas(VIDEO_PX_PER_MM)).expect("scale is invertible");
-        let canvas_to_frame = mul(&mm_to_frame, &canvas_to_mm);
-        let frame_to_mm =
-            invert(&mm_to_frame).expect("a homography from four corners is invertible");
+    fn new(view: View, canvas: &VideoCanvas, seed: u32) -> Self {
+        let (w, h, nc) = (view.width, view.height, view.channels);
+        let frame_to_mm = invert(&view.mm_to_image).expect("a view's homography is invertible");
         let n = Perlin::new(seed.wrapping_add(101));
-        let mut background = Vec::with_capacity(WIDTH * HEIGHT * 3);
-        for y in 0..HEIGHT {
-            for x in 0..WIDTH {
+        let mut background = Vec::with_capacity(w * h * view.channels);
+        for y in 0..h {
+            for x in 0..w {
                 let p = crate::scene::apply(
                     &frame_to_mm,
                     crate::scene::Point {
@@ -127,27 +172,106 @@ impl PoseRender {
                         y: y as f64,
                     },
                 );
-                background.extend(table(p.x, p.y, &n).map(|c| c.clamp(0.0, 255.0) as u8));
+                let bgr = table(p.x, p.y, &n).map(|c| c.clamp(0.0, 255.0) as u8);
+                if view.channels == 1 {
+                    let g: f32 = bgr.iter().zip(GREY).map(|(v, k)| f32::from(*v) * k).sum();
+                    background.push(round_u8(g));
+                } else {
+                    background.extend(bgr);
+                }
             }
         }
-        let ones = cv::from_bytes(
-            canvas.width,
-            canvas.height,
-            1,
-            &vec![255; canvas.width * canvas.height],
-        )?;
-        let a = cv::warp(&ones, &canvas_to_frame, WIDTH, HEIGHT, false)?;
-        let alpha = a
-            .data_bytes()?
-            .iter()
-            .map(|&v| f32::from(v) / 255.0)
-            .collect();
-        Ok(Self {
-            mm_to_frame,
-            canvas_to_frame,
+        // Bilinear taps from each view pixel into the canvas (pixel centres at (i + ½) / k mm);
+        // taps off the canvas read 0, so the sheet's edge blends into the table.
+        let k = VIDEO_PX_PER_MM;
+        let (cw, ch) = (canvas.width, canvas.height);
+        let mut per_pixel: Vec<(u32, u32, f32)> = Vec::new();
+        let mut alpha = vec![0f32; w * h];
+        for y in 0..h {
+            for x in 0..w {
+                let p = crate::scene::apply(
+                    &frame_to_mm,
+                    crate::scene::Point {
+                        x: x as f64,
+                        y: y as f64,
+                    },
+                );
+                let (u, v) = (p.x * k - 0.5, p.y * k - 0.5);
+                if u <= -1.0 || v <= -1.0 || u >= cw as f64 || v >= ch as f64 {
+                    continue;
+                }
+                let (u0, v0) = (u.floor(), v.floor());
+                let (fu, fv) = ((u - u0) as f32, (v - v0) as f32);
+                let o = (y * w + x) as u32;
+                for (du, dv, wt) in [
+                    (0, 0, (1.0 - fu) * (1.0 - fv)),
+                    (1, 0, fu * (1.0 - fv)),
+                    (0, 1, (1.0 - fu) * fv),
+                    (1, 1, fu * fv),
+                ] {
+                    let (cu, cv) = (u0 as i64 + du, v0 as i64 + dv);
+                    if wt > 0.0 && cu >= 0 && cv >= 0 && (cu as usize) < cw && (cv as usize) < ch {
+                        per_pixel.push(((cv as usize * cw + cu as usize) as u32, o, wt));
+                        alpha[o as usize] += wt;
+                    }
+                }
+            }
+        }
+        per_pixel.sort_unstable_by_key(|t| t.0);
+        let mut starts = vec![0u32; cw * ch + 1];
+        for t in &per_pixel {
+            starts[t.0 as usize + 1] += 1;
+        }
+        for i in 0..cw * ch {
+            starts[i + 1] += starts[i];
+        }
+        let taps: Vec<(u32, f32)> = per_pixel.into_iter().map(|(_, o, wt)| (o, wt)).collect();
+        let mut r = Self {
+            view,
             background,
             alpha,
-        })
+            paper: vec![0.0; w * h * nc],
+            base: vec![0; w * h * nc],
+            starts,
+            taps,
+        };
+        for i in 0..cw * ch {
+            let px = if nc == 1 {
+                [canvas.grey[i], 0, 0]
+            } else {
+                canvas.pixel(i)
+            };
+            r.change(i, [0; 3], px);
+        }
+        for o in 0..w * h {
+            r.rebase(o);
+        }
+        r
+    }
+
+    /// Blends pixel `o`'s table and paper into the base image.
+    fn rebase(&mut self, o: usize) {
+        let nc = self.view.channels;
+        let a = self.alpha[o];
+        for c in 0..nc {
+            let j = o * nc + c;
+            let bg = f32::from(self.background[j]);
+            self.base[j] = round_u8(bg + (self.paper[j] - bg) * a);
+        }
+    }
+
+    /// Canvas pixel `i` changed from `old` to `new` (BGR, or grey first): redo what samples it.
+    fn change(&mut self, i: usize, old: [u8; 3], new: [u8; 3]) {
+        let nc = self.view.channels;
+        let d: [f32; 3] = std::array::from_fn(|c| f32::from(new[c]) - f32::from(old[c]));
+        for t in self.starts[i] as usize..self.starts[i + 1] as usize {
+            let (o, wt) = self.taps[t];
+            let o = o as usize;
+            for (c, dc) in d.iter().enumerate().take(nc) {
+                self.paper[o * nc + c] += wt * dc;
+            }
+            self.rebase(o);
+        }
     }
 
     /// A point in 3D (mm, z up from the paper) as the camera sees it.
@@ -158,7 +282,7 @@ impl PoseRender {
             x: cx + (p[0] - cx) * f,
             y: cy + (p[1] - cy) * f,
         };
-        let r = crate::scene::apply(&self.mm_to_frame, q);
+        let r = crate::scene::apply(&self.view.mm_to_image, q);
         (r.x, r.y)
     }
 
@@ -287,21 +411,17 @@ fn draw_body(
             p.wa * 0.5 * scale_at(pose, p.a, shadow),
             p.wb * 0.5 * scale_at(pose, p.b, shadow),
         );
+        let channels = pose.view.channels;
         let colour = if shadow.is_some() {
             Scalar::all(255.0)
         } else {
-            Scalar::new(p.colour[0], p.colour[1], p.colour[2], 0.0)
+            colour_in(p.colour, channels)
         };
         fill(img, capsule(a, b, ra, rb), colour)?;
         if shadow.is_none() && ra > 3.0 {
             // A highlight along the lit side gives the limb some roundness.
             let off = (ra * 0.25, -ra * 0.25);
-            let lit = Scalar::new(
-                (p.colour[0] * 1.12).min(255.0),
-                (p.colour[1] * 1.12).min(255.0),
-                (p.colour[2] * 1.12).min(255.0),
-                0.0,
-            );
+            let lit = colour_in(p.colour.map(|c| (c * 1.12).min(255.0)), channels);
             fill(
                 img,
                 capsule(
@@ -317,7 +437,7 @@ fn draw_body(
     Ok(())
 }
 
-/// Writes the video and returns how many frames it holds and which pose each frame used.
+/// Writes the video and returns which pose each frame used.
 pub fn render(
     plan: &Plan,
     timeline: &Timeline,
@@ -325,12 +445,49 @@ pub fn render(
     path: &std::path::Path,
     progress: &mut dyn FnMut(u64, u64),
 ) -> CvResult<Vec<usize>> {
-    let mut canvas = VideoCanvas::new(plan.texture_seed);
-    let poses = plan
+    let views = plan
         .poses
         .iter()
-        .map(|p| PoseRender::new(p.corners, &canvas, plan.texture_seed))
+        .map(|p| {
+            Ok(View {
+                mm_to_image: mm_to_frame(p.corners)?,
+                width: WIDTH,
+                height: HEIGHT,
+                channels: 3,
+            })
+        })
         .collect::<CvResult<Vec<_>>>()?;
+    let mut writer = open_writer(path, plan.fps)?;
+    let used = composite(
+        plan,
+        timeline,
+        rasters,
+        &views,
+        &|t| timeline.pose_at(t),
+        &mut |_, frame| writer.write(frame),
+        progress,
+    )?;
+    writer.release()?;
+    Ok(used)
+}
+
+/// Renders every frame of the capture through one of `views` (`pick` says which at a time,
+/// seconds) and hands each (BGR or grey, as the view has it) to `sink`; returns which view
+/// each frame used.
+pub fn composite(
+    plan: &Plan,
+    timeline: &Timeline,
+    rasters: &[StrokeRaster],
+    views: &[View],
+    pick: &dyn Fn(f64) -> usize,
+    sink: &mut dyn FnMut(u64, &Mat) -> CvResult<()>,
+    progress: &mut dyn FnMut(u64, u64),
+) -> CvResult<Vec<usize>> {
+    let mut canvas = VideoCanvas::new(plan.texture_seed);
+    let mut poses: Vec<PoseRender> = views
+        .iter()
+        .map(|v| PoseRender::new(*v, &canvas, plan.texture_seed))
+        .collect();
 
     // Every inked pixel of every stroke, in the order the brush reaches it.
     let mut events: Vec<(f64, u32, f32)> = Vec::new();
@@ -345,12 +502,9 @@ pub fn render(
     }
     events.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
 
-    let mut writer = open_writer(path, plan.fps)?;
     let frames = timeline.frames(plan.fps);
     let mut next_event = 0;
-    let mut frame = cv::zeros(WIDTH, HEIGHT, 3)?;
-    let mut mask = cv::zeros(WIDTH, HEIGHT, 1)?;
-    let mut noise = Mat::default();
+    let mut buffers: Vec<Option<(Mat, Mat, Mat)>> = vec![None; poses.len()];
     let mut used = Vec::with_capacity(frames as usize);
     let light = &plan.light;
     for f in 0..frames {
@@ -358,45 +512,57 @@ pub fn render(
         while next_event < events.len() && events[next_event].0 <= t {
             let (_, i, d) = events[next_event];
             let i = i as usize;
+            let (old, old_grey) = (canvas.pixel(i), canvas.grey[i]);
             canvas.transmittance[i] *= 1.0 - d;
             canvas.repaint(i);
-            next_event += 1;
-        }
-        let pi = timeline.pose_at(t);
-        used.push(pi);
-        let pose = &poses[pi];
-        let img = cv::from_bytes(canvas.width, canvas.height, 3, &canvas.image)?;
-        let paper = cv::warp(&img, &pose.canvas_to_frame, WIDTH, HEIGHT, false)?;
-        {
-            let out = frame.data_bytes_mut()?;
-            let pb = paper.data_bytes()?;
-            for (i, a) in pose.alpha.iter().enumerate() {
-                for ch in 0..3 {
-                    let j = i * 3 + ch;
-                    let bg = f32::from(pose.background[j]);
-                    out[j] = (bg + (f32::from(pb[j]) - bg) * a).round() as u8;
+            for pose in &mut poses {
+                if pose.view.channels == 1 {
+                    pose.change(i, [old_grey, 0, 0], [canvas.grey[i], 0, 0]);
+                } else {
+                    pose.change(i, old, canvas.pixel(i));
                 }
             }
+            next_event += 1;
         }
+        let pi = pick(t);
+        used.push(pi);
+        let pose = &poses[pi];
+        let (w, h, nc) = (pose.view.width, pose.view.height, pose.view.channels);
+        if buffers[pi].is_none() {
+            buffers[pi] = Some((cv::zeros(w, h, nc)?, cv::zeros(w, h, 1)?, Mat::default()));
+        }
+        let (frame, mask, noise) = buffers[pi].as_mut().expect("just made");
+        frame.data_bytes_mut()?.copy_from_slice(&pose.base);
         let tip = timeline.tip(t);
         let pieces = body(tip, plan);
         mask.set_to(&Scalar::all(0.0), &opencv::core::no_array())?;
-        draw_body(&mut mask, pose, &pieces, Some(plan.hand.shadow_dir))?;
-        let soft = cv::blur(&mask, 3.0 + tip.z.min(200.0) / 40.0)?;
-        {
+        draw_body(mask, pose, &pieces, Some(plan.hand.shadow_dir))?;
+        // The shadow covers a small part of the view, or none: blur only around it.
+        let sigma = 3.0 + tip.z.min(200.0) / 40.0;
+        let drawn = opencv::imgproc::bounding_rect(&*mask)?;
+        if drawn.width > 0 && drawn.height > 0 {
+            let pad = (3.0 * sigma).ceil() as i32 + 1;
+            let x0 = (drawn.x - pad).max(0);
+            let y0 = (drawn.y - pad).max(0);
+            let x1 = (drawn.x + drawn.width + pad).min(w as i32);
+            let y1 = (drawn.y + drawn.height + pad).min(h as i32);
+            let roi = opencv::core::Rect::new(x0, y0, x1 - x0, y1 - y0);
+            let soft = cv::blur(&Mat::roi(mask, roi)?.try_clone()?, sigma)?;
             let out = frame.data_bytes_mut()?;
             let m = soft.data_bytes()?;
             let s = plan.hand.shadow_strength as f32 / 255.0;
-            for (i, &v) in m.iter().enumerate() {
+            let rw = roi.width as usize;
+            for (k, &v) in m.iter().enumerate() {
                 if v > 0 {
-                    let k = 1.0 - s * f32::from(v);
-                    for ch in 0..3 {
-                        out[i * 3 + ch] = (f32::from(out[i * 3 + ch]) * k).round() as u8;
+                    let i = (y0 as usize + k / rw) * w + x0 as usize + k % rw;
+                    let g = 1.0 - s * f32::from(v);
+                    for ch in 0..nc {
+                        out[i * nc + ch] = round_u8(f32::from(out[i * nc + ch]) * g);
                     }
                 }
             }
         }
-        draw_body(&mut frame, pose, &pieces, None)?;
+        draw_body(frame, pose, &pieces, None)?;
 
         // Light: a slow drift, a drifting gradient across the table, and flicker.
         opencv::core::set_rng_seed((plan.seed as i32) ^ (f as i32).wrapping_mul(7919))?;
@@ -404,43 +570,64 @@ pub fn render(
             Mat::new_rows_cols_with_default(1, 1, opencv::core::CV_32FC1, Scalar::all(0.0))?;
         opencv::core::randn(&mut flick, &Scalar::all(0.0), &Scalar::all(1.0))?;
         let flick = f64::from(*flick.at_2d::<f32>(0, 0)?);
-        let w = std::f64::consts::TAU * t / light.drift_period_s + light.phase;
-        let g0 = 1.0 + light.drift * w.sin() + light.flicker * flick;
-        let gx = light.gradient * (0.6 * w + 1.0).sin();
-        let gy = light.gradient * 0.6 * (0.8 * w).cos();
-        noise = if noise.empty() {
-            Mat::new_rows_cols_with_default(
-                HEIGHT as i32,
-                (WIDTH * 3) as i32,
+        let wave = std::f64::consts::TAU * t / light.drift_period_s + light.phase;
+        let g0 = 1.0 + light.drift * wave.sin() + light.flicker * flick;
+        let gx = light.gradient * (0.6 * wave + 1.0).sin();
+        let gy = light.gradient * 0.6 * (0.8 * wave).cos();
+        if noise.empty() {
+            // Sensor noise: one table of normal deviates, read from a fresh random offset in
+            // every frame, so each pixel's noise changes frame to frame at a fraction of the
+            // cost of drawing it anew.
+            *noise = Mat::new_rows_cols_with_default(
+                1,
+                (w * h * nc + NOISE_SLACK) as i32,
                 opencv::core::CV_32FC1,
                 Scalar::all(0.0),
-            )?
-        } else {
-            noise
+            )?;
+            // Grey mixes three channels' independent noise: its deviation is this much smaller.
+            let sigma = if nc == 1 {
+                light.noise * f64::from(GREY.iter().map(|k| k * k).sum::<f32>().sqrt())
+            } else {
+                light.noise
+            };
+            opencv::core::randn(noise, &Scalar::all(0.0), &Scalar::all(sigma))?;
+        }
+        let offset = {
+            let mut r =
+                Mat::new_rows_cols_with_default(1, 1, opencv::core::CV_32FC1, Scalar::all(0.0))?;
+            opencv::core::randu(&mut r, &Scalar::all(0.0), &Scalar::all(NOISE_SLACK as f64))?;
+            (*r.at_2d::<f32>(0, 0)? as usize).min(NOISE_SLACK - 1)
         };
-        opencv::core::randn(&mut noise, &Scalar::all(0.0), &Scalar::all(light.noise))?;
         {
-            let nz: &[f32] = noise.data_typed()?;
+            let nz: &[f32] = &noise.data_typed::<f32>()?[offset..];
             let out = frame.data_bytes_mut()?;
-            for y in 0..HEIGHT {
-                let yn = y as f64 / HEIGHT as f64 - 0.5;
-                for x in 0..WIDTH {
-                    let xn = x as f64 / WIDTH as f64 - 0.5;
-                    let g = (g0 * (1.0 + gx * xn + gy * yn)) as f32;
-                    let i = (y * WIDTH + x) * 3;
-                    for ch in 0..3 {
-                        out[i + ch] = (f32::from(out[i + ch]) * g + nz[i + ch])
-                            .round()
-                            .clamp(0.0, 255.0) as u8;
+            for y in 0..h {
+                let yn = y as f64 / h as f64 - 0.5;
+                let row = (g0 * (1.0 + gy * yn)) as f32;
+                let slope = (g0 * gx / w as f64) as f32;
+                let left = -(g0 * gx * 0.5) as f32;
+                for x in 0..w {
+                    let g = row + left + slope * x as f32;
+                    let i = (y * w + x) * nc;
+                    for ch in 0..nc {
+                        out[i + ch] = round_u8(f32::from(out[i + ch]) * g + nz[i + ch]);
                     }
                 }
             }
         }
-        writer.write(&frame)?;
+        sink(f, frame)?;
         progress(f + 1, frames);
     }
-    writer.release()?;
     Ok(used)
+}
+
+/// How far the noise table's offset moves between frames, at most (values).
+const NOISE_SLACK: usize = 1 << 16;
+
+/// `v` rounded to the nearest grey level, clamped to 0–255 (a float-to-int cast saturates).
+#[inline]
+fn round_u8(v: f32) -> u8 {
+    (v + 0.5) as u8
 }
 
 /// A lossy writer: H.264 as webcams record it, or MPEG-4 part 2 where OpenCV lacks x264.

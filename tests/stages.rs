@@ -1,0 +1,132 @@
+//! The stage harness in the test suite: every preset at three seeds rendered straight onto the
+//! paper grid (no camera, encoder or decoder) and run through each ink method, each stage held
+//! to its own floor on every run — not a mean — so a change that breaks one stage fails the
+//! test named after that stage, with the captures and figures that fell short.
+//!
+//! The floors are the measured worst runs less a margin (see `sumie stages`); the issue bars
+//! the default method is held to end to end live in tests/quality.rs.
+
+use std::sync::OnceLock;
+
+use sumie::pipeline::{Method, Params};
+use sumie::stages::{self, StageFigures};
+use sumie::synth::preset::PRESETS;
+
+const SEEDS: [u64; 3] = [1, 2, 3];
+
+/// Each capture's figures for `method`, made once per test run (two captures at a time).
+fn runs(method: Method, seeds: &[u64]) -> Vec<StageFigures> {
+    let params = Params {
+        method,
+        ..Params::default()
+    };
+    let jobs: Vec<(&str, u64)> = PRESETS
+        .iter()
+        .flat_map(|p| seeds.iter().map(move |s| (p.name, *s)))
+        .collect();
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let out = std::sync::Mutex::new(Vec::new());
+    std::thread::scope(|sc| {
+        for _ in 0..2 {
+            sc.spawn(|| {
+                loop {
+                    let k = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+                    let Some(&(p, s)) = jobs.get(k) else { break };
+                    let capture = stages::capture(p, s).expect("the preset renders");
+                    let (f, _) = stages::run(&capture, &params).expect("the method runs");
+                    out.lock().unwrap().push((k, f));
+                }
+            });
+        }
+    });
+    let mut v = out.into_inner().unwrap();
+    v.sort_by_key(|r| r.0);
+    v.into_iter().map(|r| r.1).collect()
+}
+
+fn arrival_runs() -> &'static [StageFigures] {
+    static RUNS: OnceLock<Vec<StageFigures>> = OnceLock::new();
+    RUNS.get_or_init(|| runs(Method::Arrival, &SEEDS))
+}
+
+fn paper_runs() -> &'static [StageFigures] {
+    // The paper's method is several times slower; one seed per preset checks every stage.
+    static RUNS: OnceLock<Vec<StageFigures>> = OnceLock::new();
+    RUNS.get_or_init(|| runs(Method::Paper, &SEEDS[..1]))
+}
+
+/// Asserts `figure` of every run is at least `floor`, naming the stage and each capture below.
+fn floor(runs: &[StageFigures], stage: &str, floor: f64, figure: impl Fn(&StageFigures) -> f64) {
+    let below: Vec<String> = runs
+        .iter()
+        .filter(|r| figure(r) < floor)
+        .map(|r| format!("{}-{} ({}): {:.3}", r.preset, r.seed, r.method, figure(r)))
+        .collect();
+    let worst = runs.iter().map(&figure).fold(f64::INFINITY, f64::min);
+    eprintln!(
+        "stage {stage}: worst {worst:.3} over {} runs (floor {floor})",
+        runs.len()
+    );
+    assert!(
+        below.is_empty(),
+        "stage `{stage}` below its floor {floor} on {} of {} runs: {}",
+        below.len(),
+        runs.len(),
+        below.join(", ")
+    );
+}
+
+#[test]
+fn stage_arrival_times_most_ink_cells_within_their_span() {
+    let r = arrival_runs();
+    floor(r, "arrival (timed)", 0.99, |f| f.arrival_timed);
+    floor(r, "arrival (right)", 0.6, |f| f.arrival_right);
+}
+
+#[test]
+fn stage_strokes_are_found_before_grouping() {
+    let r = arrival_runs();
+    floor(r, "strokes (recall)", 0.6, |f| f.stroke_recall);
+    floor(r, "strokes (precision)", 0.7, |f| f.stroke_precision);
+}
+
+#[test]
+fn stage_elements_match_the_truths_one_to_one() {
+    let r = arrival_runs();
+    floor(r, "elements (recall)", 0.95, |f| f.recall);
+    floor(r, "elements (precision)", 0.85, |f| f.precision);
+    floor(r, "elements (mean IoU)", 0.85, |f| f.mean_iou);
+}
+
+#[test]
+fn stage_elements_hold_each_stroke_mostly_in_one_piece() {
+    floor(arrival_runs(), "strokes whole", 0.45, |f| {
+        f.worst_stroke_whole
+    });
+}
+
+#[test]
+fn stage_overlaps_belong_to_both_elements() {
+    floor(arrival_runs(), "overlaps", 0.75, |f| f.overlap);
+}
+
+#[test]
+fn stage_keyframes_lie_in_their_windows() {
+    floor(arrival_runs(), "keyframes", 0.9, |f| f.keyframe_in_window);
+}
+
+#[test]
+fn stage_order_follows_the_painting() {
+    floor(arrival_runs(), "order", 0.95, |f| f.order);
+}
+
+#[test]
+fn the_papers_method_runs_every_stage_on_every_preset() {
+    // The baseline the default method beats: held to what it does today, so it keeps running
+    // and keeps its figures, not to the bar.
+    let r = paper_runs();
+    floor(r, "paper: elements (recall)", 0.1, |f| f.recall);
+    floor(r, "paper: elements (precision)", 0.5, |f| f.precision);
+    floor(r, "paper: keyframes", 0.7, |f| f.keyframe_in_window);
+    floor(r, "paper: order", 0.9, |f| f.order);
+}
