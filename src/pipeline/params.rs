@@ -92,14 +92,23 @@ impl Default for CheckParams {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Params {
+    /// Which ink method turns frames into elements: `arrival` or `paper`.
     pub method: Method,
+    /// Checks on the inputs as a whole.
     pub check: CheckParams,
+    /// Finding the sheet, in the video and on the scanner bed, and the feature fit.
     pub register: RegisterParams,
+    /// Following the sheet through the video.
     pub track: TrackParams,
+    /// The paper's light in each rectified frame.
     pub light: LightParams,
+    /// The scan's ink.
     pub scan: ScanParams,
+    /// The arrival method.
     pub arrival: ArrivalParams,
+    /// The paper's literal method.
     pub paper: PaperParams,
+    /// Elements at scan resolution, and the anchor.
     pub project: ProjectParams,
 }
 
