@@ -3,6 +3,7 @@
 //! two disagree. `REGENERATE=1 cargo test --release --test main docs::` rewrites the file.
 
 use std::collections::BTreeMap;
+use std::fmt::Write as _;
 use std::path::Path;
 
 /// `struct name → [(field, doc)]` for every `pub struct …Params` in the pipeline's sources.
@@ -64,7 +65,7 @@ fn render(root: &Path) -> String {
             continue;
         };
         let Some(obj) = value.as_object() else {
-            md.push_str(&format!("\n`{table} = {value}`: {}\n", doc_of(top, table)));
+            let _ = write!(md, "\n`{table} = {value}`: {}\n", doc_of(top, table));
             continue;
         };
         let name = docs
@@ -76,15 +77,17 @@ fn render(root: &Path) -> String {
             })
             .map(|(n, _)| n.clone())
             .unwrap_or_default();
-        md.push_str(&format!(
+        let _ = write!(
+            md,
             "\n## `[{table}]` ({name})\n\n| key | default | meaning |\n|---|---|---|\n"
-        ));
+        );
         for (field, doc) in docs.get(&name).into_iter().flatten() {
-            md.push_str(&format!(
+            let _ = write!(
+                md,
                 "| `{field}` | `{}` | {} |\n",
                 obj[field],
                 doc.replace('|', "\\|")
-            ));
+            );
         }
     }
     md
