@@ -82,9 +82,9 @@ fn render(root: &Path) -> String {
             "\n## `[{table}]` ({name})\n\n| key | default | meaning |\n|---|---|---|\n"
         );
         for (field, doc) in docs.get(&name).into_iter().flatten() {
-            let _ = write!(
+            let _ = writeln!(
                 md,
-                "| `{field}` | `{}` | {} |\n",
+                "| `{field}` | `{}` | {} |",
                 obj[field],
                 doc.replace('|', "\\|")
             );
