@@ -336,3 +336,64 @@ fn running_again_over_a_reviewed_session_never_replaces_the_review() {
             .is_file()
     );
 }
+
+#[test]
+fn a_params_file_changes_the_result_and_session_json_records_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let params = tmp.path().join("mine.toml");
+    // Merging off: the orchid's two-stroke leaf comes out as its two strokes.
+    std::fs::write(&params, "[arrival]\nmerge = false\n").unwrap();
+    let (plain, changed) = (
+        tmp.path().join("plain.sumie"),
+        tmp.path().join("changed.sumie"),
+    );
+    let (video, scan) = (fixture("orchid/capture.mp4"), fixture("orchid/scan.jpg"));
+    assert!(auto(&video, &scan, &plain).status.success());
+    let o = sumie(&[
+        "--auto".as_ref(),
+        video.as_os_str(),
+        scan.as_os_str(),
+        "--out".as_ref(),
+        changed.as_os_str(),
+        "--params".as_ref(),
+        params.as_os_str(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("parameters changed from the defaults: arrival.merge = false"),
+        "the summary names the change: {}",
+        stderr(&o)
+    );
+    let count = |dir: &Path| {
+        let s = sumie::runtime::session::read(dir).unwrap();
+        let n = s
+            .proposal
+            .elements
+            .iter()
+            .filter(|e| e.part_of.is_none())
+            .count();
+        (n, s.proposal.params.unwrap())
+    };
+    let ((a, pa), (b, pb)) = (count(&plain), count(&changed));
+    assert!(b > a, "{b} elements without merging, {a} with");
+    assert_eq!(pa["arrival"]["merge"], true);
+    assert_eq!(pb["arrival"]["merge"], false);
+}
+
+#[test]
+fn a_params_file_with_a_typo_is_refused_by_file_and_line_before_the_video_is_read() {
+    let tmp = tempfile::tempdir().unwrap();
+    let params = tmp.path().join("typo.toml");
+    std::fs::write(&params, "[arrival]\n\ndark_fractoin = 0.1\n").unwrap();
+    let out = tmp.path().join("out.sumie");
+    let o = sumie(&[
+        "--auto".as_ref(),
+        fixture("orchid/capture.mp4").as_os_str(),
+        fixture("orchid/scan.jpg").as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+        "--params".as_ref(),
+        params.as_os_str(),
+    ]);
+    fails_cleanly(&o, &out, &["typo.toml: line 3", "dark_fractoin"]);
+}

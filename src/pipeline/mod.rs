@@ -130,7 +130,12 @@ pub fn run(
                 why: "no bright four-sided region with straight edges".to_owned(),
             }
         })?;
-    let grid = grid_for(&tracker.first_quad(), &scan.sheet, scan.width, scan.height);
+    let grid = grid_for(
+        &tracker.first_quad(),
+        &scan.sheet,
+        (scan.width, scan.height),
+        params.register.max_grid_scale,
+    );
     let ink = scan
         .ink_on(grid, params.scan.cell_share)
         .map_err(cv("putting the scan's ink on the grid"))?;
@@ -224,9 +229,14 @@ pub fn run(
 
 /// The paper grid: the scan's pixels scaled down by the whole number that brings the sheet to
 /// about its size in the video, so neither is resampled much.
-fn grid_for(frame_sheet: &register::Quad, scan_sheet: &register::Quad, w: usize, h: usize) -> Grid {
+fn grid_for(
+    frame_sheet: &register::Quad,
+    scan_sheet: &register::Quad,
+    (w, h): (usize, usize),
+    max_scale: usize,
+) -> Grid {
     let ratio = scan_sheet.top_width() / frame_sheet.top_width().max(1.0);
-    Grid::new(w, h, (ratio.round() as usize).clamp(1, 16))
+    Grid::new(w, h, (ratio.round() as usize).clamp(1, max_scale.max(1)))
 }
 
 /// What streaming the video leaves.
@@ -311,9 +321,9 @@ mod tests {
                 Point { x: 0.0, y: w },
             ])
         };
-        let g = grid_for(&q(250.0), &q(1380.0), 1500, 2000);
+        let g = grid_for(&q(250.0), &q(1380.0), (1500, 2000), 16);
         assert_eq!((g.scale, g.width, g.height), (6, 250, 334));
         // A scan smaller than the video's sheet is not upsampled.
-        assert_eq!(grid_for(&q(500.0), &q(300.0), 320, 320).scale, 1);
+        assert_eq!(grid_for(&q(500.0), &q(300.0), (320, 320), 16).scale, 1);
     }
 }

@@ -83,6 +83,11 @@ pub struct PaperParams {
     /// covers a leaf's two strokes (a 0.3 s lift, then a second stroke of about half a
     /// second), while between elements the trip to the ink dish alone takes over 1.1 s.
     pub merge_gap: u64,
+    /// At or below this a raw Hu moment counts as zero, as in OpenCV's `matchShapes` (its
+    /// `eps`): the log is undefined at 0 and just above it the moment is noise.
+    pub hu_zero: f64,
+    /// Below this `|mA|` (decades) a term of equation 1 is skipped: it divides by `|mA|`.
+    pub log_zero: f64,
 }
 
 impl Default for PaperParams {
@@ -102,6 +107,8 @@ impl Default for PaperParams {
             first_ink_quantile: 0.1,
             merge: true,
             merge_gap: 30,
+            hu_zero: 1e-5,
+            log_zero: 0.1,
         }
     }
 }
@@ -119,11 +126,6 @@ pub struct PaperOutcome {
     pub strokes: Vec<GridStroke>,
 }
 
-/// At or below this a raw Hu moment counts as zero, as in OpenCV's `matchShapes` (its `eps`).
-const HU_ZERO: f64 = 1e-5;
-/// Below this `|mA|` (in decades) counts as zero.
-const LOG_ZERO: f64 = 0.1;
-
 /// Equation 1: S = Σᵢ |mAᵢ − mBᵢ| / |mAᵢ| over the 7 Hu moments, with m = sign(h)·log₁₀|h|.
 /// A is the first argument (the method passes the current frame's contour); S is not
 /// symmetric. S = 0 is a perfect match.
@@ -140,14 +142,20 @@ const LOG_ZERO: f64 = 0.1;
 /// With every term skipped S is 0, as `matchShapes` returns.
 #[must_use]
 pub fn hu_similarity(a: &[f64; 7], b: &[f64; 7]) -> f64 {
+    hu_similarity_with(a, b, &PaperParams::default())
+}
+
+/// [`hu_similarity`] with `p`'s guards (`hu_zero`, `log_zero`).
+#[must_use]
+pub fn hu_similarity_with(a: &[f64; 7], b: &[f64; 7], p: &PaperParams) -> f64 {
     let m = |h: f64| h.signum() * h.abs().log10();
     a.iter()
         .zip(b)
         .filter(|(ha, hb)| {
-            ha.is_finite() && hb.is_finite() && ha.abs() > HU_ZERO && hb.abs() > HU_ZERO
+            ha.is_finite() && hb.is_finite() && ha.abs() > p.hu_zero && hb.abs() > p.hu_zero
         })
         .map(|(&ha, &hb)| (m(ha), m(hb)))
-        .filter(|(ma, _)| ma.abs() >= LOG_ZERO)
+        .filter(|(ma, _)| ma.abs() >= p.log_zero)
         .map(|(ma, mb)| (ma - mb).abs() / ma.abs())
         .sum()
 }
@@ -371,7 +379,7 @@ fn detect_ink(current: &Mat, stable: &Mat, p: &PaperParams) -> opencv::Result<De
         let Some(Some(hc)) = usize::try_from(label - 1).ok().and_then(|i| hu.get(i)) else {
             continue;
         };
-        let s = hu_similarity(hc, &hd);
+        let s = hu_similarity_with(hc, &hd, p);
         let b = &mut best[(label - 1) as usize];
         *b = b.min(s);
     }

@@ -198,6 +198,46 @@ pub struct RegisterParams {
     /// The corners' weight in the joint fit, per feature pair: the sheet's edges are fitted
     /// along hundreds of sub-pixel samples, a feature only at the grid's resolution.
     pub corner_weight: f64,
+    /// An edge's two sides are the mean brightness this near and this far from it (px, along
+    /// the normal): past the edge's blur (2–3 px), short of the table's grain.
+    pub edge_profile_px: [f64; 2],
+    /// One edge sample every this many px along an edge…
+    pub edge_sample_px: f64,
+    /// …at least and at most this many per edge.
+    pub edge_samples: [usize; 2],
+    /// Samples keep clear of each end of an edge by this share of its length (0–1): the
+    /// corners are where the sheet curls and the hand rests.
+    pub edge_inset: f64,
+    /// Outliers are dropped in passes at these distances (px) before the last at
+    /// `outlier_px`, so one bad first fit cannot decide which samples survive.
+    pub outlier_steps_px: [f64; 2],
+    /// An edge is seen when at least this share of its samples found the step (0–1)…
+    pub min_edge_share: f64,
+    /// …and at least this many survive the outlier passes (two make a line, six a fit).
+    pub min_edge_samples: usize,
+    /// Edge movement is the median of this many samples per edge…
+    pub shift_samples: usize,
+    /// …of which this many must see the step, or the edge counts as hidden…
+    pub min_shift_samples: usize,
+    /// …spread over the edge clear of its ends by this share (0–1).
+    pub shift_inset: f64,
+    /// The sheet is found on a frame blurred over this many px (odd): noise and paper grain
+    /// out, edges kept.
+    pub blur_px: i32,
+    /// …and its bright region opened by a disc this wide (px, odd), cutting off a bright
+    /// object touching the sheet.
+    pub open_px: i32,
+    /// The fewest Hough votes a side may have, whatever the image's size.
+    pub min_hough_votes: i32,
+    /// Scan tint units per grey level of tint difference from the bed ([`scan_contrast`]).
+    pub scan_tint_gain: f64,
+    /// The bed's tint is read from this many px around the scan's border.
+    pub scan_border_px: usize,
+    /// …and the tint map smoothed by a Gaussian of this sigma (px).
+    pub scan_tint_blur: f64,
+    /// The grid never scales the scan down by more than this: a scan far finer than the
+    /// video keeps cells small enough for thin strokes.
+    pub max_grid_scale: usize,
 }
 
 impl Default for RegisterParams {
@@ -216,6 +256,23 @@ impl Default for RegisterParams {
             min_feature_pairs: 12,
             ransac_px: 6.0,
             corner_weight: 0.75,
+            edge_profile_px: [3.0, 7.0],
+            edge_sample_px: 3.0,
+            edge_samples: [8, 400],
+            edge_inset: 0.06,
+            outlier_steps_px: [3.0, 1.5],
+            min_edge_share: 0.25,
+            min_edge_samples: 6,
+            shift_samples: 24,
+            min_shift_samples: 8,
+            shift_inset: 0.08,
+            blur_px: 5,
+            open_px: 7,
+            min_hough_votes: 20,
+            scan_tint_gain: 12.0,
+            scan_border_px: 3,
+            scan_tint_blur: 1.5,
+            max_grid_scale: 16,
         }
     }
 }
@@ -258,24 +315,32 @@ impl<'a> Grey<'a> {
 
 /// Where the brightness crosses half-way from outside (dark) to inside (bright) along the
 /// normal at `p`, as a signed offset in px; `None` where no clean step is seen.
-fn edge_offset(img: &Grey, p: Point, normal_in: (f64, f64), min_contrast: f64) -> Option<f64> {
+fn edge_offset(
+    img: &Grey,
+    p: Point,
+    normal_in: (f64, f64),
+    params: &RegisterParams,
+) -> Option<f64> {
     let at = |s: f64| img.at(p.x + normal_in.0 * s, p.y + normal_in.1 * s);
-    let mut outside = 0.0;
-    let mut inside = 0.0;
-    for s in 3..7 {
-        outside += at(-f64::from(s))?;
-        inside += at(f64::from(s))?;
+    let [near, far] = params.edge_profile_px;
+    let (mut outside, mut inside, mut n) = (0.0, 0.0, 0.0_f64);
+    let mut d = near;
+    while d < far {
+        outside += at(-d)?;
+        inside += at(d)?;
+        n += 1.0;
+        d += 1.0;
     }
-    let (outside, inside) = (outside / 4.0, inside / 4.0);
-    if inside - outside < min_contrast {
+    let (outside, inside) = (outside / n.max(1.0), inside / n.max(1.0));
+    if inside - outside < params.min_contrast {
         return None;
     }
     let mid = f64::midpoint(inside, outside);
     // Bracket the crossing in half-pixel steps, then locate it in twentieths of a pixel: as
     // precise as a fine scan, at a fraction of the samples.
-    let mut prev = at(-3.0)?;
-    let mut s = -3.0;
-    while s < 3.0 {
+    let mut prev = at(-near)?;
+    let mut s = -near;
+    while s < near {
         let next = at(s + 0.5)?;
         if prev < mid && next >= mid {
             let mut lo = (s, prev);
@@ -307,32 +372,36 @@ fn refine_edge(
     let (a, b) = quad.edge(k);
     let n = quad.inward_normal(k);
     let len = a.dist(b);
-    let samples = (len / 3.0).clamp(8.0, 400.0) as usize;
+    let [fewest, most] = params.edge_samples.map(|v| v.max(2) as f64);
+    let samples = (len / params.edge_sample_px.max(0.1)).clamp(fewest, most) as usize;
     let mut pts = Vec::with_capacity(samples);
+    let inset = params.edge_inset;
     for i in 0..samples {
-        let u = 0.06 + 0.88 * i as f64 / (samples - 1) as f64;
+        let u = inset + (1.0 - 2.0 * inset) * i as f64 / (samples - 1) as f64;
         let p = Point {
             x: a.x + (b.x - a.x) * u,
             y: a.y + (b.y - a.y) * u,
         };
-        if let Some(o) = edge_offset(img, p, n, params.min_contrast) {
+        if let Some(o) = edge_offset(img, p, n, params) {
             pts.push(Point {
                 x: p.x + n.0 * o,
                 y: p.y + n.1 * o,
             });
         }
     }
-    if pts.len() < samples / 4 || pts.len() < 6 {
+    let min = params.min_edge_samples.max(2);
+    if (pts.len() as f64) < samples as f64 * params.min_edge_share || pts.len() < min {
         return None;
     }
     let mut fit = Line::fit(&pts)?;
-    for tol in [3.0, 1.5, params.outlier_px] {
+    let [first, second] = params.outlier_steps_px;
+    for tol in [first, second, params.outlier_px] {
         let keep: Vec<Point> = pts
             .iter()
             .copied()
             .filter(|p| fit.distance(*p).abs() <= tol)
             .collect();
-        if keep.len() < 6 {
+        if keep.len() < min {
             return None;
         }
         fit = Line::fit(&keep)?;
@@ -363,9 +432,11 @@ pub fn edge_shift(img: &Grey, quad: &Quad, params: &RegisterParams) -> [Option<f
     std::array::from_fn(|k| {
         let (a, b) = quad.edge(k);
         let n = quad.inward_normal(k);
-        let mut offs: Vec<f64> = (0..24)
+        let count = params.shift_samples.max(2);
+        let inset = params.shift_inset;
+        let mut offs: Vec<f64> = (0..count)
             .filter_map(|i| {
-                let u = 0.08 + 0.84 * f64::from(i) / 23.0;
+                let u = inset + (1.0 - 2.0 * inset) * i as f64 / (count - 1) as f64;
                 let p = Point {
                     x: a.x + (b.x - a.x) * u,
                     y: a.y + (b.y - a.y) * u,
@@ -373,7 +444,7 @@ pub fn edge_shift(img: &Grey, quad: &Quad, params: &RegisterParams) -> [Option<f
                 edge_offset_wide(img, p, n, params)
             })
             .collect();
-        if offs.len() < 8 {
+        if offs.len() < params.min_shift_samples {
             return None;
         }
         offs.sort_by(f64::total_cmp);
@@ -383,21 +454,21 @@ pub fn edge_shift(img: &Grey, quad: &Quad, params: &RegisterParams) -> [Option<f
 
 /// Like [`edge_offset`], searching `edge_search_px` either side so a bumped edge is still found.
 fn edge_offset_wide(img: &Grey, p: Point, n: (f64, f64), params: &RegisterParams) -> Option<f64> {
-    let min_contrast = params.min_contrast;
     // Nearly always the edge is where it was: look there first.
-    if let Some(o) = edge_offset(img, p, n, min_contrast) {
+    if let Some(o) = edge_offset(img, p, n, params) {
         return Some(o);
     }
-    // edge_offset sees ±3 px around its point: step by 3 px outwards.
-    let steps = (params.edge_search_px / 3.0).ceil() as i32;
+    // edge_offset sees `near` px either side of its point: step by that much outwards.
+    let near = params.edge_profile_px[0].max(0.5);
+    let steps = (params.edge_search_px / near).ceil() as i32;
     (1..=steps)
-        .flat_map(|k| [-3.0 * f64::from(k), 3.0 * f64::from(k)])
+        .flat_map(|k| [-near * f64::from(k), near * f64::from(k)])
         .find_map(|s: f64| {
             let q = Point {
                 x: p.x + n.0 * s,
                 y: p.y + n.1 * s,
             };
-            edge_offset(img, q, n, min_contrast).map(|o| s + o)
+            edge_offset(img, q, n, params).map(|o| s + o)
         })
 }
 
@@ -413,7 +484,7 @@ pub fn find_rough(
     opencv::imgproc::gaussian_blur(
         grey,
         &mut blurred,
-        Size::new(5, 5),
+        Size::new(params.blur_px | 1, params.blur_px | 1),
         0.0,
         0.0,
         opencv::core::BORDER_REPLICATE,
@@ -437,7 +508,7 @@ pub fn find_rough(
     };
     let kernel = opencv::imgproc::get_structuring_element(
         opencv::imgproc::MORPH_ELLIPSE,
-        Size::new(7, 7),
+        Size::new(params.open_px | 1, params.open_px | 1),
         CvPoint::new(-1, -1),
     )?;
     let mut opened = Mat::default();
@@ -493,7 +564,7 @@ pub fn find_rough(
         &mut lines,
         1.0,
         std::f64::consts::PI / 360.0,
-        votes.max(20),
+        votes.max(params.min_hough_votes),
         0.0,
         0.0,
         0.0,
@@ -562,7 +633,8 @@ pub fn find_paper(
 /// scan's outermost rows and columns show. Tint, not brightness, because the sheet's edge casts
 /// a grey shadow on the bed that would pull a brightness edge outwards; sheets are warmer than
 /// the bed.
-pub fn scan_contrast(bgr: &Mat) -> opencv::Result<Mat> {
+pub fn scan_contrast(bgr: &Mat, params: &RegisterParams) -> opencv::Result<Mat> {
+    let b = params.scan_border_px.max(1);
     let (w, h) = (bgr.cols() as usize, bgr.rows() as usize);
     let data = bgr.data_bytes()?;
     let tint = |i: usize| -> (f64, f64) {
@@ -576,7 +648,7 @@ pub fn scan_contrast(bgr: &Mat) -> opencv::Result<Mat> {
     let mut border = (Vec::new(), Vec::new());
     for y in 0..h {
         for x in 0..w {
-            if x < 3 || y < 3 || x + 3 >= w || y + 3 >= h {
+            if x < b || y < b || x + b >= w || y + b >= h {
                 let t = tint(y * w + x);
                 border.0.push(t.0);
                 border.1.push(t.1);
@@ -591,7 +663,7 @@ pub fn scan_contrast(bgr: &Mat) -> opencv::Result<Mat> {
     let out: Vec<u8> = (0..w * h)
         .map(|i| {
             let t = tint(i);
-            ((t.0 - bed.0).hypot(t.1 - bed.1) * 12.0).min(255.0) as u8
+            ((t.0 - bed.0).hypot(t.1 - bed.1) * params.scan_tint_gain).min(255.0) as u8
         })
         .collect();
     let mut m = Mat::new_rows_cols_with_default(h as i32, w as i32, CV_8UC1, Scalar::all(0.0))?;
@@ -601,8 +673,8 @@ pub fn scan_contrast(bgr: &Mat) -> opencv::Result<Mat> {
         &m,
         &mut blurred,
         Size::new(0, 0),
-        1.5,
-        1.5,
+        params.scan_tint_blur,
+        params.scan_tint_blur,
         opencv::core::BORDER_REPLICATE,
     )?;
     Ok(blurred)

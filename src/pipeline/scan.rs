@@ -81,7 +81,7 @@ pub fn load(path: &Path, params: &ScanParams, reg: &RegisterParams) -> Result<Sc
         });
     }
     let cv = |what| move |e| PipelineError::cv(what, e);
-    let contrast = register::scan_contrast(&bgr).map_err(cv("measuring the scan's bed"))?;
+    let contrast = register::scan_contrast(&bgr, reg).map_err(cv("measuring the scan's bed"))?;
     let corners = Quad([
         Point { x: -0.5, y: -0.5 },
         Point {
