@@ -852,20 +852,7 @@ fn fill_crossings(elements: &mut [GridElement], max_run: usize) {
 /// vertical or diagonal) of older ink no longer than `max_run`: the gap a crossing leaves.
 fn crossing_gaps(new: &GridMask, older: &GridMask, max_run: usize) -> Vec<usize> {
     let (w, h) = (new.width, new.height);
-    let on = |x: i64, y: i64| {
-        x >= 0
-            && y >= 0
-            && (x as usize) < w
-            && (y as usize) < h
-            && new.data[y as usize * w + x as usize] != 0
-    };
-    let old = |x: i64, y: i64| {
-        x >= 0
-            && y >= 0
-            && (x as usize) < w
-            && (y as usize) < h
-            && older.data[y as usize * w + x as usize] != 0
-    };
+    let (on, old) = (|x, y| new.at(x, y), |x, y| older.at(x, y));
     let mut out = Vec::new();
     for i in 0..w * h {
         if new.data[i] != 0 || older.data[i] == 0 {

@@ -122,6 +122,16 @@ impl GridMask {
         self.data[i] != 0
     }
 
+    /// Whether cell `(x, y)` lies on the mask and is set.
+    #[must_use]
+    pub fn at(&self, x: i64, y: i64) -> bool {
+        x >= 0
+            && y >= 0
+            && (x as usize) < self.width
+            && (y as usize) < self.height
+            && self.data[y as usize * self.width + x as usize] != 0
+    }
+
     pub fn set(&mut self, i: usize) {
         self.data[i] = 255;
     }

@@ -162,29 +162,12 @@ impl PoseRender {
         let (w, h, nc) = (view.width, view.height, view.channels);
         let frame_to_mm = invert(&view.mm_to_image).expect("a view's homography is invertible");
         let n = Perlin::new(seed.wrapping_add(101));
-        let mut background = Vec::with_capacity(w * h * view.channels);
-        for y in 0..h {
-            for x in 0..w {
-                let p = crate::scene::apply(
-                    &frame_to_mm,
-                    crate::scene::Point {
-                        x: x as f64,
-                        y: y as f64,
-                    },
-                );
-                let bgr = table(p.x, p.y, &n).map(|c| c.clamp(0.0, 255.0) as u8);
-                if view.channels == 1 {
-                    let g: f32 = bgr.iter().zip(GREY).map(|(v, k)| f32::from(*v) * k).sum();
-                    background.push(round_u8(g));
-                } else {
-                    background.extend(bgr);
-                }
-            }
-        }
-        // Bilinear taps from each view pixel into the canvas (pixel centres at (i + ½) / k mm);
-        // taps off the canvas read 0, so the sheet's edge blends into the table.
+        // Per view pixel: the table under it, and bilinear taps into the canvas (pixel centres
+        // at (i + ½) / k mm); taps off the canvas read 0, so the sheet's edge blends into the
+        // table.
         let k = VIDEO_PX_PER_MM;
         let (cw, ch) = (canvas.width, canvas.height);
+        let mut background = Vec::with_capacity(w * h * nc);
         let mut per_pixel: Vec<(u32, u32, f32)> = Vec::new();
         let mut alpha = vec![0f32; w * h];
         for y in 0..h {
@@ -196,6 +179,13 @@ impl PoseRender {
                         y: y as f64,
                     },
                 );
+                let bgr = table(p.x, p.y, &n).map(|c| c.clamp(0.0, 255.0) as u8);
+                if nc == 1 {
+                    let g: f32 = bgr.iter().zip(GREY).map(|(v, k)| f32::from(*v) * k).sum();
+                    background.push(round_u8(g));
+                } else {
+                    background.extend(bgr);
+                }
                 let (u, v) = (p.x * k - 0.5, p.y * k - 0.5);
                 if u <= -1.0 || v <= -1.0 || u >= cw as f64 || v >= ch as f64 {
                     continue;
