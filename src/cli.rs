@@ -314,9 +314,10 @@ pub struct SynthArgs {
     #[arg(long)]
     pub list: bool,
 
-    /// How to store the scan: png (lossless) or jpg (small, for committed fixtures).
-    #[arg(long, value_enum, default_value_t = crate::synth::ScanFormat::Png)]
-    pub scan_format: crate::synth::ScanFormat,
+    /// How to store the scan: png (lossless) or jpg (small, for committed fixtures). Left
+    /// out, the preset decides (most write PNG; turned-scan draws JPEG or 8/16-bit TIFF).
+    #[arg(long, value_enum)]
+    pub scan_format: Option<crate::synth::ScanFormat>,
 
     /// Stretch the capture to at least this many seconds with rests between elements (for
     /// benchmarks: `--duration 600` makes a 10-minute video).

@@ -8,6 +8,7 @@ use serde::Serialize;
 
 use crate::pipeline::grid::GridMask;
 use crate::pipeline::ink::{self, Light, MethodOutcome};
+use crate::pipeline::scan::InkCells;
 use crate::pipeline::{Params, PipelineError};
 use crate::score::{MATCH_IOU, assign, order_agreement};
 use crate::synth::SynthError;
@@ -73,7 +74,12 @@ pub fn run(
     params: &Params,
 ) -> Result<(StageFigures, MethodOutcome), StageError> {
     let grid = capture.grid;
-    let mut method = ink::start(params, grid, &capture.ink, &capture.sheet);
+    let cells = InkCells {
+        sure: capture.ink.clone(),
+        doubtful: GridMask::empty(grid),
+        darkening: capture.darkening.clone(),
+    };
+    let mut method = ink::start(params, grid, &cells, &capture.sheet);
     let mut light = Light::new(grid, params.light);
     let mut failed: Option<PipelineError> = None;
     capture.render(&mut |index, grey| {

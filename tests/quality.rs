@@ -14,7 +14,8 @@ use crate::common::capture;
 const SEEDS: [u64; 3] = [1, 2, 3];
 
 fn run(dir: &Path, method: Method, out: &Path) -> Score {
-    let (video, scan) = (dir.join("capture.mp4"), dir.join("scan.png"));
+    let truth = crate::common::read_truth(dir);
+    let (video, scan) = (dir.join(&truth.video.file), dir.join(&truth.scan.file));
     let params = Params {
         method,
         ..Params::default()

@@ -135,6 +135,7 @@ fn write_truth(dir: &Path) {
             file: "scan.png".into(),
             width: SCAN_W,
             height: SCAN_H,
+            quarter_turns: 0,
         },
         paper: TruthPaper {
             width_mm: 180.0,

@@ -7,14 +7,22 @@
 use serde::{Deserialize, Serialize};
 
 use super::grid::{Grid, GridElement, GridMask, GridStroke};
+use super::scan::InkCells;
 
 /// Tunables of the arrival method.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ArrivalParams {
-    /// A cell is dark when it is this share darker than the local paper (0–1): sensor noise
-    /// and paper fibre move a cell by a few percent, the palest wash darkens it by a quarter.
+    /// A cell is dark when it is this share darker than its own bare paper (0–1) at most:
+    /// sensor noise and paper fibre move a cell by a few percent, dark ink by most of it…
     pub dark_fraction: f32,
+    /// …or by this share of the darkening the scan shows there, where that is less (a pale
+    /// wash): half, so a wash the camera renders paler than the scanner is still seen…
+    pub dark_share: f32,
+    /// …but never by less than this (0–1): the noise of one cell in a compressed frame.
+    pub min_dark: f32,
+    /// A cell's own bare level is the mean of its first this many light, unoccluded readings.
+    pub base_frames: u8,
     /// Arrivals further apart than this (s) start a new stroke: a brush lift within a stroke
     /// is shorter, the trip to the ink dish between elements is over a second.
     pub stroke_gap_s: f64,
@@ -73,6 +81,9 @@ impl Default for ArrivalParams {
     fn default() -> Self {
         Self {
             dark_fraction: 0.12,
+            dark_share: 0.5,
+            min_dark: 0.03,
+            base_frames: 8,
             stroke_gap_s: 0.25,
             min_burst_fraction: 0.0005,
             min_burst_cells: 2,
@@ -151,8 +162,15 @@ impl Occlusion {
 pub struct Arrival {
     grid: Grid,
     params: ArrivalParams,
-    /// Indices of the scan's ink cells.
+    /// Indices of the scan's ink cells, sure and doubtful.
     cells: Vec<u32>,
+    /// Per ink cell: whether the scan is only doubtful (the video decides), and how much of
+    /// its own bare level it must lose to count as dark.
+    doubtful: Vec<bool>,
+    drop: Vec<f32>,
+    /// Per ink cell: its own bare level (brightness / paper light), from its first readings.
+    base: Vec<f32>,
+    base_n: Vec<u8>,
     /// Per ink cell: running sum of (dark ? +1 : -1), its minimum, and where that minimum was.
     sum: Vec<i32>,
     best: Vec<i32>,
@@ -171,11 +189,21 @@ pub struct Arrival {
 impl Arrival {
     /// `ink`: the scan's ink on the grid; `sheet`: cells on the paper.
     #[must_use]
-    pub fn new(grid: Grid, ink: &GridMask, sheet: &GridMask, params: ArrivalParams) -> Self {
+    pub fn new(grid: Grid, ink: &InkCells, sheet: &GridMask, params: ArrivalParams) -> Self {
+        let any = ink.any();
         let cells: Vec<u32> = (0..grid.len())
-            .filter(|&i| ink.data[i] != 0 && sheet.data[i] != 0)
+            .filter(|&i| any.is_set(i) && sheet.is_set(i))
             .map(|i| i as u32)
             .collect();
+        let doubtful = cells.iter().map(|&i| ink.doubtful.is_set(i as usize)).collect();
+        let drop = cells
+            .iter()
+            .map(|&i| {
+                (ink.darkening[i as usize] * params.dark_share)
+                    .clamp(params.min_dark, params.dark_fraction.max(params.min_dark))
+            })
+            .collect();
+        let ink = &any;
         let off_sheet = GridMask::from_fn(grid.width, grid.height, |x, y| {
             sheet.data[y * grid.width + x] == 0
         });
@@ -193,6 +221,10 @@ impl Arrival {
             grid,
             params,
             cells,
+            doubtful,
+            drop,
+            base: vec![0.0; n],
+            base_n: vec![0; n],
             log: Log::new(n, occlusion.len()),
             sum: vec![0; n],
             best: vec![0; n],
@@ -234,12 +266,24 @@ impl Arrival {
             .collect();
         for (j, &i) in self.cells.iter().enumerate() {
             let i = i as usize;
-            if grey[i] == 0 {
+            if grey[i] == 0 || paper[i] == 0 {
                 continue;
             }
+            let ratio = f32::from(grey[i]) / f32::from(paper[i]);
+            let hidden = blocked[occlusion.of(i)];
+            // The cell's own bare level: its first light readings with nothing over it.
+            if !hidden && self.base_n[j] < self.params.base_frames && !dark(i) {
+                let n = f32::from(self.base_n[j]);
+                self.base[j] = (self.base[j] * n + ratio) / (n + 1.0);
+                self.base_n[j] += 1;
+            }
+            let d = if self.base_n[j] > 0 {
+                ratio < self.base[j] * (1.0 - self.drop[j])
+            } else {
+                dark(i)
+            };
             // Dark next to an occluder may be the occluder; light is light whatever is near.
-            let d = dark(i);
-            if d && blocked[occlusion.of(i)] {
+            if d && hidden {
                 continue;
             }
             self.sum[j] += if d { 1 } else { -1 };
@@ -272,13 +316,6 @@ impl Arrival {
         let n = self.cells.len();
         let frames = self.frames as usize;
         // A cell that never settles dark (margin ≤ 0) has no trustworthy arrival.
-        let is_ink = {
-            let mut v = vec![false; self.grid.len()];
-            for &i in &self.cells {
-                v[i as usize] = true;
-            }
-            v
-        };
         let reliable: Vec<bool> = (0..n)
             .map(|j| {
                 // Mostly dark in the readings counted since arrival (skipped ones say nothing).
@@ -286,6 +323,14 @@ impl Arrival {
                 f64::from(self.sum[j] - self.best[j]) / after > self.params.reliable_margin
             })
             .collect();
+        // Ink is what the scan is sure of, and what it doubted but the video saw arrive.
+        let is_ink = {
+            let mut v = vec![false; self.grid.len()];
+            for (j, &i) in self.cells.iter().enumerate() {
+                v[i as usize] = !self.doubtful[j] || reliable[j];
+            }
+            v
+        };
         let mut hist = vec![0usize; frames + 1];
         for j in (0..n).filter(|&j| reliable[j]) {
             hist[self.at[j] as usize] += 1;
@@ -900,6 +945,15 @@ mod tests {
         GridMask::from_fn(g.width, g.height, f)
     }
 
+    /// `ink` as dark ink the scan is sure of.
+    fn sure(ink: &GridMask) -> InkCells {
+        InkCells {
+            sure: ink.clone(),
+            doubtful: GridMask::new(ink.width, ink.height),
+            darkening: vec![0.8; ink.data.len()],
+        }
+    }
+
     #[test]
     fn bursts_split_at_quiet_gaps_and_drop_noise() {
         let hist = [0, 5, 6, 0, 4, 0, 0, 0, 0, 7, 8, 0, 0, 0, 0, 0, 1, 0];
@@ -913,7 +967,7 @@ mod tests {
         let g = grid(2, 1);
         let ink = mask(g, |x, _| x == 0);
         let sheet = mask(g, |_, _| true);
-        let mut a = Arrival::new(g, &ink, &sheet, ArrivalParams::default());
+        let mut a = Arrival::new(g, &sure(&ink), &sheet, ArrivalParams::default());
         for t in 0..40 {
             let dark = (8..12).contains(&t) || (t >= 20 && !(25..28).contains(&t));
             a.push_cells(&[if dark { 60 } else { 200 }, 200], &[200, 200]);
@@ -928,7 +982,7 @@ mod tests {
         let sheet = mask(g, |_, _| true);
         let mut a = Arrival::new(
             g,
-            &ink,
+            &sure(&ink),
             &sheet,
             ArrivalParams {
                 min_burst_cells: 1,

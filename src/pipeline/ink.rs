@@ -8,6 +8,7 @@ use opencv::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::grid::{Grid, GridElement, GridMask, GridStroke};
+use super::scan::InkCells;
 use super::{Method, Params, PipelineError};
 use crate::scene::KeyframeCandidate;
 
@@ -125,7 +126,7 @@ pub trait InkMethod: Send {
 
 /// The method `params` names, over `grid`, knowing the scan's `ink` and the `sheet`.
 #[must_use]
-pub fn start(params: &Params, grid: Grid, ink: &GridMask, sheet: &GridMask) -> Box<dyn InkMethod> {
+pub fn start(params: &Params, grid: Grid, ink: &InkCells, sheet: &GridMask) -> Box<dyn InkMethod> {
     match params.method {
         Method::Arrival => Box::new(super::arrival::Arrival::new(
             grid,

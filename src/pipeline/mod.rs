@@ -12,6 +12,7 @@ pub mod project;
 pub mod rectify;
 pub mod register;
 pub mod scan;
+pub mod scan_ink;
 pub mod track;
 pub mod video;
 
@@ -116,7 +117,7 @@ pub fn run(
     progress: Progress,
 ) -> Result<Proposal, PipelineError> {
     let cv = |what| move |e| PipelineError::cv(what, e);
-    let scan = scan::load(scan_path, &params.scan, &params.register)?;
+    let scan = scan::load(scan_path, &params.scan, &params.scan_ink, &params.register)?;
     let info = video::probe(video_path)?;
     let mut frames = video::Frames::start(video_path)?;
     let Some((_, first)) = frames.next_frame() else {
@@ -159,7 +160,7 @@ pub fn run(
         });
     }
     let agreement = streamed.last.as_ref().map_or(0.0, |last| {
-        check::agreement(last, &ink, &sheet, params.arrival.dark_fraction)
+        check::agreement(last, &ink.sure, &sheet, params.arrival.dark_fraction)
     });
     if agreement < params.check.min_agreement {
         return Err(PipelineError::Mismatch {

@@ -10,6 +10,7 @@ use super::paper::PaperParams;
 use super::project::ProjectParams;
 use super::register::RegisterParams;
 use super::scan::ScanParams;
+use super::scan_ink::ScanInkParams;
 use super::track::TrackParams;
 
 /// Which method turns frames into elements.
@@ -102,8 +103,10 @@ pub struct Params {
     pub track: TrackParams,
     /// The paper's light in each rectified frame.
     pub light: LightParams,
-    /// The scan's ink.
+    /// The scan as a whole.
     pub scan: ScanParams,
+    /// The scan's ink, against the paper around it.
+    pub scan_ink: ScanInkParams,
     /// The arrival method.
     pub arrival: ArrivalParams,
     /// The paper's literal method.

@@ -143,7 +143,10 @@ fn cut(
         let on = |x: usize, y: usize| -> bool {
             let inside = b[y * sw + x] >= 128;
             match how {
-                Inflate::ToScanInk => inside && scan.ink[(sy0 + y) * scan.width + sx0 + x] != 0,
+                Inflate::ToScanInk => {
+                    inside
+                        && scan.ink[(sy0 + y) * scan.width + sx0 + x] >= super::scan_ink::PALE
+                }
                 Inflate::Interpolate => inside,
             }
         };

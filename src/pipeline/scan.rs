@@ -10,37 +10,49 @@ use opencv::prelude::*;
 use super::PipelineError;
 use super::grid::{Grid, GridMask};
 use super::register::{self, Quad, RegisterParams};
+use super::scan_ink::{self, ScanInkParams};
 use crate::scene::Point;
 
 /// Smallest and largest scans accepted, in pixels per side.
 pub const MIN_SIDE: i32 = 300;
 pub const MAX_SIDE: i32 = 30_000;
 
-/// Tunables of the scan's ink mask.
+/// Tunables of the scan as a whole (its ink: [`ScanInkParams`]).
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ScanParams {
-    /// A pixel is ink when it is this many grey levels darker than the paper.
-    pub ink_delta: f64,
-    /// Bare paper's grey level is this quantile of the sheet's pixels (0–1): bare paper is
-    /// most of a sumi-e sheet, so the upper quartile is paper, not ink.
-    pub paper_quantile: f64,
-    /// The paper level is measured this far inside the sheet's edge (share of its size, 0–1),
-    /// clear of the edge's shadow on the bed.
-    pub paper_inset: f64,
     /// A grid cell is ink when this share of its scan pixels are (0–1): a quarter keeps a
     /// thin tip one cell wide.
     pub cell_share: f64,
+    /// The sheet's outermost pixels are left out of the ink by this share of its size (0–1):
+    /// its edge casts a shadow on the bed and curls.
+    pub edge_inset: f64,
 }
 
 impl Default for ScanParams {
     fn default() -> Self {
         Self {
-            ink_delta: 12.0,
-            paper_quantile: 0.75,
-            paper_inset: 0.02,
             cell_share: 0.25,
+            edge_inset: 0.003,
         }
+    }
+}
+
+/// The scan's ink on the paper grid.
+pub struct InkCells {
+    /// Cells the scan is sure are ink.
+    pub sure: GridMask,
+    /// Cells that may be ink (pale wash) or paper (grain): the video decides.
+    pub doubtful: GridMask,
+    /// Per cell, how much darker than the local paper the scan shows it (0–1).
+    pub darkening: Vec<f32>,
+}
+
+impl InkCells {
+    /// Sure and doubtful cells together.
+    #[must_use]
+    pub fn any(&self) -> GridMask {
+        self.sure.union(&self.doubtful)
     }
 }
 
@@ -52,14 +64,23 @@ pub struct Scan {
     /// The sheet's corners; the scan's own corners when no bed shows around it.
     pub sheet: Quad,
     pub sheet_found: bool,
-    /// Grey level of bare paper.
+    /// Grey level of bare paper (the median of its local level).
     pub paper_level: f64,
-    /// 255 where the scan shows ink, row-major at full resolution.
+    /// The spread of bare paper about its level (grey levels).
+    pub paper_spread: f64,
+    /// Per pixel, row-major: [`scan_ink::PAPER`], [`scan_ink::PALE`] or [`scan_ink::SURE`].
     pub ink: Vec<u8>,
+    /// Per pixel, darkening below the local paper, 0–255.
+    pub darkening: Vec<u8>,
 }
 
 /// Reads and checks the scan at `path`, finds the sheet and its ink.
-pub fn load(path: &Path, params: &ScanParams, reg: &RegisterParams) -> Result<Scan, PipelineError> {
+pub fn load(
+    path: &Path,
+    params: &ScanParams,
+    ink: &ScanInkParams,
+    reg: &RegisterParams,
+) -> Result<Scan, PipelineError> {
     if !path.is_file() {
         return Err(PipelineError::Missing(path.to_owned()));
     }
@@ -108,33 +129,20 @@ pub fn load(path: &Path, params: &ScanParams, reg: &RegisterParams) -> Result<Sc
     let mut grey = Mat::default();
     opencv::imgproc::cvt_color_def(&bgr, &mut grey, opencv::imgproc::COLOR_BGR2GRAY)
         .map_err(cv("converting the scan to grey"))?;
-    let g = grey.data_bytes().map_err(cv("reading the scan"))?;
     let (wu, hu) = (w as usize, h as usize);
-    let inner = inside_mask(&sheet, wu, hu, params.paper_inset);
-    let mut levels: Vec<u8> = g
-        .iter()
-        .zip(&inner)
-        .filter(|(_, m)| **m)
-        .map(|(v, _)| *v)
-        .collect();
-    levels.sort_unstable();
-    let at = ((levels.len() as f64 * params.paper_quantile) as usize)
-        .min(levels.len().saturating_sub(1));
-    let paper_level = f64::from(levels.get(at).copied().unwrap_or(255));
-    let cut = paper_level - params.ink_delta;
-    let ink = g
-        .iter()
-        .zip(&inside_mask(&sheet, wu, hu, 0.0))
-        .map(|(v, m)| if *m && f64::from(*v) < cut { 255 } else { 0 })
-        .collect();
+    let inside = inside_mask(&sheet, wu, hu, params.edge_inset);
+    let found = scan_ink::find(&grey, &inside, sheet.top_width(), ink)
+        .map_err(cv("finding the scan's ink"))?;
     Ok(Scan {
         bgr,
         width: wu,
         height: hu,
         sheet,
         sheet_found,
-        paper_level,
-        ink,
+        paper_level: found.paper_level,
+        paper_spread: found.spread,
+        ink: found.level,
+        darkening: found.darkening,
     })
 }
 
@@ -177,18 +185,38 @@ pub fn inside_mask(q: &Quad, w: usize, h: usize, inset: f64) -> Vec<bool> {
 }
 
 impl Scan {
-    /// The scan's ink on `grid`: a cell is ink when `share` of its pixels are.
-    pub fn ink_on(&self, grid: Grid, share: f64) -> opencv::Result<GridMask> {
-        let cut = (share.clamp(0.0, 1.0) * 255.0).round() as u8;
-        let full = Mat::new_rows_cols_with_data(self.height as i32, self.width as i32, &self.ink)?;
-        Ok(GridMask {
-            width: grid.width,
-            height: grid.height,
-            data: area_resize(&full, grid)?
+    /// The scan's ink on `grid`: a cell is sure ink when `share` of its pixels are sure, and
+    /// doubtful when that share is ink of either kind.
+    pub fn ink_on(&self, grid: Grid, share: f64) -> opencv::Result<InkCells> {
+        let cut = (share.clamp(0.0, 1.0) * 255.0).round().max(1.0) as u8;
+        let (w, h) = (self.width as i32, self.height as i32);
+        let on = |at_least: u8| -> opencv::Result<Vec<bool>> {
+            let m: Vec<u8> = self
+                .ink
+                .iter()
+                .map(|v| if *v >= at_least { 255 } else { 0 })
+                .collect();
+            let full = Mat::new_rows_cols_with_data(h, w, &m)?;
+            Ok(area_resize(&full, grid)?
                 .data_bytes()?
                 .iter()
-                .map(|v| if *v >= cut.max(1) { 255 } else { 0 })
-                .collect(),
+                .map(|v| *v >= cut)
+                .collect())
+        };
+        let (sure, any) = (on(scan_ink::SURE)?, on(scan_ink::PALE)?);
+        let dark = Mat::new_rows_cols_with_data(h, w, &self.darkening)?;
+        let darkening = area_resize(&dark, grid)?
+            .data_bytes()?
+            .iter()
+            .map(|v| f32::from(*v) / 255.0)
+            .collect();
+        Ok(InkCells {
+            sure: GridMask::from_fn(grid.width, grid.height, |x, y| sure[y * grid.width + x]),
+            doubtful: GridMask::from_fn(grid.width, grid.height, |x, y| {
+                let i = y * grid.width + x;
+                any[i] && !sure[i]
+            }),
+            darkening,
         })
     }
 

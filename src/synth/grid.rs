@@ -55,8 +55,10 @@ pub struct GridTruth {
 pub struct GridCapture {
     pub plan: Plan,
     pub grid: Grid,
-    /// The finished painting's ink on the grid: what the scan stage should find.
+    /// The finished painting's ink on the grid: what the scan stage should find…
     pub ink: GridMask,
+    /// …and per cell how much the ink darkens it (0–1), as the scan shows.
+    pub darkening: Vec<f32>,
     /// Cells on the sheet.
     pub sheet: GridMask,
     pub truth: GridTruth,
@@ -97,6 +99,7 @@ impl GridCapture {
         };
         let frames = timeline.frames(plan.fps);
         let (ink, truth) = truth_on_grid(&plan, &timeline, &rasters, grid, &mm_to_grid, frames);
+        let darkening = darkening_on_grid(&rasters, grid, &mm_to_grid);
         let corners = video::paper_corners_mm().map(|(x, y)| apply(&mm_to_grid, Point { x, y }));
         let sheet = GridMask::from_fn(grid.width, grid.height, |x, y| {
             inside(
@@ -111,6 +114,7 @@ impl GridCapture {
             plan,
             grid,
             ink,
+            darkening,
             sheet,
             truth,
             timeline,
@@ -140,6 +144,40 @@ impl GridCapture {
         .map_err(fail)?;
         Ok(())
     }
+}
+
+/// Per cell, the finished ink's mean darkening of the paper (0–1).
+fn darkening_on_grid(rasters: &[StrokeRaster], grid: Grid, mm_to_grid: &crate::scene::Mat3) -> Vec<f32> {
+    let k = VIDEO_PX_PER_MM;
+    let (cw, ch) = (
+        (PAPER_MM.0 * k).round() as usize,
+        (PAPER_MM.1 * k).round() as usize,
+    );
+    let mut trans = vec![1f32; cw * ch];
+    for r in rasters {
+        for (x, y, d, _) in r.inked(0.0) {
+            trans[y * cw + x] *= 1.0 - d;
+        }
+    }
+    let (mut sum, mut n) = (vec![0f32; grid.len()], vec![0u32; grid.len()]);
+    for y in 0..ch {
+        for x in 0..cw {
+            let p = apply(
+                mm_to_grid,
+                Point {
+                    x: (x as f64 + 0.5) / k,
+                    y: (y as f64 + 0.5) / k,
+                },
+            );
+            let (cx, cy) = (p.x.round(), p.y.round());
+            if cx >= 0.0 && cy >= 0.0 && (cx as usize) < grid.width && (cy as usize) < grid.height {
+                let c = cy as usize * grid.width + cx as usize;
+                sum[c] += 1.0 - trans[y * cw + x];
+                n[c] += 1;
+            }
+        }
+    }
+    sum.iter().zip(&n).map(|(s, n)| if *n > 0 { s / *n as f32 } else { 0.0 }).collect()
 }
 
 /// Whether `p` lies inside the convex quad `q`.

@@ -6,6 +6,7 @@
 pub mod contact;
 mod cv;
 pub mod grid;
+pub mod paper;
 pub mod preset;
 pub mod scan;
 pub mod stroke;
@@ -36,11 +37,12 @@ pub enum ScanFormat {
 }
 
 impl ScanFormat {
+    /// As a scan file a preset may also choose.
     #[must_use]
-    pub fn file_name(self) -> &'static str {
+    pub fn file(self) -> preset::ScanFile {
         match self {
-            Self::Png => "scan.png",
-            Self::Jpg => "scan.jpg",
+            Self::Png => preset::ScanFile::Png,
+            Self::Jpg => preset::ScanFile::Jpeg(92),
         }
     }
 }
@@ -100,21 +102,24 @@ pub fn synthesize(
     out: &Path,
     progress: Progress,
 ) -> Result<Truth, SynthError> {
-    synthesize_as(preset, seed, ScanFormat::Png, None, out, progress)
+    synthesize_as(preset, seed, None, None, out, progress)
 }
 
-/// [`synthesize`] with the scan stored as `format`, and the capture stretched to at least
-/// `duration` seconds by rests between elements.
+/// [`synthesize`] with the scan stored as `format` (`None`: as the preset chooses), and the
+/// capture stretched to at least `duration` seconds by rests between elements.
 pub fn synthesize_as(
     preset: &str,
     seed: u64,
-    format: ScanFormat,
+    format: Option<ScanFormat>,
     duration: Option<f64>,
     out: &Path,
     progress: Progress,
 ) -> Result<Truth, SynthError> {
     let mut plan =
         preset::plan(preset, seed).ok_or_else(|| SynthError::UnknownPreset(preset.to_owned()))?;
+    if let Some(f) = format {
+        plan.scan.file = f.file();
+    }
     let mut timeline = Timeline::new(&plan);
     if let Some(d) = duration.filter(|d| *d > timeline.duration) {
         let travel = plan.timing.travel * 2.0;
@@ -162,8 +167,8 @@ pub fn synthesize_as(
     let used = scan_thread.0.map_err(render("the video"))?;
     let sr = scan_thread.1.map_err(render("the scan"))?;
 
-    let scan_path = out.join(format.file_name());
-    if !cv::write_image(&scan_path, &sr.image).map_err(render("the scan"))? {
+    let scan_path = out.join(plan.scan.file.name());
+    if !scan::write(&scan_path, &sr.image, &plan.scan).map_err(render("the scan"))? {
         return Err(SynthError::Write(scan_path));
     }
     for (e, m) in sr.masks.iter().enumerate() {
@@ -177,7 +182,7 @@ pub fn synthesize_as(
         progress("masks", e as u64 + 1, sr.masks.len() as u64);
     }
 
-    let truth = build_truth(&plan, &timeline, &video_rasters, &used, &sr, format)
+    let truth = build_truth(&plan, &timeline, &video_rasters, &used, &sr)
         .map_err(render("the truth"))?;
     let path = out.join(TRUTH_FILE);
     let json = serde_json::to_string_pretty(&truth).expect("truth serialises");
@@ -269,7 +274,6 @@ fn build_truth(
     video_rasters: &[StrokeRaster],
     used_poses: &[usize],
     sr: &scan::ScanRender,
-    format: ScanFormat,
 ) -> opencv::Result<Truth> {
     let frames = used_poses.len() as u64;
     let windows = element_windows(plan, timeline, video_rasters, frames);
@@ -325,7 +329,8 @@ fn build_truth(
             frames,
         },
         scan: TruthScan {
-            file: format.file_name().to_owned(),
+            file: plan.scan.file.name().to_owned(),
+            quarter_turns: plan.scan.turns % 4,
             width: plan.scan.width,
             height: plan.scan.height,
         },

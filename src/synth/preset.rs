@@ -40,6 +40,14 @@ pub const PRESETS: &[PresetInfo] = &[
         about: "an orchid scanned at another resolution with wide uneven margins, a 3.5° skew and a hard tone curve",
     },
     PresetInfo {
+        name: "turned-scan",
+        about: "a flower scanned turned 90°, 180° or 270°, stored as JPEG (quality 80–95) or 8- or 16-bit TIFF, with vignetting and a colour cast",
+    },
+    PresetInfo {
+        name: "rice-paper",
+        about: "a bamboo on heavily grained, fibrous, mottled paper, scanned with vignetting and a colour cast, with a pale wash barely darker than the paper",
+    },
+    PresetInfo {
         name: "calligraphy",
         about: "many crossing single strokes painted in quick succession; nothing should be merged",
     },
@@ -105,6 +113,37 @@ pub struct ScanPlan {
     pub white: f64,
     /// Paper colour as the scanner sees it.
     pub paper: Bgr,
+    /// Scanner light falling off toward the corners (share of brightness lost there).
+    pub vignette: f64,
+    /// Per-channel gain of the scanner's white balance (B, G, R), about 1.
+    pub cast: Bgr,
+    /// How the scan is stored.
+    pub file: ScanFile,
+    /// Quarter turns counter-clockwise the sheet lay on the scanner bed: the file shows the
+    /// painting turned by this much (the truth stays upright).
+    pub turns: u8,
+}
+
+/// A scan's file format.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ScanFile {
+    Png,
+    /// JPEG at this quality.
+    Jpeg(u8),
+    Tiff8,
+    Tiff16,
+}
+
+impl ScanFile {
+    /// The scan's file name in a capture folder.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Png => "scan.png",
+            Self::Jpeg(_) => "scan.jpg",
+            Self::Tiff8 | Self::Tiff16 => "scan.tif",
+        }
+    }
 }
 
 /// Pace of the painter.
@@ -139,6 +178,8 @@ pub struct Plan {
     pub timing: Timing,
     /// Seeds textures (table, paper).
     pub texture_seed: u32,
+    /// The sheet's texture, in the video and the scan.
+    pub paper: super::paper::PaperPlan,
 }
 
 /// Draws a preset's plan for `seed`; `None` for an unknown name.
@@ -181,6 +222,10 @@ pub fn plan(name: &str, seed: u64) -> Option<Plan> {
             black: 14.0,
             white: 248.0,
             paper: [226.0, 236.0, 242.0],
+            vignette: 0.0,
+            cast: [1.0, 1.0, 1.0],
+            file: ScanFile::Png,
+            turns: 0,
         },
         timing: Timing {
             speed: 190.0,
@@ -191,8 +236,14 @@ pub fn plan(name: &str, seed: u64) -> Option<Plan> {
             rest_after_element: 0.0,
         },
         texture_seed: (seed as u32).wrapping_mul(2_654_435_761) ^ 0x5EED,
+        paper: super::paper::PaperPlan::smooth(),
     };
     plan.poses[0].corners = b.camera();
+    // Every capture's paper is drawn from the whole range, smooth to heavily grained, from a
+    // stream of its own so the paintings of the presets stay what they were.
+    plan.paper = super::paper::PaperPlan::draw(&mut ChaCha8Rng::seed_from_u64(
+        seed ^ hash(info.name) ^ 0x9A9E_5EED,
+    ));
     plan.light.phase = b.uniform(0.0, std::f64::consts::TAU);
     plan.scan.skew_deg = b.uniform(0.3, 0.9) * b.sign();
     plan.scan.centre = (750.0 + b.jitter(15.0), 1000.0 + b.jitter(15.0));
@@ -238,7 +289,51 @@ pub fn plan(name: &str, seed: u64) -> Option<Plan> {
                 black: 30.0,
                 white: 238.0,
                 paper: [205.0, 226.0, 238.0],
+                vignette: 0.0,
+                cast: [1.0, 1.0, 1.0],
+                file: ScanFile::Png,
+                turns: 0,
             };
+        }
+        "turned-scan" => {
+            b.flower(&mut plan);
+            // Put on the scanner turned, stored as people store scans, under an uneven lamp.
+            plan.scan.turns = 1 + (b.uniform(0.0, 3.0) as u8).min(2);
+            plan.scan.file = match b.uniform(0.0, 3.0) as u8 {
+                0 => ScanFile::Jpeg(b.uniform(80.0, 96.0) as u8),
+                1 => ScanFile::Tiff8,
+                _ => ScanFile::Tiff16,
+            };
+            plan.scan.vignette = b.uniform(0.0, 0.06);
+            plan.scan.cast = [
+                1.0 + b.jitter(0.03),
+                1.0 + b.jitter(0.015),
+                1.0 + b.jitter(0.03),
+            ];
+        }
+        "rice-paper" => {
+            b.bamboo(&mut plan);
+            // Handmade paper: grain of 6–10 grey levels, fibres and a mottle a few mm across;
+            // the scanner's light falls off and its white balance is off.
+            plan.paper = super::paper::PaperPlan {
+                grain: b.uniform(0.027, 0.045),
+                mottle: b.uniform(0.012, 0.03),
+                mottle_mm: b.uniform(2.0, 6.0),
+                fibres: b.uniform(0.3, 1.0),
+                fibre_dark: b.uniform(0.04, 0.1),
+            };
+            plan.scan.vignette = b.uniform(0.03, 0.09);
+            plan.scan.cast = [
+                1.0 + b.jitter(0.04),
+                1.0 + b.jitter(0.02),
+                1.0 + b.jitter(0.04),
+            ];
+            // The background leaves are a wash barely darker than the paper.
+            for e in plan.elements.iter_mut().filter(|e| e.pale) {
+                for s in &mut e.strokes {
+                    s.density = b.uniform(0.06, 0.1);
+                }
+            }
         }
         _ => b.calligraphy(&mut plan),
     }

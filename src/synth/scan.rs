@@ -2,7 +2,6 @@
 //! scanner bed with uneven margins and the scanner's tone curve — and the per-element truth
 //! masks in the same pixel grid.
 
-use noise::{NoiseFn, Perlin};
 use opencv::core::{Mat, Scalar};
 use opencv::prelude::*;
 
@@ -13,7 +12,7 @@ use super::video::{INK_TINT, mm_to_canvas, paper_corners_mm};
 use crate::scene::{BoxPx, Mat3, Point, apply, invert, mul};
 
 /// Ink density below which a pixel is not part of an element's truth mask.
-pub const MASK_DENSITY: f32 = 0.1;
+pub const MASK_DENSITY: f32 = 0.05;
 
 /// A binary mask at scan resolution.
 pub struct Mask {
@@ -72,15 +71,13 @@ pub fn render(
             trans[y * cw + x] *= 1.0 - d;
         }
     }
-    let fibre = Perlin::new(plan.texture_seed.wrapping_add(7));
+    let texture =
+        super::paper::PaperTexture::new(&plan.paper, plan.texture_seed).canvas(k, cw, ch);
     let mut paper = vec![0u8; cw * ch * 3];
     for y in 0..ch {
         for x in 0..cw {
-            let (u, v) = ((x as f64 + 0.5) / k, (y as f64 + 0.5) / k);
-            let f = 1.0
-                + 0.012 * fibre.get([u / 1.3, v / 1.3])
-                + 0.006 * fibre.get([u / 0.35 + 50.0, v / 0.35]);
             let i = y * cw + x;
+            let f = f64::from(texture[i]);
             for c in 0..3 {
                 let lin = (sp.paper[c] / 255.0 * f) as f32 * trans[i].powf(INK_TINT[c]);
                 paper[i * 3 + c] = (lin.clamp(0.0, 1.0) * 255.0).round() as u8;
@@ -135,11 +132,16 @@ pub fn render(
             edge.data_bytes()?,
         );
         let nz: &[f32] = noise.data_typed()?;
+        let (cx, cy) = (w as f32 / 2.0, h as f32 / 2.0);
+        let reach = cx.hypot(cy);
         for i in 0..w * h {
             let a = f32::from(ab[i]) / 255.0;
             let bed = 236.0 * (1.0 - 0.25 * f32::from(eb[i]) / 255.0);
+            // The scanner's light falls off toward the corners, as the square of the distance.
+            let r = ((i % w) as f32 - cx).hypot((i / w) as f32 - cy) / reach;
+            let light = 1.0 - sp.vignette as f32 * r * r;
             for c in 0..3 {
-                let v = bed + (f32::from(pb[i * 3 + c]) - bed) * a + nz[i];
+                let v = (bed + (f32::from(pb[i * 3 + c]) - bed) * a) * light * sp.cast[c] as f32 + nz[i];
                 out[i * 3 + c] = lut[v.round().clamp(0.0, 255.0) as usize];
             }
         }
@@ -181,6 +183,29 @@ pub fn render(
         image,
         masks,
     })
+}
+
+/// Writes the upright scan `image` as `plan` stores it: turned on the bed, in its format.
+pub fn write(path: &std::path::Path, image: &Mat, plan: &super::preset::ScanPlan) -> CvResult<bool> {
+    use super::preset::ScanFile;
+    let mut turned = image.clone();
+    for _ in 0..plan.turns % 4 {
+        let mut t = Mat::default();
+        opencv::core::rotate(&turned, &mut t, opencv::core::ROTATE_90_COUNTERCLOCKWISE)?;
+        turned = t;
+    }
+    let (img, params): (Mat, Vec<i32>) = match plan.file {
+        ScanFile::Png => (turned, Vec::new()),
+        ScanFile::Jpeg(q) => (turned, vec![opencv::imgcodecs::IMWRITE_JPEG_QUALITY, i32::from(q)]),
+        ScanFile::Tiff8 => (turned, Vec::new()),
+        ScanFile::Tiff16 => {
+            // 16 bits a channel, as a scanner's "48-bit colour" writes them.
+            let mut wide = Mat::default();
+            turned.convert_to(&mut wide, opencv::core::CV_16UC3, 257.0, 0.0)?;
+            (wide, Vec::new())
+        }
+    };
+    opencv::imgcodecs::imwrite(path, &img, &params.into_iter().collect())
 }
 
 /// The bounding box of a mask's nonzero pixels (empty box at the origin when there are none).

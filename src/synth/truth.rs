@@ -29,12 +29,17 @@ pub struct TruthVideo {
     pub frames: u64,
 }
 
-/// The scan file and its size.
+/// The scan file and its size, upright.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TruthScan {
     pub file: String,
+    /// The upright scan's size; everything else in the truth is relative to it.
     pub width: u32,
     pub height: u32,
+    /// The file shows the upright scan turned this many quarter turns counter-clockwise (the
+    /// sheet lay turned on the bed); turning it back clockwise gives the upright scan.
+    #[serde(default)]
+    pub quarter_turns: u8,
 }
 
 /// Scanner margins: how far the paper's axis-aligned bounds lie from the scan's edges, in scan px.

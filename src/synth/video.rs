@@ -87,21 +87,18 @@ struct VideoCanvas {
 }
 
 impl VideoCanvas {
-    fn new(seed: u32) -> Self {
+    fn new(plan: &Plan) -> Self {
         let k = VIDEO_PX_PER_MM;
         let (width, height) = (
             (PAPER_MM.0 * k).round() as usize,
             (PAPER_MM.1 * k).round() as usize,
         );
-        let fibre = Perlin::new(seed);
-        let mut paper = Vec::with_capacity(width * height);
-        for y in 0..height {
-            for x in 0..width {
-                let (u, v) = ((x as f64 + 0.5) / k, (y as f64 + 0.5) / k);
-                let f = 1.0 + 0.015 * fibre.get([u / 1.7, v / 1.7]);
-                paper.push([210.0 * f as f32, 222.0 * f as f32, 229.0 * f as f32]);
-            }
-        }
+        let texture = super::paper::PaperTexture::new(&plan.paper, plan.texture_seed)
+            .canvas(k, width, height);
+        let paper = texture
+            .iter()
+            .map(|f| [210.0 * f, 222.0 * f, 229.0 * f])
+            .collect();
         let mut c = Self {
             width,
             height,
@@ -473,7 +470,7 @@ pub fn composite(
     sink: &mut dyn FnMut(u64, &Mat) -> CvResult<()>,
     progress: &mut dyn FnMut(u64, u64),
 ) -> CvResult<Vec<usize>> {
-    let mut canvas = VideoCanvas::new(plan.texture_seed);
+    let mut canvas = VideoCanvas::new(plan);
     let mut poses: Vec<PoseRender> = views
         .iter()
         .map(|v| PoseRender::new(*v, &canvas, plan.texture_seed))
