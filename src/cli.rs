@@ -99,9 +99,17 @@ pub struct Cli {
     #[arg(long, value_name = "FILE")]
     pub keymap: Option<PathBuf>,
 
-    /// Draw no pictures in the review (text only; for slow links or screen readers).
+    /// Draw no pictures in the review (text only; for slow links or screen readers): the
+    /// element list and the timeline take their space.
     #[arg(long)]
     pub no_images: bool,
+
+    /// Colours for the review's pictures: `auto` reads COLORTERM and TERM (truecolor only when
+    /// COLORTERM says so, which SSH and tmux often do not pass on); `256` and `16` map greys
+    /// to the terminal's grey levels, dithered. `color = "256"` in
+    /// $XDG_CONFIG_HOME/sumie/config.toml sets it for good.
+    #[arg(long, value_enum, value_name = "auto|truecolor|256|16", default_value_t = crate::runtime::tui::ColourChoice::Auto, hide_default_value = true, hide_possible_values = true)]
+    pub color: crate::runtime::tui::ColourChoice,
 }
 
 #[derive(Debug, Subcommand)]
@@ -155,6 +163,12 @@ pub enum Command {
         /// Keys to press before the PNG is drawn.
         #[arg(long, default_value = "")]
         keys: String,
+        /// The screen's size for the PNG, in cells.
+        #[arg(long, default_value = "200x60")]
+        size: String,
+        /// The colours for the PNG.
+        #[arg(long, value_enum, default_value_t = crate::runtime::tui::ColourChoice::Truecolor)]
+        color: crate::runtime::tui::ColourChoice,
     },
     /// Capture machine: process each capture that lands in INBOX, once, into ROOT/NAME.sumie.
     ///

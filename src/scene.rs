@@ -330,6 +330,14 @@ pub enum Decision {
     SetRegistration { segment: usize, frame_to_scan: Mat3 },
     /// The element's role changed (plant, text or seal).
     SetRole { element: u32, role: Role },
+    /// The element's ink split in time: what arrived before `frame` stays with it, what
+    /// arrived from `frame` on becomes the new element `into` (timing/arrival.png says when).
+    SplitAtFrame { element: u32, frame: u64, into: u32 },
+    /// The ink inside `region` (a polygon in scan pixels; a box is four points) taken from
+    /// whatever element held it and given to element `to`, a new element when none has that id.
+    GiveInk { to: u32, region: Vec<Point> },
+    /// The ink speck `speck` (its index in the proposal's `specks`) made the new element `into`.
+    PromoteSpeck { speck: usize, into: u32 },
 }
 
 /// Where the curator was, so reopening a session lands on the same screen.

@@ -1,6 +1,7 @@
 //! The one integration-test binary: each module drives the real library or binary.
 
 mod common;
+mod curation;
 mod export;
 mod paper;
 mod pipeline;

@@ -8,7 +8,7 @@ use ratatui::Terminal;
 use ratatui::backend::TestBackend;
 use sumie::review::{
     Action, BigView, CandidateState, Colours, Display, Effect, ElementState, Keymap, Mode, Review,
-    press, update,
+    Table, press, update,
 };
 use sumie::scene::{
     BoxPx, Decision, DropStage, KeyframeCandidate, Point, ProposedElement, RegistrationSegment,
@@ -23,7 +23,7 @@ fn pts(p: [(f64, f64); 4]) -> [Point; 4] {
     p.map(|(x, y)| Point { x, y })
 }
 
-fn element(
+pub fn element(
     id: u32,
     keyframe: u64,
     first_frame: u64,
@@ -137,7 +137,7 @@ pub fn session() -> SessionFile {
     }
 }
 
-fn display() -> Display {
+pub fn display() -> Display {
     Display {
         images: false,
         colours: Colours::True,
@@ -150,7 +150,7 @@ pub fn review() -> Review {
     r
 }
 
-fn keys(r: &mut Review, s: &str) -> Vec<Effect> {
+pub fn keys(r: &mut Review, s: &str) -> Vec<Effect> {
     press(r, s).expect("the key string parses")
 }
 
@@ -318,7 +318,10 @@ fn splitting_a_pipeline_merge_gives_back_its_strokes() {
     keys(&mut r, "u");
     assert_eq!(r.derived.elements.len(), 4);
     keys(&mut r, "<home>ns");
-    assert_eq!(r.status, "this element is not merged");
+    assert_eq!(
+        r.status,
+        "element 0 is not merged; S splits it at the cursor's frame instead"
+    );
 }
 
 #[test]
@@ -513,23 +516,48 @@ fn the_screen_after_deciding_marks_states_in_list_and_timeline() {
 }
 
 #[test]
-fn the_help_overlay_lists_the_keymaps_bindings() {
+fn help_scrolls_through_every_binding_at_80x24_and_filters_as_you_type() {
     let mut r = review();
+    update(&mut r, Action::Resized(80, 24));
     keys(&mut r, "?");
-    let s = screen(&r, 160, 48);
-    for line in [
-        "accept element + keyframe",
-        "merge with the next element",
-        "[registration]",
-    ] {
-        assert!(s.contains(line), "{line} missing:\n{s}");
-    }
-    insta::assert_snapshot!("help", s);
-    keys(&mut r, "x");
+    let first = screen(&r, 80, 24);
     assert!(
-        !r.help && r.session.decisions.is_empty(),
-        "a key closes help and does nothing else"
+        first.contains("[normal]") && first.contains("next frame"),
+        "{first}"
     );
+    insta::assert_snapshot!("help", first);
+    // Page by page to the end, every binding of every table shows once.
+    let mut seen = String::new();
+    for _ in 0..40 {
+        seen += &screen(&r, 80, 24);
+        keys(&mut r, "<pagedown>");
+    }
+    for table in Table::ALL {
+        for (a, _) in r.keymap.bindings(table) {
+            assert!(seen.contains(a.label()), "{} never shown", a.label());
+        }
+        assert!(seen.contains(&format!("[{}]", table.name())));
+    }
+    keys(&mut r, "<home>merge");
+    let s = screen(&r, 80, 24);
+    assert!(
+        s.contains("merge with the next element")
+            && s.contains("merge with the previous element")
+            && !s.contains("next frame"),
+        "{s}"
+    );
+    assert!(s.contains("filter: merge"), "{s}");
+    assert!(
+        r.help.is_some() && r.session.decisions.is_empty(),
+        "letters filter help and decide nothing"
+    );
+    keys(&mut r, "<esc>");
+    assert!(
+        screen(&r, 80, 24).contains("next frame"),
+        "esc clears the filter"
+    );
+    keys(&mut r, "<esc>");
+    assert!(r.help.is_none(), "and then closes help");
 }
 
 #[test]
@@ -543,7 +571,7 @@ fn a_small_terminal_gets_a_message_not_a_broken_layout() {
 }
 
 /// A synthetic frame: grey table, white paper quad, one black stroke; and a scan to match.
-fn pictures(r: &mut Review) {
+pub fn pictures(r: &mut Review) {
     let h = r.derived.registration[0].frame_to_scan;
     let frame = image::RgbaImage::from_fn(640, 480, |x, y| {
         let s = apply(
@@ -643,11 +671,12 @@ pub fn session_folder(dir: &Path) {
     sumie::runtime::session::save(dir, &s).unwrap();
 }
 
-/// What the runtime does with a review's effects, minus the terminal.
-fn carry_out(r: &mut Review, assets: &mut sumie::runtime::tui::Assets, fx: Vec<Effect>) {
-    for f in fx {
+/// What the runtime does with a review's effects, minus the terminal (and the export).
+pub fn carry_out(r: &mut Review, assets: &mut sumie::runtime::tui::Assets, fx: Vec<Effect>) {
+    let mut queue: std::collections::VecDeque<Effect> = fx.into();
+    while let Some(f) = queue.pop_front() {
         match f {
-            Effect::Save => sumie::runtime::tui::save(r, assets).unwrap(),
+            Effect::Save => queue.extend(sumie::runtime::tui::save_and_answer(r, assets)),
             Effect::LoadFrame(n) => sumie::runtime::tui::load_frame(r, assets, n),
             _ => {}
         }
@@ -662,6 +691,10 @@ fn quitting_and_reopening_gives_the_same_state() {
     let (mut r, mut assets) = sumie::runtime::tui::load(dir.path(), &opts, Colours::True).unwrap();
     assert!(r.status.contains("no frames"), "{}", r.status);
     let fx = press(&mut r, "na nm A<right><ret> ]]]] x u n<right><right>q").unwrap();
+    assert_eq!(r.mode, Mode::QuitPrompt, "decisions not exported: q asks");
+    carry_out(&mut r, &mut assets, fx);
+    let fx = press(&mut r, "q").unwrap();
+    assert!(r.quit, "q at the prompt quits anyway");
     carry_out(&mut r, &mut assets, fx);
     let (again, _) = sumie::runtime::tui::load(dir.path(), &opts, Colours::True).unwrap();
     assert_eq!(again.session.decisions, r.session.decisions);
@@ -708,7 +741,8 @@ fn exporting_writes_the_decided_elements_merged_and_without_the_rejected() {
     let opts = sumie::runtime::tui::Options::default();
     let (mut r, _) = sumie::runtime::tui::load(dir.path(), &opts, Colours::True).unwrap();
     press(&mut r, "nm<down>x").unwrap();
-    let n = sumie::runtime::decided::write(dir.path(), &r.session, &r.derived).unwrap();
+    let n = sumie::runtime::decided::write(dir.path(), &r.session, &r.derived, r.ink.as_deref())
+        .unwrap();
     assert_eq!(n, 2);
     let el: sumie::scene::ElementsFile =
         serde_json::from_slice(&std::fs::read(dir.path().join("elements.json")).unwrap()).unwrap();

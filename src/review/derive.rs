@@ -1,7 +1,9 @@
 //! What the decisions make of the proposal: the elements as the curator has them now (merged,
-//! split, accepted, rejected), each candidate's state, the anchor and the registration. A pure
-//! function of `session.json`, recomputed after every decision, so undo is just "one fewer".
+//! split, cut in time or by region, accepted, rejected), each candidate's state, the anchor and
+//! the registration. A pure function of `session.json` (and the ink cells of
+//! [`super::ink::Ink`]), recomputed after every decision, so undo is just "one fewer".
 
+use super::ink::{self, Ink};
 use crate::scene::{
     BoxPx, Decision, DropStage, Mat3, Point, RegistrationSegment, Role, SessionFile, homography,
 };
@@ -74,6 +76,9 @@ pub struct Element {
     pub area: u64,
     pub state: ElementState,
     pub role: Role,
+    /// The arrival cells it holds, once a decision cut its ink by time or region (sorted);
+    /// `None` while it is exactly its members' crops.
+    pub cells: Option<Vec<u32>>,
 }
 
 impl Element {
@@ -91,7 +96,29 @@ impl Element {
             area: e.area,
             state,
             role: e.role,
+            cells: None,
         }
+    }
+
+    /// The cells it holds: its own once edited, otherwise its members' crops'.
+    #[must_use]
+    pub fn cells_in(&self, ink: &Ink) -> Vec<u32> {
+        if let Some(c) = &self.cells {
+            return c.clone();
+        }
+        let mut all: Vec<u32> = Vec::new();
+        for id in &self.members {
+            if let Some(c) = ink.cells.get(id) {
+                all = ink::union(&all, c);
+            }
+        }
+        all
+    }
+
+    /// Whether a decision cut this element's ink (it is exported from cells, not crops).
+    #[must_use]
+    pub fn edited(&self) -> bool {
+        self.cells.is_some()
     }
 
     #[must_use]
@@ -120,9 +147,10 @@ impl Derived {
     }
 }
 
-/// Applies `decisions` to `session`'s proposal.
+/// Applies `decisions` to `session`'s proposal. Decisions that cut ink need `ink`; without it
+/// (a session older than timing/arrival.png) they change nothing.
 #[must_use]
-pub fn derive(session: &SessionFile, decisions: &[Decision]) -> Derived {
+pub fn derive(session: &SessionFile, decisions: &[Decision], ink: Option<&Ink>) -> Derived {
     let p = &session.proposal;
     let mut elements: Vec<Element> = p
         .elements
@@ -140,6 +168,9 @@ pub fn derive(session: &SessionFile, decisions: &[Decision]) -> Derived {
     };
     for decision in decisions {
         apply(&mut d, session, decision, &mut promoted);
+        if let Some(ink) = ink {
+            cut(&mut d, session, ink, decision);
+        }
     }
     d.candidates = p
         .candidates
@@ -198,6 +229,10 @@ fn apply(d: &mut Derived, session: &SessionFile, decision: &Decision, promoted: 
                 return;
             }
             let (keep, gone) = (a.min(b), a.max(b));
+            if d.elements[keep].edited() || d.elements[gone].edited() {
+                // Cut elements merge by their cells (see `cut`), which needs the ink.
+                return;
+            }
             let g = d.elements.remove(gone);
             let e = &mut d.elements[keep];
             e.members.extend(g.members);
@@ -214,6 +249,9 @@ fn apply(d: &mut Derived, session: &SessionFile, decision: &Decision, promoted: 
         }
         Decision::Split { element } => {
             let Some(i) = d.holding(*element) else { return };
+            if d.elements[i].edited() {
+                return;
+            }
             let state = d.elements[i].state;
             let members = &d.elements[i].members;
             // A curator's merge splits into its members; a pipeline merge into its strokes.
@@ -257,7 +295,197 @@ fn apply(d: &mut Derived, session: &SessionFile, decision: &Decision, promoted: 
                 d.elements[i].role = *role;
             }
         }
+        // Cutting ink by time or region is `cut`'s.
+        Decision::SplitAtFrame { .. }
+        | Decision::GiveInk { .. }
+        | Decision::PromoteSpeck { .. } => {}
     }
+}
+
+/// The decisions that move ink between elements, cell by cell.
+fn cut(d: &mut Derived, session: &SessionFile, ink: &Ink, decision: &Decision) {
+    match decision {
+        Decision::Merge { element, with } => {
+            let (Some(a), Some(b)) = (d.holding(*element), d.holding(*with)) else {
+                return;
+            };
+            if a == b || !(d.elements[a].edited() || d.elements[b].edited()) {
+                return;
+            }
+            let (keep, gone) = (a.min(b), a.max(b));
+            let cells = ink::union(
+                &d.elements[keep].cells_in(ink),
+                &d.elements[gone].cells_in(ink),
+            );
+            let g = d.elements.remove(gone);
+            let e = &mut d.elements[keep];
+            e.members.extend(g.members);
+            e.strokes += g.strokes;
+            if e.state != g.state {
+                e.state = ElementState::Proposed;
+            }
+            e.keyframe = e.keyframe.max(g.keyframe);
+            set_cells(e, ink, cells);
+        }
+        Decision::SplitAtFrame {
+            element,
+            frame,
+            into,
+        } => {
+            let Some(i) = d.holding(*element) else { return };
+            let (before, after) = split_cells(&d.elements[i].cells_in(ink), ink, *frame);
+            if before.is_empty() || after.is_empty() || d.holding(*into).is_some() {
+                return;
+            }
+            let e = &mut d.elements[i];
+            let keyframe = e.keyframe;
+            let mut later = Element {
+                members: vec![*into],
+                strokes: 1,
+                ..e.clone()
+            };
+            e.strokes = e.strokes.saturating_sub(1).max(1);
+            set_cells(e, ink, before);
+            // Complete and not yet joined by the later ink: the frame before the cut.
+            e.keyframe = frame.saturating_sub(1).max(e.last_frame);
+            set_cells(&mut later, ink, after);
+            later.keyframe = keyframe.max(later.last_frame);
+            d.elements.insert(i + 1, later);
+        }
+        Decision::GiveInk { to, region } => give(d, session, ink, *to, &ink.inside(region)),
+        Decision::PromoteSpeck { speck, into } => {
+            let Some(s) = session.proposal.specks.get(*speck) else {
+                return;
+            };
+            if d.holding(*into).is_some() {
+                return;
+            }
+            give(d, session, ink, *into, &ink.inside(&speck_region(s, ink)));
+        }
+        _ => {}
+    }
+}
+
+/// The box a speck's ink is taken from: its own, grown by a cell.
+#[must_use]
+pub fn speck_region(s: &crate::scene::Speck, ink: &Ink) -> Vec<Point> {
+    let m = f64::from(ink.arrival.scale);
+    let b = s.bbox_px;
+    let (x0, y0) = (f64::from(b.x) - m, f64::from(b.y) - m);
+    let (x1, y1) = (f64::from(b.x + b.width) + m, f64::from(b.y + b.height) + m);
+    [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+        .map(|(x, y)| Point { x, y })
+        .to_vec()
+}
+
+/// `cells` split by arrival: before `frame`, and from `frame` on.
+#[must_use]
+pub fn split_cells(cells: &[u32], ink: &Ink, frame: u64) -> (Vec<u32>, Vec<u32>) {
+    cells
+        .iter()
+        .partition(|&&c| ink.arrived_near(c, cells).is_none_or(|f| f < frame))
+}
+
+/// Moves `cells` from every element holding some of them to element `to` (made when new).
+fn give(d: &mut Derived, session: &SessionFile, ink: &Ink, to: u32, cells: &[u32]) {
+    if cells.is_empty() {
+        return;
+    }
+    let target = d.holding(to);
+    for (i, e) in d.elements.iter_mut().enumerate() {
+        if Some(i) == target {
+            continue;
+        }
+        let held = e.cells_in(ink);
+        if held.iter().any(|c| cells.binary_search(c).is_ok()) {
+            set_cells(e, ink, ink::minus(&held, cells));
+        }
+    }
+    if let Some(i) = target {
+        let e = &mut d.elements[i];
+        let all = ink::union(&e.cells_in(ink), cells);
+        set_cells(e, ink, all);
+    } else {
+        let mut e = Element {
+            members: vec![to],
+            order: 0,
+            keyframe: 0,
+            first_frame: 0,
+            last_frame: 0,
+            strokes: 1,
+            bbox_px: BoxPx {
+                x: 0,
+                y: 0,
+                width: 0,
+                height: 0,
+            },
+            area: 0,
+            state: ElementState::Proposed,
+            role: Role::Plant,
+            cells: None,
+        };
+        set_cells(&mut e, ink, cells.to_vec());
+        // Its keyframe: the first candidate once its ink is all there, or the last frame.
+        e.keyframe = session
+            .proposal
+            .candidates
+            .iter()
+            .map(|c| c.frame)
+            .filter(|&f| f >= e.last_frame)
+            .min()
+            .unwrap_or_else(|| session.inputs.frames.saturating_sub(1).max(e.last_frame));
+        let at = d
+            .elements
+            .iter()
+            .position(|o| o.first_frame > e.first_frame)
+            .unwrap_or(d.elements.len());
+        e.order = d
+            .elements
+            .get(at)
+            .map_or_else(|| d.elements.last().map_or(0, |l| l.order + 1), |o| o.order);
+        d.elements.insert(at, e);
+    }
+    // An element left with no ink is gone.
+    d.elements
+        .retain(|e| e.cells.as_ref().is_none_or(|c| !c.is_empty()));
+}
+
+/// Gives `e` exactly `cells`, and the box, area and painting frames they make.
+fn set_cells(e: &mut Element, ink: &Ink, cells: Vec<u32>) {
+    if let Some(b) = ink.bounds(&cells) {
+        e.bbox_px = b;
+    }
+    e.area = ink.area(&cells);
+    if let Some((first, last)) = ink.span(&cells) {
+        e.first_frame = first;
+        e.last_frame = last;
+    }
+    e.cells = Some(cells);
+}
+
+/// The next id free for an element a decision makes: past every proposed id and every id a
+/// decision (done or undone) already made.
+#[must_use]
+pub fn next_id(session: &SessionFile) -> u32 {
+    let made = session
+        .decisions
+        .iter()
+        .chain(&session.undone)
+        .filter_map(|d| match d {
+            Decision::SplitAtFrame { into, .. } | Decision::PromoteSpeck { into, .. } => {
+                Some(*into)
+            }
+            Decision::GiveInk { to, .. } => Some(*to),
+            _ => None,
+        });
+    session
+        .proposal
+        .elements
+        .iter()
+        .map(|e| e.id)
+        .chain(made)
+        .max()
+        .map_or(0, |m| m + 1)
 }
 
 /// The strokes the pipeline kept of a merged element, in painting order.

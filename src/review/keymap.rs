@@ -172,10 +172,11 @@ pub enum Table {
     Normal,
     Registration,
     Anchor,
+    Region,
 }
 
 impl Table {
-    pub const ALL: [Table; 3] = [Self::Normal, Self::Registration, Self::Anchor];
+    pub const ALL: [Table; 4] = [Self::Normal, Self::Registration, Self::Anchor, Self::Region];
 
     #[must_use]
     pub fn name(self) -> &'static str {
@@ -183,6 +184,7 @@ impl Table {
             Self::Normal => "normal",
             Self::Registration => "registration",
             Self::Anchor => "anchor",
+            Self::Region => "region",
         }
     }
 }
@@ -193,7 +195,7 @@ pub enum KeymapError {
     #[error("{file}: not a keymap: {message}")]
     Syntax { file: String, message: String },
     #[error(
-        "{file}:{line}: unknown table [{table}]; the tables are [normal], [registration] and [anchor]"
+        "{file}:{line}: unknown table [{table}]; the tables are [normal], [registration], [anchor] and [region]"
     )]
     Table {
         file: String,
@@ -288,7 +290,7 @@ impl Keymap {
     /// The action `key` is bound to in `table`.
     #[must_use]
     pub fn lookup(&self, table: Table, key: Key) -> Option<Action> {
-        self.tables.get(&table)?.get(&key.normalised()).copied()
+        self.tables.get(&table)?.get(&key.normalised()).cloned()
     }
 
     /// Every binding of `table`, grouped by action in help order: (action, its keys).
@@ -299,13 +301,13 @@ impl Keymap {
         };
         Action::BINDABLE
             .iter()
-            .filter_map(|&a| {
+            .filter_map(|a| {
                 let ks: Vec<Key> = binds
                     .iter()
-                    .filter(|(_, b)| **b == a)
+                    .filter(|(_, b)| *b == a)
                     .map(|(k, _)| *k)
                     .collect();
-                (!ks.is_empty()).then_some((a, ks))
+                (!ks.is_empty()).then(|| (a.clone(), ks))
             })
             .collect()
     }
@@ -313,11 +315,13 @@ impl Keymap {
     /// The first key bound to `action` in `table`, for hints like "press ? for help".
     #[must_use]
     pub fn key_for(&self, table: Table, action: Action) -> Option<Key> {
-        self.tables
-            .get(&table)?
+        let binds = self.tables.get(&table)?;
+        // A plain key reads best in a hint ("E exports"), so it wins over a chord.
+        binds
             .iter()
-            .find(|(_, a)| **a == action)
+            .filter(|(_, a)| **a == action)
             .map(|(k, _)| *k)
+            .min_by_key(|k| (k.ctrl || k.alt, k.shift))
     }
 }
 
@@ -325,7 +329,7 @@ impl Keymap {
 fn nearest(name: &str) -> String {
     Action::BINDABLE
         .iter()
-        .filter_map(|a| a.name())
+        .filter_map(Action::name)
         .min_by_key(|n| strsim::damerau_levenshtein(n, name))
         .unwrap_or_default()
 }

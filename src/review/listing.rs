@@ -14,7 +14,7 @@ use super::keymap::{Code, Key, Keymap, Table};
 #[derive(Clone, Debug, PartialEq)]
 pub struct Row {
     pub name: String,
-    /// new, reviewed, exported or failed.
+    /// new, auto, reviewed, exported or failed.
     pub state: String,
     pub elements: Option<usize>,
     pub decisions: usize,
@@ -107,6 +107,7 @@ impl Listing {
 fn state_colour(state: &str) -> Color {
     match state {
         "new" => Color::Yellow,
+        "auto" => Color::LightGreen,
         "reviewed" => Color::Cyan,
         "exported" => Color::Green,
         "failed" => Color::Red,

@@ -18,9 +18,10 @@ const AUTOMATIC_DECISION: &str = "accept_all";
 /// Where a session stands, for a curator choosing what to open.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
 pub enum SessionState {
-    /// Proposals written (and, from `--auto` or the watcher, exported as proposed), no
-    /// curator decision yet.
+    /// Proposals written, nothing decided or exported yet.
     New,
+    /// Accepted as proposed and exported by `--auto` or the watcher; no curator decision yet.
+    Auto,
     /// A curator has made decisions in it since it was last exported.
     Reviewed,
     /// The review exported it after its last decision.
@@ -34,6 +35,7 @@ impl SessionState {
     pub fn label(self) -> &'static str {
         match self {
             Self::New => "new",
+            Self::Auto => "auto",
             Self::Reviewed => "reviewed",
             Self::Exported => "exported",
             Self::Failed => "failed",
@@ -154,16 +156,16 @@ fn read_session(name: &str, dir: &Path) -> SessionSummary {
                     .filter(|d| d["decision"] != AUTOMATIC_DECISION)
                     .count()
             });
-            // `--auto` and the watcher export on their own; a session is the curator's
-            // "exported" once the review exported it after its last decision.
             let all = v["decisions"].as_array().map_or(0, Vec::len);
-            let exported = v["exported"].as_u64().is_some_and(|n| n as usize == all);
-            row.state = if row.decisions == 0 {
-                SessionState::New
-            } else if exported && dir.join("scene").is_dir() {
-                SessionState::Exported
-            } else {
-                SessionState::Reviewed
+            let recorded = v["exported"].as_u64().map(|n| n as usize);
+            let scene = dir.join("scene").is_dir();
+            let exported = exported_count(all, row.decisions, recorded, scene) == Some(all);
+            row.state = match (row.decisions, all) {
+                (0, 0) => SessionState::New,
+                (0, _) if exported => SessionState::Auto,
+                (0, _) => SessionState::New,
+                _ if exported && scene => SessionState::Exported,
+                _ => SessionState::Reviewed,
             };
         }
         Err(why) => {
@@ -171,6 +173,34 @@ fn read_session(name: &str, dir: &Path) -> SessionSummary {
         }
     }
     row
+}
+
+/// How many of a session's decisions its export holds: what the review recorded at its last
+/// export, or, for a session only `--auto` or the watcher decided (they export on their own),
+/// all of them once its scene/ is there. The session list and the review both ask this, so
+/// they agree on what is exported.
+#[must_use]
+pub fn exported_count(
+    all: usize,
+    curator: usize,
+    recorded: Option<usize>,
+    scene: bool,
+) -> Option<usize> {
+    recorded.or((curator == 0 && all > 0 && scene).then_some(all))
+}
+
+/// [`exported_count`] for a session the review has open.
+#[must_use]
+pub fn exported(
+    decisions: &[crate::scene::Decision],
+    recorded: Option<usize>,
+    scene: bool,
+) -> Option<usize> {
+    let curator = decisions
+        .iter()
+        .filter(|d| !matches!(d, crate::scene::Decision::AcceptAll))
+        .count();
+    exported_count(decisions.len(), curator, recorded, scene)
 }
 
 /// The reason in an error file: its `error:` line, or its first line.
@@ -224,6 +254,9 @@ mod tests {
         let tmp = tempfile::tempdir().unwrap();
         session(tmp.path(), "a", "[]", false);
         session(tmp.path(), "b", r#"[{"decision": "accept_all"}]"#, false);
+        // What --auto leaves: accepted and exported, with no count recorded.
+        session(tmp.path(), "b2", r#"[{"decision": "accept_all"}]"#, false);
+        fs::create_dir_all(tmp.path().join("b2.sumie/scene")).unwrap();
         session(
             tmp.path(),
             "c",
@@ -248,13 +281,15 @@ mod tests {
             states(tmp.path()),
             [
                 ("a".into(), SessionState::New),
-                // The automatic accept-all of --auto is not a curator's review.
+                // The automatic accept-all of --auto is not a curator's review; exported, it
+                // has a state of its own.
                 ("b".into(), SessionState::New),
+                ("b2".into(), SessionState::Auto),
                 ("c".into(), SessionState::Exported),
                 ("d".into(), SessionState::Failed),
             ]
         );
-        let d = &catalog(tmp.path()).unwrap()[3];
+        let d = &catalog(tmp.path()).unwrap()[4];
         assert_eq!(d.error.as_deref(), Some("the video d.mp4 has no frames"));
         assert_eq!(d.dir, None);
     }

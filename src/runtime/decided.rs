@@ -1,7 +1,9 @@
-//! Writing the curator's result: elements.json and elements/*.png as the decisions make them
-//! (rejected elements left out, merged ones composited, crops moved by a corrected
-//! registration), from the pipeline's crops kept in proposal/. The whole elements/ folder is
-//! built aside and swapped in, so a reader never sees half of it.
+//! Writing the curator's result: elements.json, elements/*.png and registration.json as the
+//! decisions make them (rejected elements left out, merged ones composited, elements cut by
+//! time or region composited from the scan, crops moved by a corrected registration), from
+//! the pipeline's crops kept in proposal/. Every element keeps the id the review shows it
+//! under. The whole elements/ folder is built aside and swapped in, so a reader never sees
+//! half of it.
 
 use std::fs;
 use std::path::Path;
@@ -9,16 +11,80 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use image::RgbaImage;
 
-use super::session::{ELEMENTS_DIR, ELEMENTS_JSON, write_atomic};
+use super::session::{ELEMENTS_DIR, ELEMENTS_JSON, REGISTRATION_JSON, write_atomic};
+use crate::review::Ink;
 use crate::review::derive::{Derived, Element, ElementState};
 use crate::scene::{
-    BoxPx, ElementEntry, ElementsFile, Mat3, Point, ScanRef, SessionFile, apply, invert, mul,
+    BoxPx, ElementEntry, ElementsFile, Mat3, Point, RegistrationFile, ScanRef, SessionFile, apply,
+    invert, mul,
 };
 
-/// Writes `dir/elements.json` and `dir/elements/` for `derived`; returns how many elements.
-pub fn write(dir: &Path, session: &SessionFile, derived: &Derived) -> Result<usize> {
+/// The scan at full resolution and which of its pixels are ink, loaded once per export.
+struct ScanInk {
+    rgba: RgbaImage,
+    ink: Vec<bool>,
+}
+
+impl ScanInk {
+    /// The pipeline's rule for the scan's ink: this many grey levels darker than bare paper,
+    /// whose level is the upper quartile inside the sheet (`params.scan.ink_delta` of the run
+    /// when session.json records it).
+    const INK_DELTA: f64 = 12.0;
+
+    fn load(session: &SessionFile) -> Result<Self> {
+        let path = &session.inputs.scan;
+        let rgba = image::open(path)
+            .with_context(|| format!("reading the scan {path} to cut elements from it"))?
+            .to_rgba8();
+        let delta = session
+            .proposal
+            .params
+            .as_ref()
+            .and_then(|p| p.pointer("/scan/ink_delta"))
+            .and_then(serde_json::Value::as_f64)
+            .unwrap_or(Self::INK_DELTA);
+        let sheet = session.proposal.scan_sheet;
+        let grey: Vec<f64> = rgba
+            .pixels()
+            .map(|p| {
+                (0.299 * f64::from(p[0]) + 0.587 * f64::from(p[1]) + 0.114 * f64::from(p[2]))
+                    .round()
+            })
+            .collect();
+        let w = rgba.width() as usize;
+        let on_sheet = |i: usize| {
+            crate::review::ink::contains(
+                &sheet,
+                Point {
+                    x: (i % w) as f64,
+                    y: (i / w) as f64,
+                },
+            )
+        };
+        // Sampled: the quartile of a few hundred thousand pixels is the quartile.
+        let step = (grey.len() / 300_000).max(1);
+        let levels: Vec<f64> = (0..grey.len())
+            .step_by(step)
+            .filter(|&i| on_sheet(i))
+            .map(|i| grey[i])
+            .collect();
+        let paper = crate::review::measure::paper_level(levels).unwrap_or(255.0);
+        let ink = grey.iter().map(|g| *g < paper - delta).collect();
+        Ok(Self { rgba, ink })
+    }
+}
+
+/// Writes `dir/elements.json`, `dir/elements/` and `dir/registration.json` for `derived`;
+/// returns how many elements. Elements cut by time or region need `ink`.
+pub fn write(
+    dir: &Path,
+    session: &SessionFile,
+    derived: &Derived,
+    ink: Option<&Ink>,
+) -> Result<usize> {
     let (sw, sh) = (session.inputs.scan_width, session.inputs.scan_height);
     let mut scan: Option<RgbaImage> = None;
+    let mut scan_ink: Option<ScanInk> = None;
     let tmp = dir.join(format!(".{ELEMENTS_DIR}.partial-{}", std::process::id()));
     if tmp.exists() {
         fs::remove_dir_all(&tmp)?;
@@ -31,18 +97,31 @@ pub fn write(dir: &Path, session: &SessionFile, derived: &Derived) -> Result<usi
         .collect();
     let mut entries = Vec::with_capacity(kept.len());
     for (k, e) in kept.iter().enumerate() {
-        let (mut bbox, mut img) = composite(dir, session, e)?;
+        let (mut bbox, mut img) = if let (Some(cells), Some(ink)) = (&e.cells, ink) {
+            if scan_ink.is_none() {
+                scan_ink = Some(ScanInk::load(session)?);
+            }
+            let s = scan_ink.as_ref().expect("loaded above");
+            let Some(cut) = cut_from_scan(s, ink, cells) else {
+                continue;
+            };
+            cut
+        } else {
+            composite(dir, session, e)?
+        };
         if let Some(c) = correction(session, derived, e.keyframe) {
             if scan.is_none() {
                 scan = image::open(&session.inputs.scan).ok().map(|i| i.to_rgba8());
             }
             (bbox, img) = reproject(bbox, &img, &c, scan.as_ref(), (sw, sh));
         }
-        let name = format!("element_{k:03}.png");
+        // The review's id, so `scene compose` lists and `score` name what the review showed.
+        let id = e.id();
+        let name = format!("element_{id:03}.png");
         img.save(tmp.join(&name))
             .with_context(|| format!("writing {}", tmp.join(&name).display()))?;
         entries.push(ElementEntry {
-            id: k as u32,
+            id,
             image: format!("{ELEMENTS_DIR}/{name}"),
             order: k as u32,
             keyframe: e.keyframe,
@@ -53,6 +132,7 @@ pub fn write(dir: &Path, session: &SessionFile, derived: &Derived) -> Result<usi
             role: e.role,
         });
     }
+    let written = entries.len();
     let elements = ElementsFile {
         format: ElementsFile::FORMAT.to_owned(),
         version: ElementsFile::VERSION,
@@ -74,13 +154,63 @@ pub fn write(dir: &Path, session: &SessionFile, derived: &Derived) -> Result<usi
         fs::rename(&live, &old).with_context(|| format!("moving {} aside", live.display()))?;
     }
     fs::rename(&tmp, &live).with_context(|| format!("moving in {}", live.display()))?;
-    let mut bytes = serde_json::to_vec_pretty(&elements).expect("elements serialise");
-    bytes.push(b'\n');
-    write_atomic(&dir.join(ELEMENTS_JSON), &bytes)?;
+    write_atomic(&dir.join(ELEMENTS_JSON), &json(&elements))?;
+    // The corrected registration, so what the export used is what the file says.
+    let registration = RegistrationFile {
+        segments: derived.registration.clone(),
+        lens: session.proposal.lens,
+    };
+    write_atomic(&dir.join(REGISTRATION_JSON), &json(&registration))?;
     if old.exists() {
         let _ = fs::remove_dir_all(&old);
     }
-    Ok(kept.len())
+    Ok(written)
+}
+
+/// A file's JSON, pretty, with a final newline.
+fn json<T: serde::Serialize>(v: &T) -> Vec<u8> {
+    let mut bytes = serde_json::to_vec_pretty(v).expect("session types serialise");
+    bytes.push(b'\n');
+    bytes
+}
+
+/// An element cut by time or region, from the scan: the scan's ink pixels whose arrival cell
+/// the element holds, in their box; `None` when no ink pixel is left.
+fn cut_from_scan(scan: &ScanInk, ink: &Ink, cells: &[u32]) -> Option<(BoxPx, RgbaImage)> {
+    let b = ink.bounds(cells)?;
+    let (w, h) = (scan.rgba.width(), scan.rgba.height());
+    let mut on = Vec::with_capacity((b.width * b.height) as usize);
+    let (mut x0, mut y0, mut x1, mut y1) = (u32::MAX, u32::MAX, 0, 0);
+    for y in b.y..(b.y + b.height).min(h) {
+        for x in b.x..(b.x + b.width).min(w) {
+            let mine = scan.ink[(y * w + x) as usize]
+                && ink
+                    .cell_at(Point {
+                        x: f64::from(x),
+                        y: f64::from(y),
+                    })
+                    .is_some_and(|c| cells.binary_search(&c).is_ok());
+            if mine {
+                (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
+                on.push((x, y));
+            }
+        }
+    }
+    if on.is_empty() {
+        return None;
+    }
+    let bbox = BoxPx {
+        x: x0,
+        y: y0,
+        width: x1 - x0 + 1,
+        height: y1 - y0 + 1,
+    };
+    let mut img = RgbaImage::new(bbox.width, bbox.height);
+    for (x, y) in on {
+        let p = scan.rgba.get_pixel(x, y);
+        img.put_pixel(x - x0, y - y0, image::Rgba([p[0], p[1], p[2], 255]));
+    }
+    Some((bbox, img))
 }
 
 /// The element's members' crops laid over one another in their joint box.

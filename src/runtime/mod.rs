@@ -64,9 +64,15 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             tui::print_keys(keymap.as_deref())?;
             Ok(ExitCode::SUCCESS)
         }
-        Some(Command::ReviewBench { session, png, keys }) => {
+        Some(Command::ReviewBench {
+            session,
+            png,
+            keys,
+            size,
+            color,
+        }) => {
             if let Some(png) = png {
-                review_bench::picture(&session, &keys, &png)?;
+                review_bench::picture(&session, &keys, &png, &size, color)?;
                 return Ok(ExitCode::SUCCESS);
             }
             review_bench::run(&session)?;
@@ -207,6 +213,7 @@ fn main_job(cli: &Cli) -> Result<ExitCode> {
     let options = tui::Options {
         keymap: cli.keymap.clone(),
         no_images: cli.no_images,
+        colours: cli.color,
     };
     if let (Some(dir), None) = (&cli.video, &cli.scan)
         && dir.is_dir()
@@ -230,8 +237,9 @@ fn main_job(cli: &Cli) -> Result<ExitCode> {
         );
     };
     if !cli.auto {
-        // Fail on a bad keymap before minutes of pipeline, not after.
+        // Fail on a bad keymap or config before minutes of pipeline, not after.
         tui::load_keymap(options.keymap.as_deref())?;
+        tui::choose_colours(options.colours)?;
     }
     let out = cli.out.clone().unwrap_or_else(|| default_out(video));
     // Refuse a bad --out before spending minutes on the video.

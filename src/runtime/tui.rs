@@ -1,8 +1,11 @@
 //! The review's imperative shell: opens a session folder, owns the terminal (restored on
-//! panic, error, Ctrl-C, SIGTERM and SIGHUP), turns terminal events into keys for the pure
-//! [`Review`], and carries out its effects: decoding frames, saving session.json atomically,
-//! exporting, reloading, zooming. It watches session.json and the keymap files with notify.
+//! panic, error, Ctrl-C, SIGTERM and SIGHUP), turns terminal events (keys and the mouse) into
+//! actions for the pure [`Review`], and carries out its effects: decoding frames, saving
+//! session.json atomically (retrying when the disk is full), exporting, reloading, zooming.
+//! What became of an effect goes back into the review as an action; the shell never writes
+//! the status line itself. It watches session.json and the keymap files with notify.
 
+use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -10,14 +13,34 @@ use std::sync::mpsc::{Receiver, channel};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
-use crossterm::event::{self, Event, KeyCode, KeyEventKind, KeyModifiers};
+use crossterm::event::{
+    self, Event, KeyCode, KeyEventKind, KeyModifiers, MouseButton, MouseEvent, MouseEventKind,
+};
 use image::RgbaImage;
 use notify::Watcher;
 
 use super::frames::Frames;
-use super::session::{self, SESSION_JSON};
+use super::session::{self, ARRIVAL_PNG, SESSION_JSON};
 use crate::review::keymap::{Code, Key, Keymap};
-use crate::review::{Action, BigView, Colours, Display, Effect, Review, update};
+use crate::review::{
+    Action, BigView, Colours, Display, Effect, Ink, Mouse, MouseKind, Review, update,
+};
+
+/// How many colours to draw pictures with.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ColourChoice {
+    /// From the terminal's COLORTERM and TERM.
+    #[default]
+    Auto,
+    Truecolor,
+    #[value(name = "256")]
+    #[serde(rename = "256")]
+    C256,
+    #[value(name = "16")]
+    #[serde(rename = "16")]
+    C16,
+}
 
 /// How the review was asked to look and behave.
 #[derive(Clone, Debug, Default)]
@@ -25,22 +48,73 @@ pub struct Options {
     /// A keymap file merged over the default and the user's file.
     pub keymap: Option<PathBuf>,
     pub no_images: bool,
+    /// `--color`; `Auto` defers to the config file, then to the terminal.
+    pub colours: ColourChoice,
+}
+
+/// sumie's folder in the user's configuration ($XDG_CONFIG_HOME/sumie or ~/.config/sumie).
+fn config_dir() -> Option<PathBuf> {
+    std::env::var_os("XDG_CONFIG_HOME")
+        .filter(|v| !v.is_empty())
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".config")))
+        .map(|c| c.join("sumie"))
 }
 
 /// The keymap files in effect, in merge order (the default is built in).
 #[must_use]
 pub fn keymap_files(explicit: Option<&Path>) -> Vec<PathBuf> {
-    let config = std::env::var_os("XDG_CONFIG_HOME")
-        .filter(|v| !v.is_empty())
-        .map(PathBuf::from)
-        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".config")));
-    let mut files: Vec<PathBuf> = config
-        .map(|c| c.join("sumie").join("keymap.toml"))
+    let mut files: Vec<PathBuf> = config_dir()
+        .map(|c| c.join("keymap.toml"))
         .filter(|p| p.is_file())
         .into_iter()
         .collect();
     files.extend(explicit.map(Path::to_owned));
     files
+}
+
+/// `$XDG_CONFIG_HOME/sumie/config.toml` as written.
+#[derive(Debug, Default, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawConfig {
+    /// auto, truecolor, 256 or 16.
+    color: Option<ColourChoice>,
+}
+
+/// The colour choice of the user's config file, if it has one; an error names the file and
+/// the line.
+pub fn configured_colours() -> Result<ColourChoice> {
+    let Some(path) = config_dir().map(|c| c.join("config.toml")) else {
+        return Ok(ColourChoice::Auto);
+    };
+    let Ok(text) = std::fs::read_to_string(&path) else {
+        return Ok(ColourChoice::Auto);
+    };
+    let raw: RawConfig = toml::from_str(&text).map_err(|e| {
+        let line = e
+            .span()
+            .map_or(1, |s| text[..s.start.min(text.len())].matches('\n').count() + 1);
+        anyhow::anyhow!(
+            "{}:{line}: {}; the file knows one key, color = \"auto\" | \"truecolor\" | \"256\" | \"16\"",
+            path.display(),
+            e.message()
+        )
+    })?;
+    Ok(raw.color.unwrap_or_default())
+}
+
+/// The colours to draw with: `--color`, else the config file, else what the terminal says.
+pub fn choose_colours(flag: ColourChoice) -> Result<Colours> {
+    let choice = match flag {
+        ColourChoice::Auto => configured_colours()?,
+        c => c,
+    };
+    Ok(match choice {
+        ColourChoice::Auto => colours(),
+        ColourChoice::Truecolor => Colours::True,
+        ColourChoice::C256 => Colours::Ansi256,
+        ColourChoice::C16 => Colours::Ansi16,
+    })
 }
 
 /// The default keymap with the user's file and `explicit` merged over it.
@@ -79,7 +153,7 @@ pub fn print_keys(explicit: Option<&Path>) -> Result<()> {
     Ok(())
 }
 
-/// The colours the terminal says it has.
+/// The colours the terminal says it has (COLORTERM, then TERM).
 #[must_use]
 pub fn colours() -> Colours {
     let colorterm = std::env::var("COLORTERM").unwrap_or_default();
@@ -125,8 +199,17 @@ pub fn load(dir: &Path, opts: &Options, colours: Colours) -> Result<(Review, Ass
         images: !opts.no_images,
         colours,
     };
+    let mut session = session;
+    if let Some(n) = super::catalog::exported(
+        &session.decisions,
+        session.exported,
+        dir.join("scene").is_dir(),
+    ) {
+        session.exported = Some(n);
+    }
     let mut review = Review::new(session, &name, keymap, display);
     load_elements(dir, &mut review);
+    let timing = load_ink(dir, &review);
     let (frames, frames_error) = match Frames::open(Path::new(&review.session.inputs.video)) {
         Ok(f) => (Some(f), None),
         Err(e) => (None, Some(e.to_string())),
@@ -153,12 +236,40 @@ pub fn load(dir: &Path, opts: &Options, colours: Colours) -> Result<(Review, Ass
         on_disk,
         scan: Some(rx),
     };
-    if let Some(e) = &assets.frames_error {
-        review.status = format!("no frames: {e}; the rest of the review works");
+    match timing {
+        Ok(ink) => review.set_ink(ink.map(Arc::new)),
+        Err(e) => {
+            update(&mut review, Action::TimingFailed(e));
+        }
+    }
+    if let Some(e) = assets.frames_error.clone() {
+        update(&mut review, Action::FramesMissing(e));
     }
     let f = review.frame;
     load_frame(&mut review, &mut assets, f);
     Ok((review, assets))
+}
+
+/// The ink cells of timing/arrival.png and the proposal's crops; `None` for a session made
+/// before sumie wrote the map, an error (in words) when it is there but unusable.
+fn load_ink(dir: &Path, review: &Review) -> std::result::Result<Option<Ink>, String> {
+    let path = dir.join(ARRIVAL_PNG);
+    if !path.is_file() {
+        return Ok(None);
+    }
+    let (w, h) = (
+        review.session.inputs.scan_width,
+        review.session.inputs.scan_height,
+    );
+    let arrival = crate::timing::ArrivalMap::read(&path, w, h).map_err(|e| e.to_string())?;
+    let crops = review.session.proposal.elements.iter().filter_map(|e| {
+        review
+            .pictures
+            .elements
+            .get(&e.id)
+            .map(|img| (e.id, e.bbox_px, img.as_ref()))
+    });
+    Ok(Some(Ink::new(arrival, (w, h), crops)))
 }
 
 fn load_elements(dir: &Path, review: &mut Review) {
@@ -180,7 +291,15 @@ pub fn load_frame(review: &mut Review, assets: &mut Assets, f: u64) {
     };
     match frames.frame(f) {
         Ok(img) => review.pictures.frame = Some((f, img)),
-        Err(e) => review.status = format!("cannot show frame {f}: {e}"),
+        Err(e) => {
+            update(
+                review,
+                Action::FrameFailed {
+                    frame: f,
+                    why: e.to_string(),
+                },
+            );
+        }
     }
 }
 
@@ -197,13 +316,12 @@ pub fn poll_scan(review: &mut Review, assets: &mut Assets, wait: bool) {
             review.pictures.scan = Some(Arc::new(img));
             review.pictures.scan_scale = s;
         } else {
-            review.status = format!("cannot read the scan {}", review.session.inputs.scan);
+            update(review, Action::ScanFailed);
         }
         assets.scan = None;
     }
 }
 
-/// Saves the review's session.json.
 /// Saves the review's session.json, unless the file on disk is no longer the one we last read
 /// or wrote (another program, or a watcher that replaced the whole folder): that is refused
 /// with [`ChangedOnDisk`], so nothing of theirs is overwritten.
@@ -213,6 +331,19 @@ pub fn save(review: &Review, assets: &mut Assets) -> Result<()> {
     }
     assets.on_disk = session::save(&assets.dir, &review.session)?;
     Ok(())
+}
+
+/// Saves, and tells the review what became of it.
+pub fn save_and_answer(review: &mut Review, assets: &mut Assets) -> Vec<Effect> {
+    let answer = match save(review, assets) {
+        Ok(()) => Action::Saved,
+        Err(e) if e.is::<ChangedOnDisk>() => Action::SaveRefused,
+        Err(e) => Action::SaveFailed {
+            file: assets.dir.join(SESSION_JSON).display().to_string(),
+            why: e.root_cause().to_string(),
+        },
+    };
+    update(review, answer)
 }
 
 /// session.json is not what this review last read or wrote.
@@ -238,10 +369,15 @@ fn stop_on_signals() -> Result<Arc<AtomicBool>> {
 }
 
 /// Restores the terminal however the review ends.
-struct TerminalGuard;
+struct TerminalGuard {
+    mouse: bool,
+}
 
 impl Drop for TerminalGuard {
     fn drop(&mut self) {
+        if self.mouse {
+            let _ = crossterm::execute!(std::io::stdout(), crossterm::event::DisableMouseCapture);
+        }
         ratatui::restore();
     }
 }
@@ -256,7 +392,7 @@ pub fn run(dir: &Path, opts: &Options) -> Result<()> {
             dir.display()
         );
     }
-    let (mut review, mut assets) = load(dir, opts, colours())?;
+    let (mut review, mut assets) = load(dir, opts, choose_colours(opts.colours)?)?;
     let stop = stop_on_signals()?;
     let (tx, events) = channel();
     let mut watcher = notify::recommended_watcher(tx)?;
@@ -268,7 +404,9 @@ pub fn run(dir: &Path, opts: &Options) -> Result<()> {
         }
     }
     let mut terminal = ratatui::try_init()?;
-    let guard = TerminalGuard;
+    let guard = TerminalGuard { mouse: true };
+    // Drags draw a lasso; crossterm's mouse reports work over SSH and in tmux.
+    crossterm::execute!(std::io::stdout(), crossterm::event::EnableMouseCapture)?;
     let input = Input::start();
     let size = terminal.size()?;
     update(&mut review, Action::Resized(size.width, size.height));
@@ -282,8 +420,9 @@ pub fn run(dir: &Path, opts: &Options) -> Result<()> {
         &keymaps,
     );
     if stop.load(Ordering::Relaxed) || result.is_err() {
-        // Decisions are saved as they are made; this keeps the place too.
-        let _ = update(&mut review, Action::Quit);
+        // Decisions are saved as they are made; this keeps the place too (and one more try
+        // at what a full disk refused).
+        let _ = update(&mut review, Action::Stop);
         if !review.conflict {
             let _ = save(&review, &mut assets);
         }
@@ -302,6 +441,7 @@ fn event_loop(
     keymaps: &[PathBuf],
 ) -> Result<()> {
     let mut last_look = Instant::now();
+    let mut last_retry = Instant::now();
     loop {
         poll_scan(review, assets, false);
         terminal.draw(|f| f.render_widget(&*review, f.area()))?;
@@ -327,6 +467,11 @@ fn event_loop(
                 Event::Resize(w, h) => {
                     effects.extend(update(review, Action::Resized(w, h)));
                 }
+                Event::Mouse(m) => {
+                    if let Some(m) = mouse(m) {
+                        effects.extend(update(review, Action::Pointer(m)));
+                    }
+                }
                 _ => {}
             }
         }
@@ -340,6 +485,11 @@ fn event_loop(
             if !review.conflict && changed_on_disk(assets) {
                 update(review, Action::ChangedOnDisk);
             }
+        }
+        // A save a full disk refused is tried again every few seconds.
+        if review.unsaved && last_retry.elapsed() > Duration::from_secs(3) {
+            last_retry = Instant::now();
+            effects.extend(update(review, Action::RetrySave));
         }
         if carry_out(terminal, review, assets, input, effects)? {
             return Ok(());
@@ -459,13 +609,15 @@ fn watched(
                         update(review, Action::KeymapReloaded);
                     }
                 }
-                Err(e) => review.status = format!("keymap not reloaded: {e:#}"),
+                Err(e) => {
+                    update(review, Action::KeymapFailed(format!("{e:#}")));
+                }
             }
         }
     }
 }
 
-/// Carries out effects; `true` when the review is over.
+/// Carries out effects, and those the review asks for in answer; `true` when it is over.
 fn carry_out(
     terminal: &mut ratatui::DefaultTerminal,
     review: &mut Review,
@@ -475,28 +627,30 @@ fn carry_out(
 ) -> Result<bool> {
     let mut frame = None;
     let mut quit = false;
-    for fx in effects {
-        match fx {
-            Effect::Save => match save(review, assets) {
-                Ok(()) => {}
-                Err(e) if e.is::<ChangedOnDisk>() => {
-                    update(review, Action::ChangedOnDisk);
-                    review.status = "NOT SAVED: session.json changed on disk (another program, or sumie watch ran the capture again); L reloads it and the last decision is lost".into();
-                }
-                Err(e) => {
-                    review.status = format!("NOT SAVED: {e:#}");
-                    update(review, Action::Failed);
-                }
-            },
+    let mut queue: VecDeque<Effect> = effects.into();
+    while let Some(fx) = queue.pop_front() {
+        let more = match fx {
+            Effect::Save => save_and_answer(review, assets),
             // Only the last frame asked for matters when keys come faster than decoding.
-            Effect::LoadFrame(f) => frame = Some(f),
-            Effect::Export => {
-                export(terminal, review, assets);
+            Effect::LoadFrame(f) => {
+                frame = Some(f);
+                Vec::new()
             }
-            Effect::Reload => reload(review, assets),
-            Effect::Zoom => zoom(terminal, review, input)?,
-            Effect::Quit => quit = true,
-        }
+            Effect::Export => export(terminal, review, assets),
+            Effect::Reload => {
+                reload(review, assets);
+                Vec::new()
+            }
+            Effect::Zoom => {
+                zoom(terminal, review, input)?;
+                Vec::new()
+            }
+            Effect::Quit => {
+                quit = true;
+                Vec::new()
+            }
+        };
+        queue.extend(more);
     }
     if let Some(f) = frame {
         load_frame(review, assets, f);
@@ -504,41 +658,57 @@ fn carry_out(
     Ok(quit)
 }
 
-fn export(terminal: &mut ratatui::DefaultTerminal, review: &mut Review, assets: &mut Assets) {
+/// Writes the decided elements and the scene; the review hears how it went.
+pub fn export_and_answer(
+    review: &mut Review,
+    assets: &Assets,
+    redraw: &mut dyn FnMut(&Review),
+) -> Vec<Effect> {
     let started = Instant::now();
-    review.status = "exporting elements…".into();
-    let _ = terminal.draw(|f| f.render_widget(&*review, f.area()));
-    let result =
-        super::decided::write(&assets.dir, &review.session, &review.derived).and_then(|_| {
-            let dir = assets.dir.clone();
-            let scene = crate::export::export(
-                &dir,
-                &crate::export::ExportOptions::default(),
-                &mut |step, done, total| {
-                    review.status = format!("exporting: {step} {done}/{total}");
-                    let _ = terminal.draw(|f| f.render_widget(&*review, f.area()));
-                },
-            )?;
-            Ok(scene)
-        });
-    match result {
-        Ok(report) => {
-            review.session.exported = Some(review.session.decisions.len());
-            if let Err(e) = save(review, assets) {
-                review.status = format!("exported, but session.json not saved: {e:#}");
-                return;
-            }
-            review.status = format!(
-                "exported {report} in {:.1} s (sumie export DIR --wind … for other winds)",
-                started.elapsed().as_secs_f64()
-            );
-            update(review, Action::Exported);
-        }
-        Err(e) => {
-            review.status = format!("export failed: {e:#}");
-            update(review, Action::Failed);
-        }
-    }
+    redraw(review);
+    let result = super::decided::write(
+        &assets.dir,
+        &review.session,
+        &review.derived,
+        review.ink.as_deref(),
+    )
+    .and_then(|_| {
+        let dir = assets.dir.clone();
+        let scene = crate::export::export(
+            &dir,
+            &crate::export::ExportOptions::default(),
+            &mut |step, done, total| {
+                update(
+                    review,
+                    Action::ExportProgress {
+                        step: step.to_owned(),
+                        done,
+                        total,
+                    },
+                );
+                redraw(review);
+            },
+        )?;
+        Ok(scene)
+    });
+    let answer = match result {
+        Ok(report) => Action::Exported {
+            report: report.to_string(),
+            millis: started.elapsed().as_millis() as u64,
+        },
+        Err(e) => Action::ExportFailed(format!("{e:#}")),
+    };
+    update(review, answer)
+}
+
+fn export(
+    terminal: &mut ratatui::DefaultTerminal,
+    review: &mut Review,
+    assets: &mut Assets,
+) -> Vec<Effect> {
+    export_and_answer(review, assets, &mut |r| {
+        let _ = terminal.draw(|f| f.render_widget(r, f.area()));
+    })
 }
 
 fn reload(review: &mut Review, assets: &mut Assets) {
@@ -550,25 +720,23 @@ fn reload(review: &mut Review, assets: &mut Assets) {
             fresh.pictures = pictures;
             fresh.size = review.size;
             load_elements(&assets.dir, &mut fresh);
-            fresh.status = format!(
-                "reloaded session.json: {} decision{}",
-                fresh.session.decisions.len(),
-                if fresh.session.decisions.len() == 1 {
-                    ""
-                } else {
-                    "s"
-                }
-            );
+            // A watcher may have replaced the whole folder: its timing too.
+            let ink = load_ink(&assets.dir, &fresh).ok().flatten();
+            fresh.set_ink(ink.map(Arc::new));
             let f = fresh.frame;
             *review = fresh;
+            update(review, Action::Reloaded);
             load_frame(review, assets, f);
         }
-        Err(e) => review.status = format!("cannot reload: {e}"),
+        Err(e) => {
+            update(review, Action::ReloadFailed(e.to_string()));
+        }
     }
 }
 
-/// Shows the large picture at the terminal's full fidelity (kitty, iTerm2, sixel, or blocks)
-/// outside the TUI until a key is pressed.
+/// Shows the large picture at the terminal's full fidelity (kitty, iTerm2 or sixel) outside
+/// the TUI until a key is pressed; where the terminal has none of them, full-screen half
+/// blocks in the review's own colour mapping, so the two views agree.
 fn zoom(terminal: &mut ratatui::DefaultTerminal, review: &mut Review, input: &Input) -> Result<()> {
     let img = match review.view {
         BigView::Scan => review.pictures.scan.clone(),
@@ -578,15 +746,23 @@ fn zoom(terminal: &mut ratatui::DefaultTerminal, review: &mut Review, input: &In
         BigView::Frame | BigView::Paper => review.pictures.frame.as_ref().map(|f| f.1.clone()),
     };
     let Some(img) = img else {
-        review.status = "nothing to zoom into yet".into();
+        update(
+            review,
+            Action::ZoomFailed("nothing to zoom into yet".into()),
+        );
         return Ok(());
     };
-    ratatui::restore();
     input.pause();
-    crossterm::terminal::enable_raw_mode()?;
     let graphics = graphics();
-    crossterm::terminal::disable_raw_mode()?;
     input.resume();
+    if graphics.is_empty() {
+        terminal.draw(|f| zoom_blocks(f, &img, review))?;
+        wait_key(input)?;
+        terminal.clear()?;
+        update(review, Action::Zoomed("blocks".into()));
+        return Ok(());
+    }
+    ratatui::restore();
     let (w, h) = crossterm::terminal::size().unwrap_or((80, 24));
     // The largest size with the picture's own shape, a cell being about twice as tall as wide.
     let (cols, rows) = (f64::from(w), f64::from(h.saturating_sub(2)) * 2.0);
@@ -600,31 +776,73 @@ fn zoom(terminal: &mut ratatui::DefaultTerminal, review: &mut Review, input: &In
     };
     print!("\x1b[2J\x1b[H");
     let shown = viuer::print(&image::DynamicImage::ImageRgba8((*img).clone()), &config);
-    let with = if graphics.is_empty() {
-        "blocks".to_owned()
-    } else {
-        graphics
-    };
     outln!(
-        "\n{} ({with}) — press any key to go back",
+        "\n{} ({graphics}) — press any key to go back",
         review.view.label()
     );
     crossterm::terminal::enable_raw_mode()?;
+    wait_key(input)?;
+    *terminal = ratatui::try_init()?;
+    crossterm::execute!(std::io::stdout(), crossterm::event::EnableMouseCapture)?;
+    terminal.clear()?;
+    update(
+        review,
+        match shown {
+            Ok(_) => Action::Zoomed(graphics),
+            Err(e) => Action::ZoomFailed(e.to_string()),
+        },
+    );
+    Ok(())
+}
+
+/// The whole screen as one half-block picture of `img`, with a line saying how to go back.
+fn zoom_blocks(f: &mut ratatui::Frame, img: &RgbaImage, review: &Review) {
+    use crate::review::view::picture::{Fit, Raster, sample_area};
+    let area = f.area();
+    let pic = ratatui::layout::Rect::new(area.x, area.y, area.width, area.height.saturating_sub(1));
+    let mut raster = Raster::new(pic, [0, 0, 0]);
+    let fit = Fit::new(f64::from(img.width()), f64::from(img.height()), &raster);
+    let radius = 0.5 / fit.scale;
+    raster.paint(&fit, |p| {
+        sample_area(img, p, radius).map(|c| [c[0], c[1], c[2]])
+    });
+    raster.blit(f.buffer_mut(), pic, review.display.colours);
+    let line = ratatui::layout::Rect::new(area.x, area.bottom().saturating_sub(1), area.width, 1);
+    f.render_widget(
+        ratatui::widgets::Paragraph::new(format!(
+            "{} in {} colours (no kitty, iTerm2 or sixel here) — press any key to go back",
+            review.view.label(),
+            review.display.colours.label()
+        )),
+        line,
+    );
+}
+
+fn wait_key(input: &Input) -> Result<()> {
     loop {
         match input.events.recv() {
-            Ok(Ok(Event::Key(k))) if k.kind == KeyEventKind::Press => break,
+            Ok(Ok(Event::Key(k))) if k.kind == KeyEventKind::Press => return Ok(()),
             Ok(Ok(_)) => {}
             Ok(Err(e)) => return Err(e.into()),
             Err(_) => bail!("the terminal's input is gone"),
         }
     }
-    *terminal = ratatui::try_init()?;
-    terminal.clear()?;
-    review.status = match shown {
-        Ok(_) => format!("zoomed: {}", review.view.label()),
-        Err(e) => format!("zoom failed: {e}"),
+}
+
+/// The left button's press, drag and release, as the review's mouse.
+#[must_use]
+pub fn mouse(m: MouseEvent) -> Option<Mouse> {
+    let kind = match m.kind {
+        MouseEventKind::Down(MouseButton::Left) => MouseKind::Down,
+        MouseEventKind::Drag(MouseButton::Left) => MouseKind::Drag,
+        MouseEventKind::Up(MouseButton::Left) => MouseKind::Up,
+        _ => return None,
     };
-    Ok(())
+    Some(Mouse {
+        kind,
+        col: m.column,
+        row: m.row,
+    })
 }
 
 /// A crossterm key as the review's key.
@@ -666,12 +884,19 @@ fn list_rows(root: &Path) -> Result<(Vec<crate::review::listing::Row>, Vec<Optio
         .into_iter()
         .map(|s| {
             let openable = s.dir.as_deref().is_some_and(session::is_session);
+            let note = s.error.unwrap_or_else(|| {
+                if s.state == super::catalog::SessionState::Auto {
+                    "accepted as proposed and exported (--auto or watch)".into()
+                } else {
+                    String::new()
+                }
+            });
             let row = crate::review::listing::Row {
                 name: s.name,
                 state: s.state.label().to_owned(),
                 elements: s.elements,
                 decisions: s.decisions,
-                note: s.error.unwrap_or_default(),
+                note,
                 openable,
             };
             (row, s.dir)
@@ -702,7 +927,7 @@ pub fn run_list(root: &Path, opts: &Options) -> Result<()> {
     let stop = stop_on_signals()?;
     loop {
         let mut terminal = ratatui::try_init()?;
-        let guard = TerminalGuard;
+        let guard = TerminalGuard { mouse: false };
         let input = Input::start();
         let chosen = loop {
             terminal.draw(|f| f.render_widget(&list, f.area()))?;

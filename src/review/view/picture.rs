@@ -31,11 +31,17 @@ impl Fit {
     /// An image of `w`×`h` as large as fits, centred.
     #[must_use]
     pub fn new(w: f64, h: f64, raster: &Raster) -> Self {
-        let scale = (raster.width as f64 / w.max(1.0)).min(raster.height as f64 / h.max(1.0));
+        Self::within(w, h, raster.width, raster.height)
+    }
+
+    /// An image of `w`×`h` as large as fits a `rw`×`rh` raster, centred.
+    #[must_use]
+    pub fn within(w: f64, h: f64, rw: usize, rh: usize) -> Self {
+        let scale = (rw as f64 / w.max(1.0)).min(rh as f64 / h.max(1.0));
         Self {
             scale,
-            ox: (raster.width as f64 - w * scale) / 2.0,
-            oy: (raster.height as f64 - h * scale) / 2.0,
+            ox: (rw as f64 - w * scale) / 2.0,
+            oy: (rh as f64 - h * scale) / 2.0,
         }
     }
 
@@ -127,7 +133,7 @@ impl Raster {
         );
     }
 
-    /// Draws into `buf` at `area`, one cell per two pixels.
+    /// Draws into `buf` at `area`, one cell per two pixels, in the colours the terminal has.
     pub fn blit(&self, buf: &mut Buffer, area: Rect, colours: Colours) {
         for cy in 0..area.height {
             for cx in 0..area.width {
@@ -143,8 +149,8 @@ impl Raster {
                     .unwrap_or(top);
                 if let Some(cell) = buf.cell_mut((area.x + cx, area.y + cy)) {
                     cell.set_symbol("▀")
-                        .set_fg(colour(top, colours))
-                        .set_bg(colour(bottom, colours));
+                        .set_fg(colour_at(top, colours, x, y))
+                        .set_bg(colour_at(bottom, colours, x, y + 1));
                 }
             }
         }
@@ -159,6 +165,44 @@ pub fn sample(img: &RgbaImage, p: Point) -> Option<[u8; 4]> {
         return None;
     }
     Some(img.get_pixel(x as u32, y as u32).0)
+}
+
+/// The colour of `img` over the footprint of one raster pixel centred at `p`, `radius` image
+/// pixels each way: the mean of nine samples, pulled a third of the way towards the darkest, so
+/// a stroke thinner than a pixel of the pane still shows (sumi-e is thin lines on white).
+#[must_use]
+pub fn sample_area(img: &RgbaImage, p: Point, radius: f64) -> Option<[u8; 4]> {
+    if radius < 0.75 {
+        return sample(img, p);
+    }
+    let centre = sample(img, p)?;
+    let (mut sum, mut n) = ([0.0f64; 3], 0.0);
+    let mut dark = [255.0f64; 3];
+    let mut darkest = f64::MAX;
+    for j in [-2.0 / 3.0, 0.0, 2.0 / 3.0] {
+        for i in [-2.0 / 3.0, 0.0, 2.0 / 3.0] {
+            let q = Point {
+                x: p.x + i * radius,
+                y: p.y + j * radius,
+            };
+            if let Some(c) = sample(img, q) {
+                for k in 0..3 {
+                    sum[k] += f64::from(c[k]);
+                }
+                n += 1.0;
+                let l = luma([c[0], c[1], c[2]]);
+                if l < darkest {
+                    darkest = l;
+                    dark = [f64::from(c[0]), f64::from(c[1]), f64::from(c[2])];
+                }
+            }
+        }
+    }
+    let mix = |k: usize| {
+        let mean = sum[k] / n;
+        (mean - (mean - dark[k]) / 3.0).round().clamp(0.0, 255.0) as u8
+    };
+    Some([mix(0), mix(1), mix(2), centre[3]])
 }
 
 /// `top` over `under` by `top`'s alpha.
@@ -178,13 +222,10 @@ pub fn checker(p: Point, size: f64) -> Rgb {
     }
 }
 
-/// Perceived brightness, 0..=255.
-#[must_use]
-pub fn luma(c: Rgb) -> f64 {
-    0.299 * f64::from(c[0]) + 0.587 * f64::from(c[1]) + 0.114 * f64::from(c[2])
-}
+pub use crate::review::measure::luma;
 
-/// A terminal colour for `c` with the colours the terminal has.
+/// A terminal colour for `c` with the colours the terminal has, without dithering (for
+/// flat colours such as outlines).
 #[must_use]
 pub fn colour(c: Rgb, colours: Colours) -> Color {
     match colours {
@@ -194,51 +235,143 @@ pub fn colour(c: Rgb, colours: Colours) -> Color {
     }
 }
 
-fn ansi256(c: Rgb) -> u8 {
-    let [r, g, b] = c.map(i32::from);
-    // Greys use the 24-step ramp, which is finer than the cube's diagonal.
-    if (r - g).abs() < 10 && (g - b).abs() < 10 {
-        let v = (r + g + b) / 3;
-        if v < 8 {
-            return 16;
-        }
-        if v > 238 {
-            return 231;
-        }
-        return (232 + (v - 8) * 24 / 231) as u8;
-    }
-    let q = |v: i32| ((v * 5 + 127) / 255) as u8;
-    16 + 36 * q(r) + 6 * q(g) + q(b)
+/// 4×4 Bayer thresholds, centred on zero, in 0..1 steps.
+const BAYER: [[f64; 4]; 4] = [
+    [0.0, 8.0, 2.0, 10.0],
+    [12.0, 4.0, 14.0, 6.0],
+    [3.0, 11.0, 1.0, 9.0],
+    [15.0, 7.0, 13.0, 5.0],
+];
+
+fn dither(x: usize, y: usize) -> f64 {
+    (BAYER[y % 4][x % 4] + 0.5) / 16.0 - 0.5
 }
 
-fn ansi16(c: Rgb) -> Color {
-    const PALETTE: [(Color, Rgb); 16] = [
-        (Color::Black, [0, 0, 0]),
-        (Color::Red, [170, 0, 0]),
-        (Color::Green, [0, 170, 0]),
-        (Color::Yellow, [170, 85, 0]),
-        (Color::Blue, [0, 0, 170]),
-        (Color::Magenta, [170, 0, 170]),
-        (Color::Cyan, [0, 170, 170]),
-        (Color::Gray, [170, 170, 170]),
-        (Color::DarkGray, [85, 85, 85]),
-        (Color::LightRed, [255, 85, 85]),
-        (Color::LightGreen, [85, 255, 85]),
-        (Color::LightYellow, [255, 255, 85]),
-        (Color::LightBlue, [85, 85, 255]),
-        (Color::LightMagenta, [255, 85, 255]),
-        (Color::LightCyan, [85, 255, 255]),
-        (Color::White, [255, 255, 255]),
-    ];
-    let d = |p: Rgb| -> i32 {
-        (0..3)
-            .map(|k| (i32::from(p[k]) - i32::from(c[k])).pow(2))
-            .sum()
+/// The terminal colour for picture pixel `c` at raster `(x, y)`: ordered dithering between the
+/// palette's levels, so greys between the 16 colours' four, and strokes on paper, still read.
+#[must_use]
+pub fn colour_at(c: Rgb, colours: Colours, x: usize, y: usize) -> Color {
+    match colours {
+        Colours::True => Color::Rgb(c[0], c[1], c[2]),
+        // The grey ramp is 10 levels a step: dither greys by a step. The cube's steps are 40,
+        // and dithering them shows as speckle on a wooden table; colours are not dithered.
+        Colours::Ansi256 => {
+            let d = if neutral(c) { dither(x, y) * 10.0 } else { 0.0 };
+            Color::Indexed(ansi256(
+                c.map(|v| (f64::from(v) + d).round().clamp(0.0, 255.0) as u8),
+            ))
+        }
+        Colours::Ansi16 => {
+            let d = dither(x, y) * if neutral(c) { 110.0 } else { 150.0 };
+            ansi16(c.map(|v| (f64::from(v) + d).round().clamp(0.0, 255.0) as u8))
+        }
+    }
+}
+
+/// Near-neutral: paper, ink, shadow and wash, which must stay grey and never turn into the
+/// palettes' pink or yellow.
+fn neutral(c: Rgb) -> bool {
+    let (hi, lo) = (
+        c.iter().max().copied().unwrap_or(0),
+        c.iter().min().copied().unwrap_or(0),
+    );
+    i32::from(hi) - i32::from(lo) <= 12 + i32::from(hi) / 8
+}
+
+/// xterm's 6×6×6 cube levels.
+const CUBE: [u8; 6] = [0, 95, 135, 175, 215, 255];
+
+fn nearest_cube(v: u8) -> usize {
+    (0..6)
+        .min_by_key(|&i| (i32::from(CUBE[i]) - i32::from(v)).abs())
+        .unwrap_or(0)
+}
+
+fn dist(a: Rgb, b: Rgb) -> i32 {
+    // Weighted like the eye: green counts most, blue least.
+    let w = [3, 4, 2];
+    (0..3)
+        .map(|k| w[k] * (i32::from(a[k]) - i32::from(b[k])).pow(2))
+        .sum()
+}
+
+/// The nearest of the 256 colours: greys on the 24-step ramp (or black and white), other
+/// colours on the cube unless a grey is nearer.
+fn ansi256(c: Rgb) -> u8 {
+    let v = (luma(c).round() as i32).clamp(0, 255);
+    // Ramp entry i (232 + i) is 8 + 10·i; black (16) and white (231) close the ends.
+    let grey = if v < 4 {
+        (16u8, 0)
+    } else if v > 246 {
+        (231u8, 255)
+    } else {
+        let i = ((v - 8 + 5) / 10).clamp(0, 23);
+        (232 + i as u8, 8 + 10 * i)
     };
-    PALETTE
-        .iter()
-        .min_by_key(|(_, p)| d(*p))
+    if neutral(c) {
+        return grey.0;
+    }
+    let q = c.map(nearest_cube);
+    let cube = [CUBE[q[0]], CUBE[q[1]], CUBE[q[2]]];
+    let g = grey.1 as u8;
+    if dist(c, [g, g, g]) < dist(c, cube) {
+        grey.0
+    } else {
+        16 + 36 * q[0] as u8 + 6 * q[1] as u8 + q[2] as u8
+    }
+}
+
+/// xterm's default 16 colours.
+const PALETTE: [(Color, Rgb); 16] = [
+    (Color::Black, [0, 0, 0]),
+    (Color::Red, [205, 0, 0]),
+    (Color::Green, [0, 205, 0]),
+    (Color::Yellow, [205, 205, 0]),
+    (Color::Blue, [0, 0, 238]),
+    (Color::Magenta, [205, 0, 205]),
+    (Color::Cyan, [0, 205, 205]),
+    (Color::Gray, [229, 229, 229]),
+    (Color::DarkGray, [127, 127, 127]),
+    (Color::LightRed, [255, 0, 0]),
+    (Color::LightGreen, [0, 255, 0]),
+    (Color::LightYellow, [255, 255, 0]),
+    (Color::LightBlue, [92, 92, 255]),
+    (Color::LightMagenta, [255, 0, 255]),
+    (Color::LightCyan, [0, 255, 255]),
+    (Color::White, [255, 255, 255]),
+];
+
+/// The nearest of the 16 colours; a near-neutral pixel only ever gets one of the four greys.
+fn ansi16(c: Rgb) -> Color {
+    let greys = [0, 7, 8, 15];
+    let candidates: Vec<&(Color, Rgb)> = if neutral(c) {
+        greys.iter().map(|&i| &PALETTE[i]).collect()
+    } else {
+        PALETTE.iter().collect()
+    };
+    candidates
+        .into_iter()
+        .min_by_key(|(_, p)| dist(*p, c))
         .map_or(Color::Reset, |(col, _)| *col)
+}
+
+/// The RGB a terminal shows for `c` (xterm's palette), for screenshots and tests.
+#[must_use]
+pub fn shown(c: Color) -> Option<Rgb> {
+    Some(match c {
+        Color::Rgb(r, g, b) => [r, g, b],
+        Color::Indexed(n) if n < 16 => PALETTE[usize::from(n)].1,
+        Color::Indexed(n) if n < 232 => {
+            let n = usize::from(n - 16);
+            [CUBE[n / 36], CUBE[(n / 6) % 6], CUBE[n % 6]]
+        }
+        Color::Indexed(n) => {
+            let v = 8 + 10 * (n - 232);
+            [v, v, v]
+        }
+        Color::Reset => return None,
+        named => PALETTE.iter().find(|(p, _)| *p == named)?.1,
+    })
 }
 
 #[cfg(test)]
@@ -256,6 +389,61 @@ mod tests {
         assert_eq!(colour([250, 250, 250], Colours::Ansi16), Color::White);
         assert_eq!(colour([10, 10, 10], Colours::Ansi16), Color::Black);
         assert_eq!(colour([0, 160, 0], Colours::Ansi16), Color::Green);
+    }
+
+    #[test]
+    fn warm_paper_stays_grey_in_256_and_16_colours() {
+        // A webcam's paper is a little warm; the cube's nearest entry would be yellow.
+        for paper in [[240, 236, 225], [228, 222, 214], [200, 196, 188]] {
+            let Color::Indexed(n) = colour(paper, Colours::Ansi256) else {
+                panic!()
+            };
+            let [r, g, b] = shown(Color::Indexed(n)).unwrap();
+            assert!(r == g && g == b, "{paper:?} became {n} = {:?}", [r, g, b]);
+            let c16 = colour(paper, Colours::Ansi16);
+            assert!(
+                [Color::Gray, Color::White, Color::DarkGray].contains(&c16),
+                "{paper:?} became {c16:?}"
+            );
+        }
+        // A real colour keeps its hue: a red seal, a green stalk.
+        assert_eq!(colour([200, 30, 30], Colours::Ansi16), Color::Red);
+        let Color::Indexed(n) = colour([60, 140, 60], Colours::Ansi256) else {
+            panic!()
+        };
+        let [r, g, b] = shown(Color::Indexed(n)).unwrap();
+        assert!(g > r && g > b, "{:?}", [r, g, b]);
+    }
+
+    #[test]
+    fn dithering_keeps_a_mid_grey_between_the_16_colours_greys() {
+        // Over a 4×4 tile, a grey halfway between dark grey and grey shows as both, in about
+        // equal parts, so its brightness survives on average.
+        let mut sum = 0.0;
+        for y in 0..4 {
+            for x in 0..4 {
+                sum += luma(shown(colour_at([178, 178, 178], Colours::Ansi16, x, y)).unwrap());
+            }
+        }
+        let mean = sum / 16.0;
+        assert!((mean - 178.0).abs() < 25.0, "{mean}");
+        let flat = luma(shown(colour([178, 178, 178], Colours::Ansi16)).unwrap());
+        assert!(
+            (flat - 178.0).abs() > (mean - 178.0).abs(),
+            "{flat} vs {mean}"
+        );
+    }
+
+    #[test]
+    fn a_thin_dark_line_survives_downsampling() {
+        let img = RgbaImage::from_fn(10, 10, |x, _| {
+            let v = if x == 5 { 0 } else { 240 };
+            image::Rgba([v, v, v, 255])
+        });
+        let near = sample(&img, Point { x: 6.4, y: 5.0 }).unwrap();
+        let area = sample_area(&img, Point { x: 6.4, y: 5.0 }, 2.0).unwrap();
+        assert_eq!(near[0], 240, "nearest misses the line");
+        assert!(area[0] < 180, "the footprint holds it: {area:?}");
     }
 
     #[test]

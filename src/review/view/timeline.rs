@@ -1,14 +1,16 @@
 //! The timeline: the whole video across the screen, every keyframe candidate marked by its
-//! state, the cursor at the current frame, and a legend.
+//! state over the registration's segments (alternating, so many short ones still read), the
+//! selected element's painting span and the ink specks, the cursor, and a legend. With
+//! `--no-images` it also draws each element's painting span, one row each.
 
 use ratatui::buffer::Buffer;
 use ratatui::layout::Rect;
-use ratatui::style::{Color, Style};
+use ratatui::style::{Color, Modifier, Style};
 use ratatui::text::{Line, Span};
 use ratatui::widgets::{Block, Borders, Paragraph, Widget};
 
 use crate::review::Review;
-use crate::review::derive::CandidateState;
+use crate::review::derive::{CandidateState, Element};
 
 /// A candidate's mark, its colour, and how much it wins a shared cell.
 fn mark(s: CandidateState) -> (&'static str, Color, u8) {
@@ -23,24 +25,73 @@ fn mark(s: CandidateState) -> (&'static str, Color, u8) {
     }
 }
 
-pub fn render(r: &Review, area: Rect, buf: &mut Buffer) {
-    let block = Block::new().borders(Borders::TOP).title(" timeline ");
-    let inner = block.inner(area);
-    block.render(area, buf);
-    let width = usize::from(inner.width);
-    if width == 0 || inner.height < 3 {
-        return;
+fn block() -> Block<'static> {
+    Block::new().borders(Borders::TOP).title(" timeline ")
+}
+
+/// The frame under column `col` of the timeline drawn in `area`.
+pub fn frame_at(r: &Review, area: Rect, col: u16) -> Option<u64> {
+    let inner = block().inner(area);
+    if inner.width == 0 || col < inner.x || col >= inner.right() {
+        return None;
     }
     let frames = r.session.inputs.frames.max(1);
-    let cell = |f: u64| {
+    let f = ((f64::from(col - inner.x) + 0.5) / f64::from(inner.width) * frames as f64) as u64;
+    Some(f.min(r.last_frame()))
+}
+
+/// Cells per frame mapping for a timeline `width` cells wide.
+fn cell_of(frames: u64, width: usize) -> impl Fn(u64) -> usize {
+    move |f: u64| {
         ((f as f64 / frames as f64) * width as f64)
             .floor()
             .min(width as f64 - 1.0) as usize
-    };
+    }
+}
+
+/// A bar from the cell of `first` to the cell of `last`, as styled spans.
+fn span_row(
+    e: &Element,
+    cell: &impl Fn(u64) -> usize,
+    width: usize,
+    style: Style,
+) -> Vec<Span<'static>> {
+    let (a, b) = (cell(e.first_frame), cell(e.last_frame.max(e.first_frame)));
+    let k = cell(e.keyframe);
+    (0..width)
+        .map(|i| {
+            if i == k {
+                Span::styled("◆", style)
+            } else if (a..=b).contains(&i) {
+                Span::styled("▬", style)
+            } else {
+                Span::raw(" ")
+            }
+        })
+        .collect()
+}
+
+pub fn render(r: &Review, area: Rect, buf: &mut Buffer) {
+    let block = block();
+    let inner = block.inner(area);
+    block.render(area, buf);
+    let width = usize::from(inner.width);
+    if width == 0 || inner.height < 4 {
+        return;
+    }
+    let frames = r.session.inputs.frames.max(1);
+    let cell = cell_of(frames, width);
+    // The segments, alternating light and heavy rules: where the camera (or sheet) moved.
     let mut row: Vec<(&str, Color, u8)> = vec![("─", Color::DarkGray, 0); width];
-    for s in &r.derived.registration {
-        if s.first_frame > 0 {
-            row[cell(s.first_frame)] = ("┊", Color::Yellow, 0);
+    for (k, s) in r.derived.registration.iter().enumerate() {
+        if k % 2 == 1 {
+            for slot in row
+                .iter_mut()
+                .take(cell(s.last_frame) + 1)
+                .skip(cell(s.first_frame))
+            {
+                *slot = ("━", Color::Gray, 0);
+            }
         }
     }
     for (c, s) in r
@@ -60,6 +111,19 @@ pub fn render(r: &Review, area: Rect, buf: &mut Buffer) {
         .into_iter()
         .map(|(s, c, _)| Span::styled(s, Style::new().fg(c)))
         .collect();
+    // The selected element's painting span, and the specks.
+    let mut spans: Vec<Span> = r.element().map_or_else(
+        || vec![Span::raw(" "); width],
+        |e| span_row(e, &cell, width, Style::new().fg(Color::Yellow)),
+    );
+    for (i, s) in r.session.proposal.specks.iter().enumerate() {
+        let colour = if r.speck == Some(i) {
+            Color::Yellow
+        } else {
+            Color::LightRed
+        };
+        spans[cell(s.frame)] = Span::styled("•", Style::new().fg(colour));
+    }
     let at = cell(r.frame);
     let mut cursor = " ".repeat(at);
     cursor.push('^');
@@ -69,29 +133,80 @@ pub fn render(r: &Review, area: Rect, buf: &mut Buffer) {
     } else if at >= label.len() {
         cursor = format!("{}{label}^", " ".repeat(at - label.len()));
     }
-    let mut legend = Vec::new();
-    for (s, name) in [
-        (CandidateState::Proposed, "proposed"),
-        (CandidateState::Accepted, "accepted"),
-        (CandidateState::Rejected, "rejected"),
-        (CandidateState::Merged, "merged"),
-        (CandidateState::Promoted, "promoted"),
-        (CandidateState::Replaced, "replaced"),
+    let mut lines = vec![Line::from(marks), Line::from(spans)];
+    // With no pictures, every element's span, around the selected one.
+    let extra = usize::from(inner.height).saturating_sub(4);
+    if extra > 0 {
+        let n = r.derived.elements.len();
+        let first = r
+            .selected
+            .saturating_sub(extra / 2)
+            .min(n.saturating_sub(extra));
+        for (i, e) in r
+            .derived
+            .elements
+            .iter()
+            .enumerate()
+            .skip(first)
+            .take(extra)
+        {
+            let mut style = Style::new().fg(crate::review::view::state_colour(e.state));
+            if i == r.selected {
+                style = style.add_modifier(Modifier::REVERSED);
+            }
+            let mut row = vec![Span::styled(format!("{:>4} ", e.id()), style)];
+            row.extend(span_row(
+                e,
+                &cell_of(frames, width.saturating_sub(5)),
+                width.saturating_sub(5),
+                style,
+            ));
+            lines.push(Line::from(row));
+        }
+    }
+    lines.push(Line::styled(cursor, Style::new().fg(Color::Yellow)));
+    lines.push(Line::from(legend(width)));
+    Paragraph::new(lines).render(inner, buf);
+}
+
+/// The legend, in words where they fit and in short words where they do not.
+fn legend(width: usize) -> Vec<Span<'static>> {
+    let entries = [
+        (CandidateState::Proposed, "proposed", "prop"),
+        (CandidateState::Accepted, "accepted", "acc"),
+        (CandidateState::Rejected, "rejected", "rej"),
+        (CandidateState::Merged, "merged", "merged"),
+        (CandidateState::Promoted, "promoted", "prom"),
+        (CandidateState::Replaced, "replaced", "repl"),
         (
             CandidateState::Dropped(crate::scene::DropStage::EmptyMask),
             "dropped",
+            "drop",
         ),
-    ] {
+    ];
+    let extras = [
+        ("━─", Color::Gray, "registration segments", "segments"),
+        ("▬", Color::Yellow, "element painted", "painted"),
+        ("•", Color::LightRed, "speck", "speck"),
+    ];
+    let long: usize = entries.iter().map(|e| e.1.len() + 4).sum::<usize>()
+        + extras.iter().map(|e| e.2.len() + 5).sum::<usize>();
+    let short = long > width;
+    let mut out = Vec::new();
+    for (s, l, sl) in entries {
         let (m, c, _) = mark(s);
-        legend.push(Span::styled(m, Style::new().fg(c)));
-        legend.push(Span::raw(format!(" {name}  ")));
+        out.push(Span::styled(m, Style::new().fg(c)));
+        out.push(Span::raw(format!("{} ", if short { sl } else { l })));
+        if !short {
+            out.push(Span::raw(" "));
+        }
     }
-    legend.push(Span::styled("┊", Style::new().fg(Color::Yellow)));
-    legend.push(Span::raw(" camera bump"));
-    Paragraph::new(vec![
-        Line::from(marks),
-        Line::styled(cursor, Style::new().fg(Color::Yellow)),
-        Line::from(legend),
-    ])
-    .render(inner, buf);
+    for (m, c, l, sl) in extras {
+        out.push(Span::styled(m, Style::new().fg(c)));
+        out.push(Span::raw(format!("{} ", if short { sl } else { l })));
+        if !short {
+            out.push(Span::raw(" "));
+        }
+    }
+    out
 }
