@@ -9,6 +9,9 @@ use std::time::{Duration, Instant};
 
 use sumie::scene::{Decision, SessionFile};
 
+/// The timeline legend's last word: drawn last, so once it shows the whole screen is there.
+const LEGEND_END: &str = "speck";
+
 /// A session folder made by the real pipeline from the bundled orchid fixture, once per run.
 fn fixture_session() -> PathBuf {
     static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
@@ -202,7 +205,7 @@ fn a_curator_rejects_an_element_in_tmux_and_it_reaches_session_json() {
     let dir = copy_session(tmp.path());
     let t = Tmux::start("reject", &dir, 160, 48);
     // The legend is drawn last: once it shows, the whole first screen is there.
-    let s = t.wait_for("camera bump");
+    let s = t.wait_for(LEGEND_END);
     assert!(s.contains("sumie · orchid.sumie · frame 0/909"), "{s}");
     assert!(s.contains("elements") && s.contains("timeline"), "{s}");
     assert!(s.contains("▀"), "the frame is drawn in half blocks:\n{s}");
@@ -212,17 +215,19 @@ fn a_curator_rejects_an_element_in_tmux_and_it_reaches_session_json() {
     let d = wait_decisions(&dir, 2);
     assert_eq!(d.last(), Some(&Decision::Reject { element: 1 }));
     t.keys(&["?"]);
-    t.wait_for("keys (any key closes");
+    t.wait_for("keys · type to filter");
     // Esc and q sent together read as Alt-q, as in any terminal; a person pauses between.
     t.keys(&["Escape"]);
     let start = Instant::now();
-    while t.screen().contains("keys (any key closes") {
+    while t.screen().contains("keys · type to filter") {
         assert!(
             start.elapsed() < Duration::from_secs(5),
             "help did not close"
         );
         std::thread::sleep(Duration::from_millis(50));
     }
+    t.keys(&["q"]);
+    t.wait_for("1 decision since the last export");
     t.keys(&["q"]);
     assert_eq!(t.wait_exit(), "0");
     let s = t.screen();
@@ -320,6 +325,8 @@ fn a_session_json_changed_by_another_program_is_not_overwritten() {
     let d = wait_decisions(&dir, 2);
     assert_eq!(d[0], Decision::Reject { element: 3 });
     t.keys(&["q"]);
+    t.wait_for("quits anyway");
+    t.keys(&["q"]);
     t.wait_exit();
 }
 
@@ -361,13 +368,17 @@ fn a_folder_of_sessions_lists_their_states_and_opens_one() {
     let s = t.wait_for("sessions in");
     assert!(s.contains("no sheet of paper in view"), "{s}");
     assert!(
-        s.lines().any(|l| l.contains("orchid") && l.contains("new")),
-        "{s}"
+        s.lines()
+            .any(|l| l.contains("orchid") && l.contains("auto") && l.contains("exported")),
+        "--auto's session has a state of its own: {s}"
     );
     t.keys(&["Down", "Enter"]);
     t.wait_for("sumie · orchid.sumie · frame");
+    t.wait_for("no decisions of yours yet");
     t.keys(&["n", "x"]);
     wait_decisions(&root.join("orchid.sumie"), 2);
+    t.keys(&["q"]);
+    t.wait_for("quits anyway");
     t.keys(&["q"]);
     let s = t.wait_for("sessions in");
     let row = s.lines().find(|l| l.contains("orchid")).unwrap();
@@ -381,7 +392,7 @@ fn a_session_folder_replaced_under_the_review_is_not_written_over() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = copy_session(tmp.path());
     let t = Tmux::start("replaced", &dir, 160, 48);
-    t.wait_for("camera bump");
+    t.wait_for(LEGEND_END);
     t.keys(&["n", "x"]);
     wait_decisions(&dir, 2);
     // What `sumie watch` does when the capture runs again: a new folder renamed into place.
@@ -404,10 +415,179 @@ fn a_session_folder_replaced_under_the_review_is_not_written_over() {
         "the new run is left as it is"
     );
     t.keys(&["q"]);
+    t.wait_for("what you decided since is not saved");
+    t.keys(&["q"]);
     assert_eq!(t.wait_exit(), "0");
     assert_eq!(
         decisions(&dir),
         vec![Decision::AcceptAll],
         "quitting does not write it either"
     );
+}
+
+/// The proposed elements of a session folder (not the strokes kept for splitting).
+fn proposed(dir: &Path) -> Vec<sumie::scene::ProposedElement> {
+    let s: SessionFile =
+        serde_json::from_slice(&std::fs::read(dir.join("session.json")).unwrap()).unwrap();
+    s.proposal
+        .elements
+        .into_iter()
+        .filter(|e| e.part_of.is_none())
+        .collect()
+}
+
+#[test]
+fn a_curator_splits_an_element_at_a_frame_and_the_quit_prompt_exports_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = copy_session(tmp.path());
+    // The element painted over the most frames, and a frame halfway through its painting.
+    let els = proposed(&dir);
+    let (k, e) = els
+        .iter()
+        .enumerate()
+        .max_by_key(|(_, e)| e.frames.map_or(0, |f| f[1] - f[0]))
+        .unwrap();
+    let [first, last] = e.frames.unwrap();
+    let mid = (first + last) / 2;
+    let t = Tmux::start("split", &dir, 120, 40);
+    t.wait_for(LEGEND_END);
+    t.wait_for("accepted as proposed by --auto and exported");
+    for _ in 0..k {
+        t.keys(&["Down"]);
+    }
+    t.keys(&["g"]);
+    t.keys(&[&mid.to_string(), "Enter"]);
+    t.wait_for(&format!("frame {mid}/"));
+    t.keys(&["S"]);
+    let s = t.wait_for("split element");
+    let next = els.iter().map(|e| e.id).max().unwrap() + 1;
+    let d = wait_decisions(&dir, 2);
+    assert_eq!(
+        d.last(),
+        Some(&Decision::SplitAtFrame {
+            element: e.id,
+            frame: mid,
+            into: next.max(
+                sumie::runtime::session::read(&dir)
+                    .unwrap()
+                    .proposal
+                    .elements
+                    .iter()
+                    .map(|e| e.id)
+                    .max()
+                    .unwrap()
+                    + 1
+            ),
+        }),
+        "{s}"
+    );
+    t.keys(&["q"]);
+    t.wait_for("1 decision since the last export");
+    t.wait_for("E exports and quits");
+    t.keys(&["E"]);
+    assert_eq!(t.wait_exit(), "0", "exported, then quit");
+    let el: sumie::scene::ElementsFile =
+        serde_json::from_slice(&std::fs::read(dir.join("elements.json")).unwrap()).unwrap();
+    let Some(Decision::SplitAtFrame { into, .. }) = decisions(&dir).last().cloned() else {
+        panic!()
+    };
+    assert!(
+        el.elements.iter().any(|x| x.id == into),
+        "the new element is exported under the id the review gave it"
+    );
+    let s: SessionFile =
+        serde_json::from_slice(&std::fs::read(dir.join("session.json")).unwrap()).unwrap();
+    assert_eq!(s.exported, Some(s.decisions.len()));
+}
+
+/// A left-button press, drag or release at a cell, as a terminal reports it (SGR 1006).
+fn mouse(t: &Tmux, kind: &str, col: u16, row: u16) {
+    let (b, end) = match kind {
+        "down" => (0, 'M'),
+        "drag" => (32, 'M'),
+        _ => (0, 'm'),
+    };
+    t.keys(&["-l", &format!("\x1b[<{b};{};{}{end}", col + 1, row + 1)]);
+    std::thread::sleep(Duration::from_millis(60));
+}
+
+#[test]
+fn a_curator_lassos_ink_with_the_mouse_and_gives_it_to_a_new_element() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = copy_session(tmp.path());
+    let next = proposed(&dir).len() as u32
+        + sumie::runtime::session::read(&dir)
+            .unwrap()
+            .proposal
+            .elements
+            .iter()
+            .filter(|e| e.part_of.is_some())
+            .count() as u32;
+    let t = Tmux::start("lasso", &dir, 120, 40);
+    t.wait_for(LEGEND_END);
+    t.keys(&["v", "v"]);
+    t.wait_for("big picture: scan");
+    // The scan is drawn (not its size in words while it loads) before the mouse goes to it.
+    let start = Instant::now();
+    while t
+        .screen()
+        .lines()
+        .nth(3)
+        .is_none_or(|l| !l.starts_with("│▀"))
+    {
+        assert!(start.elapsed() < Duration::from_secs(10), "{}", t.screen());
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    // A rectangle dragged over the middle of the scan.
+    mouse(&t, "down", 20, 10);
+    for (c, r) in [
+        (30, 10),
+        (45, 10),
+        (45, 18),
+        (45, 26),
+        (30, 26),
+        (20, 26),
+        (20, 18),
+    ] {
+        mouse(&t, "drag", c, r);
+    }
+    mouse(&t, "up", 20, 18);
+    let s = t.wait_for("REGION");
+    assert!(s.contains("lasso of") && s.contains("ink px"), "{s}");
+    t.keys(&["n"]);
+    t.wait_for("gave the ink of a");
+    let d = wait_decisions(&dir, 2);
+    let Some(Decision::GiveInk { to, region }) = d.last() else {
+        panic!("{d:?}")
+    };
+    assert_eq!(*to, next, "a new element, after every proposed id");
+    assert!(region.len() >= 4, "{region:?}");
+    t.keys(&["q"]);
+    t.wait_for("quits anyway");
+    t.keys(&["q"]);
+    assert_eq!(t.wait_exit(), "0");
+}
+
+#[test]
+fn the_registration_magnifier_shows_the_corner_and_the_agreement_live() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = copy_session(tmp.path());
+    let t = Tmux::start("magnifier", &dir, 120, 40);
+    t.wait_for(LEGEND_END);
+    t.keys(&["n", "n"]);
+    t.keys(&["e"]);
+    t.wait_for("magnifier ×4");
+    // Measured once the keyframe the keys went to is decoded.
+    let s = t.wait_for("% →");
+    assert!(s.contains("agreement"), "{s}");
+    assert!(s.contains("esc cancels"), "{s}");
+    t.keys(&["Right", "Right", "Right"]);
+    t.wait_for("moved (+3.0, +0.0)");
+    t.keys(&["+"]);
+    t.wait_for("magnifier ×6");
+    t.keys(&["Escape"]);
+    t.wait_for("registration left as it was");
+    assert_eq!(decisions(&dir), vec![Decision::AcceptAll], "nothing kept");
+    t.keys(&["q"]);
+    assert_eq!(t.wait_exit(), "0", "nothing to export: no question");
 }

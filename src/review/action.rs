@@ -225,6 +225,8 @@ actions! {
         FrameFailed { frame: u64, why: String } => "frame failed",
         /// The scan could not be read.
         ScanFailed => "scan failed",
+        /// A frame or the scan arrived (figures measured on them are due again).
+        PicturesChanged => "pictures changed",
         /// timing/arrival.png is there but cannot be used.
         TimingFailed(String) => "timing failed",
         /// A step of the export.

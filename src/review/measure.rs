@@ -160,9 +160,12 @@ pub fn agreement(r: &Review, frame_to_scan: &Mat3) -> Option<f64> {
 #[must_use]
 pub fn agreement_text(r: &Review, e: &RegistrationEdit) -> String {
     let now = derive::from_corners(&r.session, &e.corners);
+    if r.pictures.frame.is_none() || r.pictures.scan.is_none() {
+        return "agreement: waiting for the frame and the scan".into();
+    }
     match (agreement(r, &e.before), now.and_then(|h| agreement(r, &h))) {
         (Some(a), Some(b)) => format!("agreement {:.1} % → {:.1} %", a * 100.0, b * 100.0),
-        _ => "agreement: waiting for the frame and the scan".into(),
+        _ => "agreement: no ink had arrived by this frame; measure on a later one".into(),
     }
 }
 

@@ -93,6 +93,8 @@ pub struct RegistrationEdit {
     pub magnify: u8,
     /// Keeping was asked for once although agreement drops; asking again keeps it.
     pub armed: bool,
+    /// The agreement before and now, in words (measured as the corners move, not per redraw).
+    pub figure: String,
 }
 
 /// Drawing a region whose ink goes to an element.

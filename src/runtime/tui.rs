@@ -290,7 +290,10 @@ pub fn load_frame(review: &mut Review, assets: &mut Assets, f: u64) {
         return;
     };
     match frames.frame(f) {
-        Ok(img) => review.pictures.frame = Some((f, img)),
+        Ok(img) => {
+            review.pictures.frame = Some((f, img));
+            update(review, Action::PicturesChanged);
+        }
         Err(e) => {
             update(
                 review,
@@ -315,6 +318,7 @@ pub fn poll_scan(review: &mut Review, assets: &mut Assets, wait: bool) {
         if let Some((img, s)) = img {
             review.pictures.scan = Some(Arc::new(img));
             review.pictures.scan_scale = s;
+            update(review, Action::PicturesChanged);
         } else {
             update(review, Action::ScanFailed);
         }

@@ -94,13 +94,17 @@ fn help_key(r: &mut Review, key: Key, action: Option<Action>) -> Vec<Effect> {
 /// Keys at the quit prompt: export (then quit), quit anyway, or stay.
 fn quit_prompt(r: &mut Review, action: Option<Action>) -> Vec<Effect> {
     match action {
-        Some(Action::Export) => {
+        Some(Action::Export) if !r.conflict => {
             r.mode = Mode::Normal;
             r.quit_after_export = true;
             r.export_armed = true;
             update(r, Action::Export)
         }
         Some(Action::Quit) => quit_now(r),
+        Some(Action::Reload) => {
+            r.mode = Mode::Normal;
+            vec![Effect::Reload]
+        }
         Some(Action::Cancel) => {
             r.mode = Mode::Normal;
             r.status = "stayed; nothing was quit".into();
@@ -115,6 +119,14 @@ fn quit_prompt(r: &mut Review, action: Option<Action>) -> Vec<Effect> {
 
 fn quit_question(r: &Review) -> String {
     let k = |a| r.key_name(Table::Normal, a);
+    if r.conflict {
+        return format!(
+            "session.json changed on disk, so what you decided since is not saved: {} quits anyway, {} stays ({} reloads)",
+            k(Action::Quit),
+            k(Action::Cancel),
+            k(Action::Reload)
+        );
+    }
     let what = if r.unsaved {
         "session.json is NOT SAVED (the disk refused it), so quitting loses decisions".to_owned()
     } else {
@@ -145,10 +157,8 @@ fn quit_now(r: &mut Review) -> Vec<Effect> {
 
 /// Carries out one action.
 pub fn update(r: &mut Review, a: Action) -> Vec<Effect> {
-    if !matches!(
-        a,
-        Action::Export | Action::Resized(..) | Action::RetrySave | Action::Saved
-    ) {
+    // Only something the curator does disarms an export asked for once.
+    if a != Action::Export && (Action::BINDABLE.contains(&a) || matches!(a, Action::Pointer(_))) {
         r.export_armed = false;
     }
     if let Some(fx) = outcome(r, &a) {
@@ -170,6 +180,12 @@ pub fn update(r: &mut Review, a: Action) -> Vec<Effect> {
             Vec::new()
         }
         Action::Reload => vec![Effect::Reload],
+        Action::PicturesChanged => {
+            if matches!(r.mode, Mode::Registration(_)) {
+                r.status = registration::refresh(r);
+            }
+            Vec::new()
+        }
         Action::Pointer(m) => region::pointer(r, m),
         a => match r.mode.clone() {
             Mode::Jump(text) => jump(r, text, &a),

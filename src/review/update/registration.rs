@@ -34,15 +34,28 @@ pub(super) fn start(r: &mut Review) -> Vec<Effect> {
         before: h,
         magnify: MAGNIFY.0,
         armed: false,
+        figure: String::new(),
     });
     r.status = status(r);
     Vec::new()
 }
 
-fn status(r: &Review) -> String {
-    let Mode::Registration(e) = &r.mode else {
+/// The status again, with the agreement measured on the pictures there are now.
+pub(super) fn refresh(r: &mut Review) -> String {
+    status(r)
+}
+
+/// Measures the agreement anew and says where the corner is.
+fn status(r: &mut Review) -> String {
+    let figure = match &r.mode {
+        Mode::Registration(e) => agreement_text(r, e),
+        _ => return String::new(),
+    };
+    let Mode::Registration(e) = &mut r.mode else {
         return String::new();
     };
+    e.figure = figure;
+    let e = &*e;
     let c = e.corners[e.corner];
     let orig = derive::frame_corners(&r.session, &e.before).map_or(c, |o| o[e.corner]);
     format!(
@@ -53,7 +66,7 @@ fn status(r: &Review) -> String {
         c.y,
         c.x - orig.x,
         c.y - orig.y,
-        agreement_text(r, e)
+        e.figure
     )
 }
 

@@ -266,6 +266,11 @@ fn hints(r: &Review) -> Vec<String> {
     match &r.mode {
         Mode::Normal => Vec::new(),
         Mode::Jump(_) => vec!["ret goes there".into(), "esc stays".into()],
+        Mode::QuitPrompt if r.conflict => vec![
+            hint(r, n, Action::Quit, "quits anyway"),
+            hint(r, n, Action::Cancel, "stays"),
+            hint(r, n, Action::Reload, "reloads"),
+        ],
         Mode::QuitPrompt => vec![
             hint(r, n, Action::Export, "exports and quits"),
             hint(r, n, Action::Quit, "quits anyway"),
@@ -565,7 +570,7 @@ impl Review {
         }
         if let Mode::Registration(e) = &self.mode {
             lines.push(String::new());
-            lines.push(crate::review::measure::agreement_text(self, e));
+            lines.push(e.figure.clone());
         }
         Paragraph::new(lines.join("\n"))
             .wrap(Wrap { trim: false })

@@ -9,7 +9,6 @@ use ratatui::widgets::{Block, Borders, Paragraph, Widget, Wrap};
 
 use super::picture::{Fit, Raster, Rgb, checker, luma, over, sample, sample_area};
 use crate::review::derive::{ElementState, union};
-use crate::review::measure::agreement_text;
 use crate::review::{BigView, Mode, Review};
 use crate::scene::{BoxPx, Mat3, Point, apply, invert};
 
@@ -266,14 +265,15 @@ fn overlays(r: &Review, pane: Pane, raster: &mut Raster) {
             }
         }
     }
+    // Red is what is being drawn; yellow stays the selected element's box.
     let pts: Vec<Point> = polygon.iter().filter_map(|p| to_raster(*p)).collect();
     if pts.len() >= 2 {
         if edit.lasso && edit.dragging {
             for w in pts.windows(2) {
-                raster.line(w[0], w[1], YELLOW);
+                raster.line(w[0], w[1], RED);
             }
         } else {
-            raster.polygon(&pts, YELLOW);
+            raster.polygon(&pts, RED);
         }
     }
     if edit.lasso
@@ -534,7 +534,7 @@ pub fn magnifier(r: &Review, area: Rect, buf: &mut Buffer) {
     }
     let pic = Rect::new(inner.x, inner.y, inner.width, inner.height - 1);
     let figure = Rect::new(inner.x, inner.bottom() - 1, inner.width, 1);
-    Paragraph::new(agreement_text(r, e)).render(figure, buf);
+    Paragraph::new(e.figure.as_str()).render(figure, buf);
     let Some((_, img)) = &r.pictures.frame else {
         Paragraph::new("the frame is not decoded yet").render(pic, buf);
         return;
