@@ -436,6 +436,12 @@ fn proposed(dir: &Path) -> Vec<sumie::scene::ProposedElement> {
         .collect()
 }
 
+/// The id after every id the session's proposal uses.
+fn next_id(dir: &Path) -> u32 {
+    let s = sumie::runtime::session::read(dir).unwrap();
+    s.proposal.elements.iter().map(|e| e.id).max().unwrap() + 1
+}
+
 #[test]
 fn a_curator_splits_an_element_at_a_frame_and_the_quit_prompt_exports_it() {
     let tmp = tempfile::tempdir().unwrap();
@@ -448,7 +454,7 @@ fn a_curator_splits_an_element_at_a_frame_and_the_quit_prompt_exports_it() {
         .max_by_key(|(_, e)| e.frames.map_or(0, |f| f[1] - f[0]))
         .unwrap();
     let [first, last] = e.frames.unwrap();
-    let mid = (first + last) / 2;
+    let mid = u64::midpoint(first, last);
     let t = Tmux::start("split", &dir, 120, 40);
     t.wait_for(LEGEND_END);
     t.wait_for("accepted as proposed by --auto and exported");
@@ -460,24 +466,15 @@ fn a_curator_splits_an_element_at_a_frame_and_the_quit_prompt_exports_it() {
     t.wait_for(&format!("frame {mid}/"));
     t.keys(&["S"]);
     let s = t.wait_for("split element");
-    let next = els.iter().map(|e| e.id).max().unwrap() + 1;
+    // The new element's id comes after every id the proposal used (strokes included).
+    let next = next_id(&dir);
     let d = wait_decisions(&dir, 2);
     assert_eq!(
         d.last(),
         Some(&Decision::SplitAtFrame {
             element: e.id,
             frame: mid,
-            into: next.max(
-                sumie::runtime::session::read(&dir)
-                    .unwrap()
-                    .proposal
-                    .elements
-                    .iter()
-                    .map(|e| e.id)
-                    .max()
-                    .unwrap()
-                    + 1
-            ),
+            into: next,
         }),
         "{s}"
     );
@@ -515,14 +512,7 @@ fn mouse(t: &Tmux, kind: &str, col: u16, row: u16) {
 fn a_curator_lassos_ink_with_the_mouse_and_gives_it_to_a_new_element() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = copy_session(tmp.path());
-    let next = proposed(&dir).len() as u32
-        + sumie::runtime::session::read(&dir)
-            .unwrap()
-            .proposal
-            .elements
-            .iter()
-            .filter(|e| e.part_of.is_some())
-            .count() as u32;
+    let next = next_id(&dir);
     let t = Tmux::start("lasso", &dir, 120, 40);
     t.wait_for(LEGEND_END);
     t.keys(&["v", "v"]);

@@ -90,7 +90,12 @@ pub fn configured_colours() -> Result<ColourChoice> {
     let Ok(text) = std::fs::read_to_string(&path) else {
         return Ok(ColourChoice::Auto);
     };
-    let raw: RawConfig = toml::from_str(&text).map_err(|e| {
+    parse_config(&text, &path)
+}
+
+/// The colour choice `text` (the config file at `path`) makes.
+fn parse_config(text: &str, path: &Path) -> Result<ColourChoice> {
+    let raw: RawConfig = toml::from_str(text).map_err(|e| {
         let line = e
             .span()
             .map_or(1, |s| text[..s.start.min(text.len())].matches('\n').count() + 1);
@@ -978,5 +983,33 @@ pub fn run_list(root: &Path, opts: &Options) -> Result<()> {
         let (rows, d) = list_rows(root)?;
         list.replace(rows);
         dirs = d;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_config_file_sets_the_colours_and_a_mistake_names_the_file_and_line() {
+        let p = Path::new("/home/u/.config/sumie/config.toml");
+        assert_eq!(
+            parse_config("color = \"256\"\n", p).unwrap(),
+            ColourChoice::C256
+        );
+        assert_eq!(
+            parse_config("color = \"16\"\n", p).unwrap(),
+            ColourChoice::C16
+        );
+        assert_eq!(parse_config("", p).unwrap(), ColourChoice::Auto);
+        let e = parse_config("\ncolor = \"257\"\n", p)
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("/home/u/.config/sumie/config.toml:2:"), "{e}");
+        assert!(e.contains("color = \"auto\""), "{e}");
+        let e = parse_config("colour = \"256\"\n", p)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("config.toml:1:") && e.contains("colour"), "{e}");
     }
 }

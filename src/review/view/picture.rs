@@ -212,13 +212,14 @@ pub fn over(top: [u8; 4], under: Rgb) -> Rgb {
     [0, 1, 2].map(|k| (f64::from(top[k]) * a + f64::from(under[k]) * (1.0 - a)).round() as u8)
 }
 
-/// Grey checks that show transparency.
+/// Light grey checks that show transparency: light, so ink (dark) stands out on them in any
+/// number of colours.
 #[must_use]
 pub fn checker(p: Point, size: f64) -> Rgb {
     if ((p.x / size).floor() + (p.y / size).floor()) as i64 % 2 == 0 {
-        [70, 70, 70]
+        [190, 190, 190]
     } else {
-        [100, 100, 100]
+        [232, 232, 232]
     }
 }
 
@@ -261,8 +262,11 @@ pub fn colour_at(c: Rgb, colours: Colours, x: usize, y: usize) -> Color {
                 c.map(|v| (f64::from(v) + d).round().clamp(0.0, 255.0) as u8),
             ))
         }
+        // The four greys are about 100 levels apart: dithering by half of that keeps mid
+        // greys (wash, shadow) between them without peppering the paper. Colours, whose
+        // nearest of 16 is rarely close, are not dithered (that only adds noise).
         Colours::Ansi16 => {
-            let d = dither(x, y) * if neutral(c) { 110.0 } else { 150.0 };
+            let d = if neutral(c) { dither(x, y) * 64.0 } else { 0.0 };
             ansi16(c.map(|v| (f64::from(v) + d).round().clamp(0.0, 255.0) as u8))
         }
     }
@@ -426,7 +430,7 @@ mod tests {
             }
         }
         let mean = sum / 16.0;
-        assert!((mean - 178.0).abs() < 25.0, "{mean}");
+        assert!((mean - 178.0).abs() < 30.0, "{mean}");
         let flat = luma(shown(colour([178, 178, 178], Colours::Ansi16)).unwrap());
         assert!(
             (flat - 178.0).abs() > (mean - 178.0).abs(),
