@@ -45,7 +45,15 @@ Examples:
   blender -b --python /tmp/orchid.sumie/scene/scene.py -- --render f48.png --frame 48
 
   # Check the glTF scene with the Khronos validator (scripts/setup installs it)
-  node scripts/gltf-validate/validate.mjs /tmp/orchid.sumie/scene/plant.glb";
+  node scripts/gltf-validate/validate.mjs /tmp/orchid.sumie/scene/plant.glb
+
+scene.py's own options (after `--` on Blender's command line):
+  --save FILE.blend   save the scene (textures packed)
+  --render FILE.png   render a frame to this PNG
+  --frame N           the frame to render, simulated from 1 [default: 1]
+  --wind NAME         the wind scenario [default: the one exported with --wind]
+  --percent N         render at this percentage of the camera's resolution [default: 100]
+  --samples N         Eevee render samples [default: 32]";
 
 fn compose_help() -> String {
     format!(

@@ -14,6 +14,7 @@ pub mod catalog;
 pub mod decided;
 mod export;
 mod frames;
+mod inputs;
 mod progress;
 pub mod review_bench;
 pub mod session;
@@ -51,11 +52,15 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Some(Command::Score(a)) => Ok(score(&a)),
         Some(Command::Probe { video }) => probe(&video),
         Some(Command::Watch(a)) => watch_command(&a),
-        Some(Command::Export(a)) => export::export_command(&a),
+        Some(Command::Export(a)) => {
+            inputs::check_elements(&a.session, "export")?;
+            export::export_command(&a)
+        }
         Some(Command::Scene(SceneCommand::Compose { layout, out })) => {
             export::compose_command(&layout, &out)
         }
         Some(Command::Sheet { session, out, cols }) => {
+            inputs::check_elements(&session, "sheet")?;
             sheet::write(&session, &out, cols)?;
             eprintln!("sumie sheet: wrote {}", out.display());
             Ok(ExitCode::SUCCESS)
@@ -232,10 +237,14 @@ fn main_job(cli: &Cli) -> Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     let (Some(video), Some(scan)) = (&cli.video, &cli.scan) else {
+        if let Some(path) = &cli.video {
+            return Err(inputs::lone_path(path));
+        }
         bail!(
             "give a VIDEO and a SCAN, or a session folder to reopen (or a subcommand); see sumie --help"
         );
     };
+    inputs::check_pair(video, scan)?;
     if !cli.auto {
         // Fail on a bad keymap or config before minutes of pipeline, not after.
         tui::load_keymap(options.keymap.as_deref())?;
