@@ -349,6 +349,7 @@ fn cut_elements_are_exported_from_the_scan_under_the_reviews_ids() {
     timing_folder(dir.path());
     let opts = sumie::runtime::tui::Options::default();
     let (mut r, mut assets) = sumie::runtime::tui::load(dir.path(), &opts, Colours::True).unwrap();
+    sumie::runtime::tui::poll_background(&mut r, &mut assets, true);
     assert!(r.ink.is_some(), "timing/arrival.png is read: {}", r.status);
     let fx = keys(&mut r, "nng75<ret>S");
     crate::review::carry_out(&mut r, &mut assets, fx);
@@ -377,7 +378,9 @@ fn cut_elements_are_exported_from_the_scan_under_the_reviews_ids() {
     let earlier = &el.elements[1];
     assert_eq!((earlier.bbox_px.x, earlier.bbox_px.width), (200, 150));
     // Reopened, the cut is still there: decisions and ink come back the same.
-    let (again, _) = sumie::runtime::tui::load(dir.path(), &opts, Colours::True).unwrap();
+    let (mut again, mut assets) =
+        sumie::runtime::tui::load(dir.path(), &opts, Colours::True).unwrap();
+    sumie::runtime::tui::poll_background(&mut again, &mut assets, true);
     assert_eq!(again.derived, r.derived);
 }
 
@@ -386,7 +389,8 @@ fn ids_after_a_pipeline_split_are_the_ones_the_review_showed() {
     let dir = tempfile::tempdir().unwrap();
     timing_folder(dir.path());
     let opts = sumie::runtime::tui::Options::default();
-    let (mut r, _) = sumie::runtime::tui::load(dir.path(), &opts, Colours::True).unwrap();
+    let (mut r, mut assets) = sumie::runtime::tui::load(dir.path(), &opts, Colours::True).unwrap();
+    sumie::runtime::tui::poll_background(&mut r, &mut assets, true);
     keys(&mut r, "nnns");
     assert_eq!(ids(&r), [0, 1, 4, 5, 3]);
     sumie::runtime::decided::write(dir.path(), &r.session, &r.derived, r.ink.as_deref()).unwrap();

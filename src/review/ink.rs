@@ -35,21 +35,31 @@ impl Ink {
         let mut cells = HashMap::new();
         let s = arrival.scale;
         for (id, b, img) in crops {
-            let mut count: HashMap<u32, u16> = HashMap::new();
+            // Counted in a dense grid over the crop's cells: crops are large, cells few.
+            let (cx0, cy0) = (b.x / s, b.y / s);
+            let cx1 = ((b.x + img.width()).div_ceil(s)).min(arrival.width);
+            let cy1 = ((b.y + img.height()).div_ceil(s)).min(arrival.height);
+            let cw = cx1.saturating_sub(cx0) as usize;
+            let mut count = vec![0u16; cw * cy1.saturating_sub(cy0) as usize];
             for (x, y, px) in img.enumerate_pixels() {
                 if px[3] == 0 {
                     continue;
                 }
                 let (cx, cy) = ((b.x + x) / s, (b.y + y) / s);
-                if cx < arrival.width && cy < arrival.height {
-                    *count.entry(cy * arrival.width + cx).or_default() += 1;
+                if cx < cx1 && cy < cy1 {
+                    let i = (cy - cy0) as usize * cw + (cx - cx0) as usize;
+                    count[i] = count[i].saturating_add(1);
                 }
             }
-            let mut list: Vec<u32> = count.keys().copied().collect();
-            list.sort_unstable();
-            for (c, n) in count {
+            let mut list = Vec::new();
+            for (i, &n) in count.iter().enumerate() {
+                if n == 0 {
+                    continue;
+                }
+                let c = (cy0 + (i / cw) as u32) * arrival.width + cx0 + (i % cw) as u32;
                 let slot = &mut coverage[c as usize];
                 *slot = (*slot).max(n);
+                list.push(c);
             }
             cells.insert(id, list);
         }

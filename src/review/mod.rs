@@ -212,6 +212,8 @@ pub struct Review {
     pub exported_decisions: Option<Vec<crate::scene::Decision>>,
     /// The scan's ink cells and their arrival, when the session has timing/arrival.png.
     pub ink: Option<Arc<Ink>>,
+    /// The runtime is still reading the crops and the timing (`ink` may yet come).
+    pub ink_pending: bool,
     pub keymap: Keymap,
     pub size: (u16, u16),
     pub quit: bool,
@@ -256,6 +258,7 @@ impl Review {
             quit_after_export: false,
             exported_decisions: None,
             ink: None,
+            ink_pending: false,
             keymap,
             size: (120, 40),
             quit: false,
@@ -267,6 +270,7 @@ impl Review {
     /// The ink cells (from timing/arrival.png and the crops), once the runtime has them.
     pub fn set_ink(&mut self, ink: Option<Arc<Ink>>) {
         self.ink = ink;
+        self.ink_pending = false;
         self.derived = derive::derive(&self.session, &self.session.decisions, self.ink.as_deref());
         self.selected = self
             .selected

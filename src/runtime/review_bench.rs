@@ -37,7 +37,7 @@ fn summary(name: &str, v: &mut [Duration], budget_ms: f64) {
 fn open(dir: &Path, size: (u16, u16)) -> Result<(Review, tui::Assets)> {
     let opts = Options::default();
     let (mut r, mut assets) = tui::load(dir, &opts, crate::review::Colours::True)?;
-    tui::poll_scan(&mut r, &mut assets, true);
+    tui::poll_background(&mut r, &mut assets, true);
     update(&mut r, Action::Resized(size.0, size.1));
     Ok((r, assets))
 }
@@ -45,14 +45,17 @@ fn open(dir: &Path, size: (u16, u16)) -> Result<(Review, tui::Assets)> {
 /// Runs the benchmark and prints its figures.
 pub fn run(dir: &Path) -> Result<()> {
     let opts = Options::default();
-    let mut open_times = Vec::new();
+    let (mut open_times, mut loaded) = (Vec::new(), Vec::new());
     for _ in 0..5 {
         let mut t = Terminal::new(TestBackend::new(200, 60))?;
         let started = Instant::now();
-        let (mut r, _assets) = tui::load(dir, &opts, crate::review::Colours::True)?;
+        let (mut r, mut assets) = tui::load(dir, &opts, crate::review::Colours::True)?;
         update(&mut r, Action::Resized(200, 60));
         draw(&mut t, &r)?;
         open_times.push(started.elapsed());
+        tui::poll_background(&mut r, &mut assets, true);
+        draw(&mut t, &r)?;
+        loaded.push(started.elapsed());
     }
     let (r, _) = open(dir, (200, 60))?;
     outln!(
@@ -67,6 +70,7 @@ pub fn run(dir: &Path) -> Result<()> {
         }
     );
     summary("reopen to first screen", &mut open_times, 500.0);
+    summary("… and scan, crops, timing all in", &mut loaded, 1000.0);
     for (w, h) in [(200u16, 60u16), (80, 24)] {
         let (mut r, mut assets) = open(dir, (w, h))?;
         let mut t = Terminal::new(TestBackend::new(w, h))?;

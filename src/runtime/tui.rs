@@ -180,14 +180,26 @@ pub struct Assets {
     pub frames_error: Option<String>,
     /// The session.json bytes last written or read by us, to tell our writes from others'.
     pub on_disk: Vec<u8>,
-    scan: Option<Receiver<Option<(RgbaImage, f64)>>>,
+    /// What is still loading in the background, and how many parts are left.
+    background: Option<(Receiver<Loaded>, usize)>,
 }
+
+/// A part of the session loaded in the background.
+enum Loaded {
+    /// The scan, scaled to [`SCAN_SIDE`], and its scale; `None` when it cannot be read.
+    Scan(Option<(RgbaImage, f64)>),
+    /// The proposal's crops by id, and the ink cells (timing/arrival.png over the crops).
+    Crops(Crops, std::result::Result<Option<Ink>, String>),
+}
+
+type Crops = std::collections::HashMap<u32, Arc<RgbaImage>>;
 
 /// The longest side of the scan as the review holds it.
 const SCAN_SIDE: u32 = 1200;
 
-/// Opens `dir` as a review: the session, the keymap, the element crops and the current frame;
-/// the scan loads in the background.
+/// Opens `dir` as a review: the session, the keymap and the current frame; the scan, the
+/// element crops and the timing load in the background (see [`poll_background`]), so the first
+/// screen is there at once.
 pub fn load(dir: &Path, opts: &Options, colours: Colours) -> Result<(Review, Assets)> {
     let session = session::read(dir)?;
     let on_disk = std::fs::read(dir.join(SESSION_JSON)).unwrap_or_default();
@@ -213,14 +225,20 @@ pub fn load(dir: &Path, opts: &Options, colours: Colours) -> Result<(Review, Ass
         session.exported = Some(n);
     }
     let mut review = Review::new(session, &name, keymap, display);
-    load_elements(dir, &mut review);
-    let timing = load_ink(dir, &review);
+    review.ink_pending = true;
     let (frames, frames_error) = match Frames::open(Path::new(&review.session.inputs.video)) {
         Ok(f) => (Some(f), None),
         Err(e) => (None, Some(e.to_string())),
     };
     let scan_path = PathBuf::from(&review.session.inputs.scan);
     let (tx, rx) = channel();
+    let crops_tx = tx.clone();
+    let (folder, session) = (dir.to_owned(), review.session.clone());
+    std::thread::spawn(move || {
+        let crops = read_crops(&folder, &session);
+        let ink = read_ink(&folder, &session, &crops);
+        let _ = crops_tx.send(Loaded::Crops(crops, ink));
+    });
     std::thread::spawn(move || {
         let img = image::open(&scan_path).ok().map(|i| {
             let (w, h) = (i.width(), i.height());
@@ -232,21 +250,15 @@ pub fn load(dir: &Path, opts: &Options, colours: Colours) -> Result<(Review, Ass
             );
             (small.to_rgba8(), s)
         });
-        let _ = tx.send(img);
+        let _ = tx.send(Loaded::Scan(img));
     });
     let mut assets = Assets {
         dir: dir.to_owned(),
         frames,
         frames_error,
         on_disk,
-        scan: Some(rx),
+        background: Some((rx, 2)),
     };
-    match timing {
-        Ok(ink) => review.set_ink(ink.map(Arc::new)),
-        Err(e) => {
-            update(&mut review, Action::TimingFailed(e));
-        }
-    }
     if let Some(e) = assets.frames_error.clone() {
         update(&mut review, Action::FramesMissing(e));
     }
@@ -257,36 +269,49 @@ pub fn load(dir: &Path, opts: &Options, colours: Colours) -> Result<(Review, Ass
 
 /// The ink cells of timing/arrival.png and the proposal's crops; `None` for a session made
 /// before sumie wrote the map, an error (in words) when it is there but unusable.
-fn load_ink(dir: &Path, review: &Review) -> std::result::Result<Option<Ink>, String> {
+fn read_ink(
+    dir: &Path,
+    session: &crate::scene::SessionFile,
+    crops: &Crops,
+) -> std::result::Result<Option<Ink>, String> {
     let path = dir.join(ARRIVAL_PNG);
     if !path.is_file() {
         return Ok(None);
     }
-    let (w, h) = (
-        review.session.inputs.scan_width,
-        review.session.inputs.scan_height,
-    );
+    let (w, h) = (session.inputs.scan_width, session.inputs.scan_height);
     let arrival = crate::timing::ArrivalMap::read(&path, w, h).map_err(|e| e.to_string())?;
-    let crops = review.session.proposal.elements.iter().filter_map(|e| {
-        review
-            .pictures
-            .elements
-            .get(&e.id)
-            .map(|img| (e.id, e.bbox_px, img.as_ref()))
-    });
+    let crops = session
+        .proposal
+        .elements
+        .iter()
+        .filter_map(|e| crops.get(&e.id).map(|img| (e.id, e.bbox_px, img.as_ref())));
     Ok(Some(Ink::new(arrival, (w, h), crops)))
 }
 
-fn load_elements(dir: &Path, review: &mut Review) {
-    review.pictures.elements.clear();
-    for e in &review.session.proposal.elements {
-        if let Ok(img) = image::open(dir.join(&e.image)) {
-            review
-                .pictures
-                .elements
-                .insert(e.id, Arc::new(img.to_rgba8()));
+/// The proposal's crops that can be read, by id.
+fn read_crops(dir: &Path, session: &crate::scene::SessionFile) -> Crops {
+    session
+        .proposal
+        .elements
+        .iter()
+        .filter_map(|e| {
+            let img = image::open(dir.join(&e.image)).ok()?;
+            Some((e.id, Arc::new(img.to_rgba8())))
+        })
+        .collect()
+}
+
+/// Hands the review its crops and ink cells.
+fn take_crops(review: &mut Review, crops: Crops, ink: std::result::Result<Option<Ink>, String>) {
+    review.pictures.elements = crops;
+    match ink {
+        Ok(ink) => review.set_ink(ink.map(Arc::new)),
+        Err(e) => {
+            review.ink_pending = false;
+            update(review, Action::TimingFailed(e));
         }
     }
+    update(review, Action::PicturesChanged);
 }
 
 /// Decodes frame `f` into the review's pictures (the status says why when it cannot).
@@ -311,23 +336,36 @@ pub fn load_frame(review: &mut Review, assets: &mut Assets, f: u64) {
     }
 }
 
-/// Takes the scan if the background load has finished; waits for it when `wait`.
-pub fn poll_scan(review: &mut Review, assets: &mut Assets, wait: bool) {
-    let Some(rx) = &assets.scan else { return };
-    let got = if wait {
-        rx.recv().ok()
-    } else {
-        rx.try_recv().ok()
-    };
-    if let Some(img) = got {
-        if let Some((img, s)) = img {
-            review.pictures.scan = Some(Arc::new(img));
-            review.pictures.scan_scale = s;
-            update(review, Action::PicturesChanged);
+/// Takes what the background loads have finished (the scan, the crops and timing); with
+/// `wait`, waits for all of it.
+pub fn poll_background(review: &mut Review, assets: &mut Assets, wait: bool) {
+    while let Some((rx, left)) = &mut assets.background {
+        let got = if wait {
+            rx.recv().ok()
         } else {
-            update(review, Action::ScanFailed);
+            rx.try_recv().ok()
+        };
+        let Some(got) = got else {
+            if wait {
+                assets.background = None;
+            }
+            return;
+        };
+        match got {
+            Loaded::Scan(Some((img, s))) => {
+                review.pictures.scan = Some(Arc::new(img));
+                review.pictures.scan_scale = s;
+                update(review, Action::PicturesChanged);
+            }
+            Loaded::Scan(None) => {
+                update(review, Action::ScanFailed);
+            }
+            Loaded::Crops(crops, ink) => take_crops(review, crops, ink),
         }
-        assets.scan = None;
+        *left -= 1;
+        if *left == 0 {
+            assets.background = None;
+        }
     }
 }
 
@@ -452,7 +490,7 @@ fn event_loop(
     let mut last_look = Instant::now();
     let mut last_retry = Instant::now();
     loop {
-        poll_scan(review, assets, false);
+        poll_background(review, assets, false);
         terminal.draw(|f| f.render_widget(&*review, f.area()))?;
         if stop.load(Ordering::Relaxed) {
             return Ok(());
@@ -728,10 +766,10 @@ fn reload(review: &mut Review, assets: &mut Assets) {
             let mut fresh = Review::new(s, &review.name, review.keymap.clone(), review.display);
             fresh.pictures = pictures;
             fresh.size = review.size;
-            load_elements(&assets.dir, &mut fresh);
-            // A watcher may have replaced the whole folder: its timing too.
-            let ink = load_ink(&assets.dir, &fresh).ok().flatten();
-            fresh.set_ink(ink.map(Arc::new));
+            // A watcher may have replaced the whole folder: its crops and timing too.
+            let crops = read_crops(&assets.dir, &fresh.session);
+            let ink = read_ink(&assets.dir, &fresh.session, &crops);
+            take_crops(&mut fresh, crops, ink);
             let f = fresh.frame;
             *review = fresh;
             update(review, Action::Reloaded);

@@ -573,6 +573,9 @@ fn split_at_frame(r: &mut Review) -> Vec<Effect> {
 
 /// Why a cut by time or region cannot be made here.
 fn no_timing(r: &Review) -> String {
+    if r.ink_pending {
+        return "still reading the crops and timing/arrival.png: try again in a moment".into();
+    }
     format!(
         "{} has no timing/arrival.png (made by an older sumie): run the pipeline again to cut ink by time or region",
         r.name
