@@ -157,14 +157,23 @@ impl Raster {
     }
 }
 
-/// The pixel of `img` nearest to `p`, or `None` outside it.
+/// The pixel of `img` nearest to `p`, or `None` outside it. (Casts, not `round`: this runs
+/// for every pixel of every pane on every redraw.)
 #[must_use]
+#[inline]
 pub fn sample(img: &RgbaImage, p: Point) -> Option<[u8; 4]> {
-    let (x, y) = (p.x.round(), p.y.round());
-    if x < 0.0 || y < 0.0 || x >= f64::from(img.width()) || y >= f64::from(img.height()) {
+    let (fx, fy) = (p.x + 0.5, p.y + 0.5);
+    if !(fx >= 0.0 && fy >= 0.0) {
         return None;
     }
-    Some(img.get_pixel(x as u32, y as u32).0)
+    let (x, y) = (fx as u32, fy as u32);
+    let (w, h) = img.dimensions();
+    if x >= w || y >= h {
+        return None;
+    }
+    let i = (y as usize * w as usize + x as usize) * 4;
+    let raw = img.as_raw();
+    Some([raw[i], raw[i + 1], raw[i + 2], raw[i + 3]])
 }
 
 /// The colour of `img` over the footprint of one raster pixel centred at `p`, `radius` image
@@ -176,31 +185,33 @@ pub fn sample_area(img: &RgbaImage, p: Point, radius: f64) -> Option<[u8; 4]> {
         return sample(img, p);
     }
     let centre = sample(img, p)?;
-    let (mut sum, mut n) = ([0.0f64; 3], 0.0);
-    let mut dark = [255.0f64; 3];
-    let mut darkest = f64::MAX;
-    for j in [-2.0 / 3.0, 0.0, 2.0 / 3.0] {
-        for i in [-2.0 / 3.0, 0.0, 2.0 / 3.0] {
+    let (mut sum, mut n) = ([0u32; 3], 0u32);
+    let (mut dark, mut darkest) = ([255u8; 3], u32::MAX);
+    let d = radius * 2.0 / 3.0;
+    for j in [-d, 0.0, d] {
+        for i in [-d, 0.0, d] {
             let q = Point {
-                x: p.x + i * radius,
-                y: p.y + j * radius,
+                x: p.x + i,
+                y: p.y + j,
             };
             if let Some(c) = sample(img, q) {
                 for k in 0..3 {
-                    sum[k] += f64::from(c[k]);
+                    sum[k] += u32::from(c[k]);
                 }
-                n += 1.0;
-                let l = luma([c[0], c[1], c[2]]);
+                n += 1;
+                let l = 77 * u32::from(c[0]) + 150 * u32::from(c[1]) + 29 * u32::from(c[2]);
                 if l < darkest {
                     darkest = l;
-                    dark = [f64::from(c[0]), f64::from(c[1]), f64::from(c[2])];
+                    dark = [c[0], c[1], c[2]];
                 }
             }
         }
     }
     let mix = |k: usize| {
-        let mean = sum[k] / n;
-        (mean - (mean - dark[k]) / 3.0).round().clamp(0.0, 255.0) as u8
+        // mean − (mean − darkest) / 3, in thirds of a level, rounded.
+        let three_mean = 3 * sum[k];
+        let v = (2 * three_mean + 3 * n * u32::from(dark[k]) + 9 * n / 2) / (9 * n);
+        v.min(255) as u8
     };
     Some([mix(0), mix(1), mix(2), centre[3]])
 }
