@@ -475,6 +475,10 @@ pub fn run(dir: &Path, opts: &Options) -> Result<()> {
         }
     }
     drop(guard);
+    // What the review last said (an export's result, say) stays readable in the terminal.
+    if result.is_ok() && !review.status.is_empty() {
+        eprintln!("sumie: {}", review.status);
+    }
     result
 }
 

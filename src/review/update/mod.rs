@@ -867,7 +867,14 @@ fn frame_status(r: &Review, f: u64) -> String {
         }
     }
     if let Some(e) = r.derived.elements.iter().find(|e| e.keyframe == f) {
-        let _ = write!(s, "; keyframe of element {} ({})", e.id(), e.state.label());
+        let _ = write!(
+            s,
+            "; keyframe of element {} ({}, painted in frames {}–{})",
+            e.id(),
+            e.state.label(),
+            e.first_frame,
+            e.last_frame
+        );
     }
     s
 }

@@ -90,12 +90,20 @@ pub fn preview(r: &Review, e: &RegionEdit) -> String {
     let mut own = 0;
     let mut from: Vec<(u32, u64)> = Vec::new();
     let mut held = Vec::new();
-    for el in &r.derived.elements {
+    // Each cell counted once: the target's first, then the first other element holding it,
+    // so the parts add up to the whole.
+    let order = r
+        .derived
+        .elements
+        .iter()
+        .filter(|e| Some(e.id()) == target)
+        .chain(r.derived.elements.iter().filter(|e| Some(e.id()) != target));
+    for el in order {
         let cells = el.cells_in(ink);
         let mine: Vec<u32> = inside
             .iter()
             .copied()
-            .filter(|c| cells.binary_search(c).is_ok())
+            .filter(|c| cells.binary_search(c).is_ok() && held.binary_search(c).is_err())
             .collect();
         held = ink::union(&held, &mine);
         if mine.is_empty() {

@@ -312,13 +312,13 @@ fn frame(r: &Review, raster: &mut Raster) -> bool {
                 if e.first_frame > r.frame && i != r.selected {
                     continue;
                 }
-                let c = if i == r.selected {
-                    YELLOW
-                } else {
-                    state_rgb(e.state)
-                };
                 let pts = box_corners(e.bbox_px).map(|p| to_raster(p, &b));
-                raster.polygon(&pts, c);
+                // The others at half strength: at 80×24 a full line hides a thin stroke.
+                if i == r.selected {
+                    raster.polygon(&pts, YELLOW);
+                } else {
+                    raster.polygon_over(&pts, state_rgb(e.state), 0.45);
+                }
             }
         }
         if r.overlays.anchor {
@@ -524,9 +524,18 @@ pub fn magnifier(r: &Review, area: Rect, buf: &mut Buffer) {
     let Mode::Registration(e) = &r.mode else {
         return;
     };
-    let block = Block::new()
-        .borders(Borders::ALL)
-        .title(format!(" magnifier ×{} ", e.magnify));
+    let block = Block::new().borders(Borders::ALL).title(format!(
+        " magnifier ×{} ({}/{}) ",
+        e.magnify,
+        r.key_name(
+            crate::review::Table::Registration,
+            crate::review::Action::MagnifyMore
+        ),
+        r.key_name(
+            crate::review::Table::Registration,
+            crate::review::Action::MagnifyLess
+        )
+    ));
     let inner = block.inner(area);
     block.render(area, buf);
     if inner.height < 3 {

@@ -99,6 +99,11 @@ impl Raster {
 
     /// A line in raster coordinates.
     pub fn line(&mut self, a: Point, b: Point, c: Rgb) {
+        self.line_over(a, b, c, 1.0);
+    }
+
+    /// A line blended in by `alpha`.
+    pub fn line_over(&mut self, a: Point, b: Point, c: Rgb, alpha: f64) {
         let n = (b.x - a.x).abs().max((b.y - a.y).abs()).ceil().max(1.0) as usize;
         if n > 20_000 || !(a.x.is_finite() && a.y.is_finite() && b.x.is_finite() && b.y.is_finite())
         {
@@ -108,14 +113,19 @@ impl Raster {
             let t = i as f64 / n as f64;
             let x = a.x + (b.x - a.x) * t;
             let y = a.y + (b.y - a.y) * t;
-            self.blend(x.floor() as i64, y.floor() as i64, c, 1.0);
+            self.blend(x.floor() as i64, y.floor() as i64, c, alpha);
         }
     }
 
     /// A closed polygon in raster coordinates.
     pub fn polygon(&mut self, pts: &[Point], c: Rgb) {
+        self.polygon_over(pts, c, 1.0);
+    }
+
+    /// A closed polygon blended in by `alpha`, so what is under it still shows.
+    pub fn polygon_over(&mut self, pts: &[Point], c: Rgb, alpha: f64) {
         for (i, &a) in pts.iter().enumerate() {
-            self.line(a, pts[(i + 1) % pts.len()], c);
+            self.line_over(a, pts[(i + 1) % pts.len()], c, alpha);
         }
     }
 

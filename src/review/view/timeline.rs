@@ -154,13 +154,22 @@ pub fn render(r: &Review, area: Rect, buf: &mut Buffer) {
             if i == r.selected {
                 style = style.add_modifier(Modifier::REVERSED);
             }
-            let mut row = vec![Span::styled(format!("{:>4} ", e.id()), style)];
-            row.extend(span_row(
-                e,
-                &cell_of(frames, width.saturating_sub(5)),
-                width.saturating_sub(5),
-                style,
-            ));
+            // On the same scale as the marks above; the id right after the bar and its
+            // keyframe (or before the bar where the right edge is too near).
+            let mut row = span_row(e, &cell, width, style);
+            let label = format!(" {}", e.id());
+            let a = cell(e.first_frame);
+            let k = cell(e.keyframe).max(cell(e.last_frame));
+            let at = if k + 1 + label.len() <= width {
+                k + 1
+            } else {
+                a.saturating_sub(label.len())
+            };
+            for (i, ch) in label.chars().enumerate() {
+                if let Some(slot) = row.get_mut(at + i) {
+                    *slot = Span::styled(ch.to_string(), style);
+                }
+            }
             lines.push(Line::from(row));
         }
     }
