@@ -335,7 +335,16 @@ pub enum Decision {
     SplitAtFrame { element: u32, frame: u64, into: u32 },
     /// The ink inside `region` (a polygon in scan pixels; a box is four points) taken from
     /// whatever element held it and given to element `to`, a new element when none has that id.
-    GiveInk { to: u32, region: Vec<Point> },
+    /// With `copy`, the ink stays where it was too (strokes painted over one another share it).
+    /// `frame` is where the review's cursor was: a new element whose ink the video timed only
+    /// as other elements' (painted over them) is dated there.
+    GiveInk {
+        to: u32,
+        region: Vec<Point>,
+        #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+        copy: bool,
+        frame: u64,
+    },
     /// The ink speck `speck` (its index in the proposal's `specks`) made the new element `into`.
     PromoteSpeck { speck: usize, into: u32 },
 }

@@ -181,7 +181,13 @@ fn a_box_over_ink_in_no_element_becomes_a_new_element() {
     assert!(!r.status.contains("from"), "{}", r.status);
     keys(&mut r, "n");
     assert_eq!(r.mode, Mode::Normal);
-    let Some(Decision::GiveInk { to: 6, region }) = r.session.decisions.last() else {
+    let Some(Decision::GiveInk {
+        to: 6,
+        region,
+        copy: false,
+        ..
+    }) = r.session.decisions.last()
+    else {
         panic!("{:?}", r.session.decisions)
     };
     assert_eq!(region.len(), 4, "a box is four points");
@@ -882,4 +888,35 @@ fn many_short_registration_pieces_alternate_on_the_timeline() {
         "12 pieces, each edge visible: {switches}\n{row}"
     );
     assert!(s.contains("segment 1/12") || s.contains("seg 1/12"), "{s}");
+}
+
+#[test]
+fn copying_ink_to_a_new_element_leaves_it_with_its_owner_too() {
+    let mut r = inked();
+    keys(&mut r, "nb");
+    keys(&mut r, &(times("<left>", 2) + &times("<up>", 27)));
+    keys(&mut r, "c");
+    let Some(Decision::GiveInk {
+        to: 6, copy: true, ..
+    }) = r.session.decisions.last()
+    else {
+        panic!("{:?}", r.session.decisions)
+    };
+    let k = r.ink.clone().unwrap();
+    let mid = k.cell_at(Point { x: 450.0, y: 525.0 }).unwrap();
+    assert!(
+        element(&r, 6).cells_in(&k).contains(&mid),
+        "the new element has it"
+    );
+    assert_eq!(
+        (element(&r, 6).first_frame, r.frame),
+        (40, 40),
+        "all its ink was element 1's: dated at the cursor"
+    );
+    assert!(
+        element(&r, 1).cells_in(&k).contains(&mid),
+        "and element 1 keeps it"
+    );
+    assert!(!element(&r, 1).edited(), "element 1 is untouched");
+    assert!(r.status.starts_with("copied the ink"), "{}", r.status);
 }

@@ -547,7 +547,7 @@ fn a_curator_lassos_ink_with_the_mouse_and_gives_it_to_a_new_element() {
     t.keys(&["n"]);
     t.wait_for("gave the ink of a");
     let d = wait_decisions(&dir, 2);
-    let Some(Decision::GiveInk { to, region }) = d.last() else {
+    let Some(Decision::GiveInk { to, region, .. }) = d.last() else {
         panic!("{d:?}")
     };
     assert_eq!(*to, next, "a new element, after every proposed id");

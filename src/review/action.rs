@@ -163,6 +163,9 @@ actions! {
         RemovePoint => "lasso: remove the last point",
         /// Region: give the ink inside to a new element.
         GiveToNew => "give the ink to a new element",
+        /// Region: a new element with the ink inside, which stays where it was too (for a
+        /// stroke painted over others: the overlap is both's).
+        CopyToNew => "copy the ink to a new element",
         /// Keep what the mode changed and leave it (a region: give its ink to the selected element).
         Confirm => "keep / give to the selected element",
         /// Leave the mode (or close an overlay) without keeping its change.

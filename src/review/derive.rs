@@ -352,7 +352,12 @@ fn cut(d: &mut Derived, session: &SessionFile, ink: &Ink, decision: &Decision) {
             later.keyframe = keyframe.max(later.last_frame);
             d.elements.insert(i + 1, later);
         }
-        Decision::GiveInk { to, region } => give(d, session, ink, *to, &ink.inside(region)),
+        Decision::GiveInk {
+            to,
+            region,
+            copy,
+            frame,
+        } => give(d, session, ink, *to, &ink.inside(region), *copy, *frame),
         Decision::PromoteSpeck { speck, into } => {
             let Some(s) = session.proposal.specks.get(*speck) else {
                 return;
@@ -360,7 +365,8 @@ fn cut(d: &mut Derived, session: &SessionFile, ink: &Ink, decision: &Decision) {
             if d.holding(*into).is_some() {
                 return;
             }
-            give(d, session, ink, *into, &ink.inside(&speck_region(s, ink)));
+            let cells = ink.inside(&speck_region(s, ink));
+            give(d, session, ink, *into, &cells, false, s.frame);
         }
         _ => {}
     }
@@ -386,14 +392,32 @@ pub fn split_cells(cells: &[u32], ink: &Ink, frame: u64) -> (Vec<u32>, Vec<u32>)
         .partition(|&&c| ink.arrived_near(c, cells).is_none_or(|f| f < frame))
 }
 
-/// Moves `cells` from every element holding some of them to element `to` (made when new).
-fn give(d: &mut Derived, session: &SessionFile, ink: &Ink, to: u32, cells: &[u32]) {
+/// Moves `cells` from every element holding some of them to element `to` (made when new);
+/// with `copy`, gives them without taking them away. A new element is dated by the ink no
+/// other element held, or at `frame` when the video timed all of it as others'.
+#[allow(clippy::too_many_arguments)] // one decision's fields and the state it changes
+fn give(
+    d: &mut Derived,
+    session: &SessionFile,
+    ink: &Ink,
+    to: u32,
+    cells: &[u32],
+    copy: bool,
+    frame: u64,
+) {
     if cells.is_empty() {
         return;
     }
     let target = d.holding(to);
+    let others: Vec<u32> = d
+        .elements
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| Some(*i) != target)
+        .fold(Vec::new(), |acc, (_, e)| ink::union(&acc, &e.cells_in(ink)));
+    let own_time = ink.span(&ink::minus(cells, &others));
     for (i, e) in d.elements.iter_mut().enumerate() {
-        if Some(i) == target {
+        if Some(i) == target || copy {
             continue;
         }
         let held = e.cells_in(ink);
@@ -425,6 +449,7 @@ fn give(d: &mut Derived, session: &SessionFile, ink: &Ink, to: u32, cells: &[u32
             cells: None,
         };
         set_cells(&mut e, ink, cells.to_vec());
+        (e.first_frame, e.last_frame) = own_time.unwrap_or((frame, frame));
         // Its keyframe: the first candidate once its ink is all there, or the last frame.
         e.keyframe = session
             .proposal

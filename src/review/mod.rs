@@ -269,12 +269,17 @@ impl Review {
 
     /// The ink cells (from timing/arrival.png and the crops), once the runtime has them.
     pub fn set_ink(&mut self, ink: Option<Arc<Ink>>) {
+        // Cuts by time or region count only now: the opening words count them too.
+        let opening = self.status == self.opening_status();
         self.ink = ink;
         self.ink_pending = false;
         self.derived = derive::derive(&self.session, &self.session.decisions, self.ink.as_deref());
         self.selected = self
             .selected
             .min(self.derived.elements.len().saturating_sub(1));
+        if opening {
+            self.status = self.opening_status();
+        }
     }
 
     /// What the status line says on opening: elements, the curator's decisions (the same

@@ -809,12 +809,13 @@ pub fn describe(d: &Decision) -> String {
             frame,
             into,
         } => format!("split element {element} at frame {frame} into {element} and {into}"),
-        Decision::GiveInk { to, region } => {
-            format!(
-                "gave the ink of a {}-point region to element {to}",
-                region.len()
-            )
-        }
+        Decision::GiveInk {
+            to, region, copy, ..
+        } => format!(
+            "{} the ink of a {}-point region to element {to}",
+            if *copy { "copied" } else { "gave" },
+            region.len()
+        ),
         Decision::PromoteSpeck { speck, into } => {
             format!("made speck {} element {into}", speck + 1)
         }

@@ -172,7 +172,9 @@ pub(super) fn region(r: &mut Review, mut e: RegionEdit, a: &Action) -> Vec<Effec
         Action::RemovePoint => {
             e.points.pop();
         }
-        Action::Confirm | Action::GiveToNew => return give(r, e, *a == Action::GiveToNew),
+        Action::Confirm => return give(r, e, false, false),
+        Action::GiveToNew => return give(r, e, true, false),
+        Action::CopyToNew => return give(r, e, true, true),
         Action::Cancel => {
             r.view = e.view_before;
             r.mode = Mode::Normal;
@@ -184,7 +186,7 @@ pub(super) fn region(r: &mut Review, mut e: RegionEdit, a: &Action) -> Vec<Effec
     enter(r, e)
 }
 
-fn give(r: &mut Review, e: RegionEdit, new: bool) -> Vec<Effect> {
+fn give(r: &mut Review, e: RegionEdit, new: bool, copy: bool) -> Vec<Effect> {
     let region: Vec<Point> = e
         .polygon()
         .iter()
@@ -212,7 +214,16 @@ fn give(r: &mut Review, e: RegionEdit, new: bool) -> Vec<Effect> {
     };
     r.view = e.view_before;
     r.mode = Mode::Normal;
-    let fx = decide(r, Decision::GiveInk { to, region });
+    let frame = r.frame;
+    let fx = decide(
+        r,
+        Decision::GiveInk {
+            to,
+            region,
+            copy,
+            frame,
+        },
+    );
     if let Some(i) = r.derived.holding(to) {
         r.selected = i;
     }

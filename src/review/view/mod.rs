@@ -302,6 +302,7 @@ fn hints(r: &Review) -> Vec<String> {
             vec![
                 hint(r, t, Action::Confirm, &format!("gives to {to}")),
                 hint(r, t, Action::GiveToNew, "to a new one"),
+                hint(r, t, Action::CopyToNew, "copies to a new one"),
                 hint(r, t, Action::Cancel, "cancels"),
                 format!("{} move", arrows(r, t, false)),
                 format!(
