@@ -411,26 +411,8 @@ fn normal(r: &mut Review, a: Action) -> Vec<Effect> {
             Vec::new()
         }
         Action::Zoom => vec![Effect::Zoom],
-        Action::Undo => {
-            let Some(d) = r.session.decisions.pop() else {
-                r.status = "nothing to undo".into();
-                return Vec::new();
-            };
-            r.status = format!("undid: {}", describe(&d));
-            r.session.undone.push(d);
-            rederive(r);
-            vec![Effect::Save]
-        }
-        Action::Redo => {
-            let Some(d) = r.session.undone.pop() else {
-                r.status = "nothing to redo".into();
-                return Vec::new();
-            };
-            r.status = format!("redid: {}", describe(&d));
-            r.session.decisions.push(d);
-            rederive(r);
-            vec![Effect::Save]
-        }
+        Action::Undo => history(r, true),
+        Action::Redo => history(r, false),
         Action::Export => export(r),
         Action::Cancel => {
             if r.warnings {
@@ -441,6 +423,24 @@ fn normal(r: &mut Review, a: Action) -> Vec<Effect> {
         }
         _ => Vec::new(),
     }
+}
+
+/// Undo (the last decision to the redo list) or redo (back).
+fn history(r: &mut Review, undo: bool) -> Vec<Effect> {
+    let s = &mut r.session;
+    let (from, to, verb) = if undo {
+        (&mut s.decisions, &mut s.undone, ("undo", "undid"))
+    } else {
+        (&mut s.undone, &mut s.decisions, ("redo", "redid"))
+    };
+    let Some(d) = from.pop() else {
+        r.status = format!("nothing to {}", verb.0);
+        return Vec::new();
+    };
+    r.status = format!("{}: {}", verb.1, describe(&d));
+    to.push(d);
+    rederive(r);
+    vec![Effect::Save]
 }
 
 fn export(r: &mut Review) -> Vec<Effect> {
