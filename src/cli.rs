@@ -45,7 +45,15 @@ Examples:
   blender -b --python /tmp/orchid.sumie/scene/scene.py -- --render f48.png --frame 48
 
   # Check the glTF scene with the Khronos validator (scripts/setup installs it)
-  node scripts/gltf-validate/validate.mjs /tmp/orchid.sumie/scene/plant.glb";
+  node scripts/gltf-validate/validate.mjs /tmp/orchid.sumie/scene/plant.glb
+
+scene.py's own options (after `--` on Blender's command line):
+  --save FILE.blend   save the scene (textures packed)
+  --render FILE.png   render a frame to this PNG
+  --frame N           the frame to render, simulated from 1 [default: 1]
+  --wind NAME         the wind scenario [default: the one exported with --wind]
+  --percent N         render at this percentage of the camera's resolution [default: 100]
+  --samples N         Eevee render samples [default: 32]";
 
 fn compose_help() -> String {
     format!(
@@ -105,9 +113,17 @@ pub struct Cli {
     #[arg(long, value_name = "FILE")]
     pub keymap: Option<PathBuf>,
 
-    /// Draw no pictures in the review (text only; for slow links or screen readers).
+    /// Draw no pictures in the review (text only; for slow links or screen readers): the
+    /// element list and the timeline take their space.
     #[arg(long)]
     pub no_images: bool,
+
+    /// Colours for the review's pictures: `auto` reads COLORTERM and TERM (truecolor only when
+    /// COLORTERM says so, which SSH and tmux often do not pass on); `256` and `16` map greys
+    /// to the terminal's grey levels, dithered. `color = "256"` in
+    /// $XDG_CONFIG_HOME/sumie/config.toml sets it for good.
+    #[arg(long, value_enum, value_name = "auto|truecolor|256|16", default_value_t = crate::runtime::tui::ColourChoice::Auto, hide_default_value = true, hide_possible_values = true)]
+    pub color: crate::runtime::tui::ColourChoice,
 }
 
 #[derive(Debug, Subcommand)]
@@ -181,6 +197,12 @@ pub enum Command {
         /// Keys to press before the PNG is drawn.
         #[arg(long, default_value = "")]
         keys: String,
+        /// The screen's size for the PNG, in cells.
+        #[arg(long, default_value = "200x60")]
+        size: String,
+        /// The colours for the PNG.
+        #[arg(long, value_enum, default_value_t = crate::runtime::tui::ColourChoice::Truecolor)]
+        color: crate::runtime::tui::ColourChoice,
     },
     /// Capture machine: process each capture that lands in INBOX, once, into ROOT/NAME.sumie.
     ///

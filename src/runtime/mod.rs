@@ -14,6 +14,7 @@ pub mod catalog;
 pub mod decided;
 mod export;
 mod frames;
+mod inputs;
 mod progress;
 pub mod review_bench;
 pub mod session;
@@ -59,11 +60,15 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Some(Command::Watch(a)) => watch_command(&a),
-        Some(Command::Export(a)) => export::export_command(&a),
+        Some(Command::Export(a)) => {
+            inputs::check_elements(&a.session, "export")?;
+            export::export_command(&a)
+        }
         Some(Command::Scene(SceneCommand::Compose { layout, out })) => {
             export::compose_command(&layout, &out)
         }
         Some(Command::Sheet { session, out, cols }) => {
+            inputs::check_elements(&session, "sheet")?;
             sheet::write(&session, &out, cols)?;
             eprintln!("sumie sheet: wrote {}", out.display());
             Ok(ExitCode::SUCCESS)
@@ -72,9 +77,15 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
             tui::print_keys(keymap.as_deref())?;
             Ok(ExitCode::SUCCESS)
         }
-        Some(Command::ReviewBench { session, png, keys }) => {
+        Some(Command::ReviewBench {
+            session,
+            png,
+            keys,
+            size,
+            color,
+        }) => {
             if let Some(png) = png {
-                review_bench::picture(&session, &keys, &png)?;
+                review_bench::picture(&session, &keys, &png, &size, color)?;
                 return Ok(ExitCode::SUCCESS);
             }
             review_bench::run(&session)?;
@@ -212,6 +223,7 @@ fn main_job(cli: &Cli) -> Result<ExitCode> {
     let options = tui::Options {
         keymap: cli.keymap.clone(),
         no_images: cli.no_images,
+        colours: cli.color,
     };
     if let (Some(dir), None) = (&cli.video, &cli.scan)
         && dir.is_dir()
@@ -230,13 +242,18 @@ fn main_job(cli: &Cli) -> Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     let (Some(video), Some(scan)) = (&cli.video, &cli.scan) else {
+        if let Some(path) = &cli.video {
+            return Err(inputs::lone_path(path));
+        }
         bail!(
             "give a VIDEO and a SCAN, or a session folder to reopen (or a subcommand); see sumie --help"
         );
     };
+    inputs::check_pair(video, scan)?;
     if !cli.auto {
-        // Fail on a bad keymap before minutes of pipeline, not after.
+        // Fail on a bad keymap or config before minutes of pipeline, not after.
         tui::load_keymap(options.keymap.as_deref())?;
+        tui::choose_colours(options.colours)?;
     }
     let out = cli.out.clone().unwrap_or_else(|| default_out(video));
     // Refuse a bad --out before spending minutes on the video.
