@@ -7,11 +7,15 @@
 //! - [`export`]: a session's elements as a Blender scene and a glTF scene, and composed scenes.
 //! - [`score`]: compares a session folder against a synthetic capture's truth.
 //! - [`watch`]: capture-machine mode's pure core (which files make a capture, the ledger).
+//! - [`layout`]: every name sumie gives a file on disk; [`publish`]: writes never seen half
+//!   done (atomic files and folders), which a full disk cannot corrupt.
 //! - [`cli`] parses the command line; [`runtime`] is the imperative shell that carries it out.
 
 pub mod cli;
 pub mod export;
+pub mod layout;
 pub mod pipeline;
+pub mod publish;
 pub mod review;
 pub mod runtime;
 pub mod scene;

@@ -409,10 +409,7 @@ fn a_corrupt_video_is_reported_and_the_watcher_keeps_going() {
     let why = l.latest("bad").unwrap().error.clone().unwrap();
     assert!(why.contains("bad.mp4"), "{why}");
     let text = fs::read_to_string(place.root().join("bad.error.txt")).unwrap();
-    assert!(
-        text.contains("error: ") && text.contains("bad.mp4"),
-        "{text}"
-    );
+    assert!(text.contains(&why) && text.contains("bad.mp4"), "{text}");
     assert!(!place.root().join("bad.sumie").exists());
     // Still watching: the next capture is processed.
     place.drop_capture("good");
@@ -519,12 +516,9 @@ fn polling_finds_a_capture_copied_slowly_and_processes_it_once() {
     whole_session(&place.root(), "polled");
 }
 
-#[test]
-fn the_binary_finishes_its_job_and_exits_cleanly_on_sigterm() {
-    let place = Place::new();
-    place.drop_capture("term");
-    let bin = env!("CARGO_BIN_EXE_sumie");
-    let mut child = Command::new(bin)
+/// `sumie watch INBOX --out ROOT --settle 0.3` as a child process, its stderr piped.
+fn spawn_watch(place: &Place) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_sumie"))
         .arg("watch")
         .arg(place.inbox())
         .arg("--out")
@@ -532,40 +526,73 @@ fn the_binary_finishes_its_job_and_exits_cleanly_on_sigterm() {
         .arg("--settle=0.3")
         .stderr(Stdio::piped())
         .spawn()
-        .unwrap();
-    let t = Instant::now();
-    while !place.ledger().running.contains(&"term".to_owned()) {
-        assert!(
-            t.elapsed() < PATIENCE && child.try_wait().unwrap().is_none(),
-            "the job never started"
-        );
-        sleep(Duration::from_millis(10));
-    }
-    let killed = Command::new("kill")
-        .args(["-TERM", &child.id().to_string()])
+        .unwrap()
+}
+
+fn signal(child: &std::process::Child, sig: &str) {
+    let sent = Command::new("kill")
+        .args([sig, &child.id().to_string()])
         .status()
         .unwrap();
-    assert!(killed.success());
+    assert!(sent.success());
+}
+
+/// Waits for `child` to exit (at most `within`); its status and stderr.
+fn exited(mut child: std::process::Child, within: Duration) -> (std::process::ExitStatus, String) {
+    let t = Instant::now();
     let status = loop {
         if let Some(s) = child.try_wait().unwrap() {
             break s;
         }
-        assert!(t.elapsed() < PATIENCE, "still running after SIGTERM");
-        sleep(STEP);
+        if t.elapsed() > within {
+            let _ = child.kill();
+            let mut stderr = String::new();
+            let _ = std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut stderr);
+            panic!("still running {within:?} after the signal; stderr:\n{stderr}");
+        }
+        sleep(Duration::from_millis(20));
     };
     let mut stderr = String::new();
     std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut stderr).unwrap();
-    assert!(status.success(), "{status}: {stderr}");
-    assert!(stderr.contains("stopping: finishing term"), "{stderr}");
-    assert!(stderr.contains("stopped: 1 done"), "{stderr}");
-    let l = place.ledger();
-    assert_eq!(done(&l, "term"), 1, "{stderr}");
-    assert!(l.running.is_empty() && l.watcher.is_none(), "{l:?}");
-    assert!(!place.root().join(".sumie-watch.pid").exists());
-    no_partials(&place.root());
-    whole_session(&place.root(), "term");
+    (status, stderr)
+}
 
-    let status = Command::new(bin)
+#[test]
+fn the_binary_stops_at_the_jobs_next_step_on_the_first_sigterm_and_resumes_it_later() {
+    let place = Place::new();
+    place.drop_capture("term");
+    let child = spawn_watch(&place);
+    let t = Instant::now();
+    while !place.ledger().running.contains(&"term".to_owned()) {
+        assert!(t.elapsed() < PATIENCE, "the job never started");
+        sleep(Duration::from_millis(10));
+    }
+    signal(&child, "-TERM");
+    // The running job is abandoned at its next progress step (a frame), not finished: the
+    // bound is loose only because the machine may be busy.
+    let (status, stderr) = exited(child, Duration::from_secs(20));
+    assert!(status.success(), "{status}: {stderr}");
+    assert!(stderr.contains("stopping now: abandoning term"), "{stderr}");
+    assert!(
+        stderr.contains("stopped: 0 done, 0 failed, 1 abandoned"),
+        "{stderr}"
+    );
+    let l = place.ledger();
+    assert_eq!(
+        l.latest("term").map(|r| r.outcome),
+        Some(Outcome::Abandoned)
+    );
+    assert!(
+        l.running.is_empty() && l.jobs.is_empty() && l.watcher.is_none(),
+        "{l:?}"
+    );
+    no_partials(&place.root());
+    assert!(
+        !place.root().join("term.sumie").exists(),
+        "nothing half-written"
+    );
+
+    let status = Command::new(env!("CARGO_BIN_EXE_sumie"))
         .args(["watch", "--status"])
         .arg(place.root())
         .output()
@@ -574,10 +601,101 @@ fn the_binary_finishes_its_job_and_exits_cleanly_on_sigterm() {
     assert!(status.status.success());
     for needle in [
         "watcher: not running",
-        "captures: 1 done, 0 failed, 0 abandoned (1 run)",
-        "sessions: 1 new",
-        "done term",
+        "captures: 0 done, 0 failed, 1 abandoned (1 run)",
+        "abandoned term",
     ] {
         assert!(text.contains(needle), "{needle:?} not in:\n{text}");
     }
+
+    // The next watcher resumes it.
+    let w = place.start(1, None);
+    let l = w.wait("term to be done", |l| done(l, "term") >= 1);
+    let (_, log) = w.end(false);
+    assert!(log.contains("resumed term"), "{log}");
+    assert_eq!(runs(&l, "term"), 2, "{log}");
+    whole_session(&place.root(), "term");
+}
+
+#[test]
+fn a_named_pipe_in_the_inbox_is_ignored_once_and_never_blocks_the_watcher() {
+    // The repro of issue 15: a FIFO where a video should be, beside a good capture.
+    let place = Place::new();
+    let fifo = Command::new("mkfifo")
+        .arg(place.inbox().join("a.mp4"))
+        .status()
+        .unwrap();
+    assert!(fifo.success());
+    fs::copy(scan(), place.inbox().join("a.jpg")).unwrap();
+    place.drop_capture("b");
+    // A dangling and a looping symlink are refused too; a symlink to a real file is fine.
+    std::os::unix::fs::symlink(
+        place.tmp.path().join("nowhere.mp4"),
+        place.inbox().join("c.mp4"),
+    )
+    .unwrap();
+    fs::copy(scan(), place.inbox().join("c.jpg")).unwrap();
+    std::os::unix::fs::symlink(place.inbox().join("d.mp4"), place.inbox().join("d.mp4")).unwrap();
+    let outside = place.staging().join("elsewhere.mp4");
+    fs::copy(video(), &outside).unwrap();
+    std::os::unix::fs::symlink(&outside, place.inbox().join("e.mp4")).unwrap();
+    fs::copy(scan(), place.inbox().join("e.jpg")).unwrap();
+    let child = spawn_watch(&place);
+    let t = Instant::now();
+    while !(done(&place.ledger(), "b") >= 1 && done(&place.ledger(), "e") >= 1) {
+        assert!(t.elapsed() < PATIENCE, "b and e were never processed");
+        sleep(STEP);
+    }
+    // Rescans and ticks look at the pipe again; it is still said only once.
+    sleep(SETTLE * 3);
+    signal(&child, "-TERM");
+    let (status, stderr) = exited(child, Duration::from_secs(20));
+    assert!(status.success(), "{status}: {stderr}");
+    for (path, what) in [
+        ("a.mp4", "a named pipe"),
+        ("c.mp4", "a symlink to nothing"),
+        ("d.mp4", "a symlink that loops"),
+    ] {
+        let line = format!("ignored {path}: {what}");
+        assert_eq!(
+            stderr.matches(&line).count(),
+            1,
+            "{line:?} once in:\n{stderr}"
+        );
+    }
+    let l = place.ledger();
+    assert_eq!(l.runs.len(), 2, "only b and e ran: {:?}", l.runs);
+    assert!(
+        stderr.contains("waiting a: its scan is complete"),
+        "{stderr}"
+    );
+    whole_session(&place.root(), "e");
+}
+
+#[test]
+fn a_second_watcher_on_the_same_root_refuses_to_start_and_says_who_holds_it() {
+    let place = Place::new();
+    let w = place.start(1, None);
+    let second = Command::new(env!("CARGO_BIN_EXE_sumie"))
+        .arg("watch")
+        .arg(place.inbox())
+        .arg("--out")
+        .arg(place.root())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&second.stderr);
+    assert!(!second.status.success(), "{stderr}");
+    for needle in [
+        "is in use by another sumie watch",
+        &format!("pid {}", std::process::id()),
+        "since ",
+        "another --out",
+    ] {
+        assert!(stderr.contains(needle), "{needle:?} not in {stderr}");
+    }
+    // The first one is untouched by it and still works.
+    place.drop_capture("one");
+    let l = w.wait("one to be done", |l| done(l, "one") >= 1);
+    let (_, log) = w.end(false);
+    assert_eq!(runs(&l, "one"), 1, "{log}");
+    assert_eq!(log.matches("started one").count(), 1, "{log}");
 }

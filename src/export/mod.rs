@@ -15,9 +15,7 @@ pub mod wind;
 
 use std::fmt;
 use std::fs;
-use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
 
 pub use compose::compose;
 pub use wind::{UnknownWind, Wind};
@@ -196,56 +194,15 @@ pub fn export(
     write_scene(&dir.join(SCENE_DIR), &scene, PLANT_GLB, progress)
 }
 
-/// Numbers the temporary folders of one process, so two exports at once (a TUI and a watcher)
-/// never share one.
-static CALLS: AtomicU64 = AtomicU64::new(0);
-
 /// Writes `scene` into the folder `out` (textures, script, data, `glb_name`), whole or not at
-/// all.
+/// all ([`crate::publish::publish_dir`]: an earlier folder there comes back on failure).
 pub(crate) fn write_scene(
     out: &Path,
     scene: &Scene,
     glb_name: &str,
     progress: Progress,
 ) -> Result<ExportReport, ExportError> {
-    let parent = out
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = out
-        .file_name()
-        .map_or_else(|| "scene".to_owned(), |n| n.to_string_lossy().into_owned());
-    let tag = format!(
-        "{}-{}",
-        std::process::id(),
-        CALLS.fetch_add(1, Ordering::Relaxed)
-    );
-    let tmp = parent.join(format!(".{name}.partial-{tag}"));
-    let result = fill(&tmp, scene, glb_name, progress);
-    if let Err(e) = result {
-        let _ = fs::remove_dir_all(&tmp);
-        return Err(e);
-    }
-    let old = parent.join(format!(".{name}.old-{tag}"));
-    let io = |path: &Path| {
-        let path = path.to_owned();
-        move |source| ExportError::Write { path, source }
-    };
-    if out.exists() {
-        if old.exists() {
-            fs::remove_dir_all(&old).map_err(io(&old))?;
-        }
-        fs::rename(out, &old).map_err(io(out))?;
-    }
-    if let Err(e) = fs::rename(&tmp, out) {
-        // Put the earlier scene back rather than leave none.
-        let _ = fs::rename(&old, out);
-        let _ = fs::remove_dir_all(&tmp);
-        return Err(io(out)(e));
-    }
-    if old.exists() {
-        fs::remove_dir_all(&old).map_err(io(&old))?;
-    }
+    crate::publish::publish_dir(out, |tmp| fill(tmp, scene, glb_name, progress))?;
     let trimmed = scene
         .textures
         .iter()
@@ -267,12 +224,6 @@ pub(crate) fn write_scene(
 }
 
 fn fill(tmp: &Path, scene: &Scene, glb_name: &str, progress: Progress) -> Result<(), ExportError> {
-    if tmp.exists() {
-        fs::remove_dir_all(tmp).map_err(|source| ExportError::Write {
-            path: tmp.to_owned(),
-            source,
-        })?;
-    }
     let textures = tmp.join(TEXTURES_DIR);
     fs::create_dir_all(&textures).map_err(|source| ExportError::Write {
         path: textures.clone(),
@@ -308,11 +259,14 @@ fn fill(tmp: &Path, scene: &Scene, glb_name: &str, progress: Progress) -> Result
 
 /// Writes and syncs a file, so the rename that publishes the folder publishes whole files.
 fn write_file(path: &Path, bytes: &[u8]) -> Result<(), ExportError> {
-    let err = |source| ExportError::Write {
-        path: path.to_owned(),
-        source,
-    };
-    let mut f = fs::File::create(path).map_err(err)?;
-    f.write_all(bytes).map_err(err)?;
-    f.sync_all().map_err(err)
+    Ok(crate::publish::write_file(path, bytes)?)
+}
+
+impl From<crate::publish::WriteError> for ExportError {
+    fn from(e: crate::publish::WriteError) -> Self {
+        Self::Write {
+            path: e.path,
+            source: e.io,
+        }
+    }
 }

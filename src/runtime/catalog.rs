@@ -2,18 +2,17 @@
 //! TUI's session list and `sumie watch --status`. It only reads: session folders, the error
 //! files the watcher writes beside them, and the watcher's ledger.
 
+use std::collections::{BTreeMap, BTreeSet};
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::time::SystemTime;
 
 use anyhow::{Context, Result};
+use serde::Deserialize;
 
-use crate::runtime::session::SESSION_JSON;
-use crate::scene::SessionFile;
-use crate::watch::ledger::Outcome;
-
-/// The decision `--auto` and `sumie watch` record (`Decision::AcceptAll`): not a curator's.
-const AUTOMATIC_DECISION: &str = "accept_all";
+use crate::layout;
+use crate::scene::{Decision, SessionFile};
+use crate::watch::ledger::{self, Ledger, Outcome};
 
 /// Where a session stands, for a curator choosing what to open.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
@@ -62,47 +61,56 @@ pub struct SessionSummary {
 /// The sessions and failed captures in `root`, sorted by name. A session folder that cannot
 /// be read is listed as failed with the reason; only an unreadable `root` is an error.
 pub fn catalog(root: &Path) -> Result<Vec<SessionSummary>> {
-    let mut rows = std::collections::BTreeMap::<String, SessionSummary>::new();
+    // A ledger that cannot be read leaves the folders to speak for themselves.
+    let ledger = ledger::load(root).ok().flatten();
+    catalog_with(root, ledger.as_ref())
+}
+
+/// [`catalog`] with ROOT's ledger already read (or none).
+pub fn catalog_with(root: &Path, ledger: Option<&Ledger>) -> Result<Vec<SessionSummary>> {
+    let mut rows = BTreeMap::<String, SessionSummary>::new();
     let entries = fs::read_dir(root).with_context(|| format!("reading {}", root.display()))?;
     let mut errors: Vec<(String, PathBuf)> = Vec::new();
     for e in entries.flatten() {
         let file_name = e.file_name().to_string_lossy().into_owned();
-        if file_name.starts_with('.') {
-            continue;
-        }
         let path = e.path();
-        if let Some(name) = file_name.strip_suffix(".sumie")
-            && path.join(SESSION_JSON).is_file()
+        if let Some(name) = layout::capture_of_session(&file_name)
+            && path.join(layout::SESSION_JSON).is_file()
         {
             rows.insert(name.to_owned(), read_session(name, &path));
-        } else if let Some(name) = file_name.strip_suffix(".error.txt")
+        } else if let Some(name) = layout::capture_of_error(&file_name)
             && path.is_file()
         {
             errors.push((name.to_owned(), path));
         }
     }
+    // The ledger says why a capture failed; the error file beside it is for people.
+    let failed: BTreeMap<&str, Option<&str>> = ledger.map_or_else(BTreeMap::new, |l| {
+        let names: BTreeSet<&str> = l.runs.iter().map(|r| r.capture.as_str()).collect();
+        names
+            .into_iter()
+            .filter_map(|name| {
+                let last_final = l.runs_of(name).filter(|r| r.outcome.is_final()).last()?;
+                (last_final.outcome == Outcome::Failed)
+                    .then_some((name, last_final.error.as_deref()))
+            })
+            .collect()
+    });
     for (name, path) in errors {
-        let text = fs::read_to_string(&path).unwrap_or_default();
         let row = rows.entry(name.clone()).or_insert_with(|| blank(&name));
         row.state = SessionState::Failed;
-        row.error = Some(error_line(&text));
+        row.error = Some(match failed.get(name.as_str()) {
+            Some(Some(why)) => (*why).to_owned(),
+            _ => format!("see {}", path.display()),
+        });
         row.modified = modified(&path);
     }
     // A failure the ledger knows of whose error file was removed still counts.
-    if let Ok(ledger) = crate::runtime::watch::load_ledger(root) {
-        let names: std::collections::BTreeSet<&str> =
-            ledger.runs.iter().map(|r| r.capture.as_str()).collect();
-        for name in names {
-            let last_final = ledger.runs_of(name).filter(|r| r.outcome.is_final()).last();
-            if let Some(r) = last_final
-                && r.outcome == Outcome::Failed
-            {
-                let row = rows.entry(name.to_owned()).or_insert_with(|| blank(name));
-                if row.state != SessionState::Failed {
-                    row.state = SessionState::Failed;
-                    row.error.clone_from(&r.error);
-                }
-            }
+    for (name, why) in failed {
+        let row = rows.entry(name.to_owned()).or_insert_with(|| blank(name));
+        if row.state != SessionState::Failed {
+            row.state = SessionState::Failed;
+            row.error = why.map(str::to_owned);
         }
     }
     Ok(rows.into_values().collect())
@@ -124,43 +132,79 @@ fn modified(path: &Path) -> Option<SystemTime> {
     fs::metadata(path).and_then(|m| m.modified()).ok()
 }
 
+/// What the list needs of a `session.json`, read leniently: fields it does not need may be
+/// anything, and decisions a newer sumie wrote (unknown to this one) count as a curator's.
+#[derive(Deserialize)]
+struct SessionHead {
+    format: String,
+    #[serde(default)]
+    proposal: ProposalHead,
+    #[serde(default)]
+    decisions: Vec<DecisionHead>,
+    #[serde(default)]
+    exported: Option<usize>,
+}
+
+#[derive(Default, Deserialize)]
+struct ProposalHead {
+    #[serde(default)]
+    elements: Vec<ElementHead>,
+}
+
+#[derive(Deserialize)]
+struct ElementHead {
+    /// Strokes kept for splitting are not elements of their own.
+    #[serde(default)]
+    part_of: Option<u32>,
+}
+
+#[derive(Deserialize)]
+#[serde(untagged)]
+enum DecisionHead {
+    Known(Decision),
+    Unknown(serde::de::IgnoredAny),
+}
+
+impl DecisionHead {
+    /// Whether a curator made it: the accept-all of `--auto` and `sumie watch` is no review.
+    fn by_curator(&self) -> bool {
+        !matches!(self, Self::Known(Decision::AcceptAll))
+    }
+}
+
 fn read_session(name: &str, dir: &Path) -> SessionSummary {
-    let json = dir.join(SESSION_JSON);
+    let json = dir.join(layout::SESSION_JSON);
     let mut row = SessionSummary {
         dir: Some(dir.to_owned()),
         modified: modified(&json),
         ..blank(name)
     };
-    // Read loosely (as JSON, not as `SessionFile`): the list must not fail on a session a
-    // newer review TUI wrote with decisions this build does not know.
-    let parsed = fs::read_to_string(&json)
+    let parsed = fs::read(&json)
         .map_err(|e| e.to_string())
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).map_err(|e| e.to_string()))
-        .and_then(|v| {
-            if v["format"] == SessionFile::FORMAT {
-                Ok(v)
+        .and_then(|t| serde_json::from_slice::<SessionHead>(&t).map_err(|e| e.to_string()))
+        .and_then(|h| {
+            if h.format == SessionFile::FORMAT {
+                Ok(h)
             } else {
                 Err(format!("no \"format\": \"{}\"", SessionFile::FORMAT))
             }
         });
     match parsed {
-        Ok(v) => {
-            // Strokes kept for splitting (`part_of`) are not elements of their own.
-            row.elements = v["proposal"]["elements"]
-                .as_array()
-                .map(|e| e.iter().filter(|e| e["part_of"].is_null()).count());
-            row.decisions = v["decisions"].as_array().map_or(0, |d| {
-                d.iter()
-                    .filter(|d| d["decision"] != AUTOMATIC_DECISION)
-                    .count()
-            });
+        Ok(h) => {
+            row.elements = Some(
+                h.proposal
+                    .elements
+                    .iter()
+                    .filter(|e| e.part_of.is_none())
+                    .count(),
+            );
+            row.decisions = h.decisions.iter().filter(|d| d.by_curator()).count();
             // `--auto` and the watcher export on their own; a session is the curator's
             // "exported" once the review exported it after its last decision.
-            let all = v["decisions"].as_array().map_or(0, Vec::len);
-            let exported = v["exported"].as_u64().is_some_and(|n| n as usize == all);
+            let exported = h.exported == Some(h.decisions.len());
             row.state = if row.decisions == 0 {
                 SessionState::New
-            } else if exported && dir.join("scene").is_dir() {
+            } else if exported && dir.join(crate::export::SCENE_DIR).is_dir() {
                 SessionState::Exported
             } else {
                 SessionState::Reviewed
@@ -171,16 +215,6 @@ fn read_session(name: &str, dir: &Path) -> SessionSummary {
         }
     }
     row
-}
-
-/// The reason in an error file: its `error:` line, or its first line.
-fn error_line(text: &str) -> String {
-    text.lines()
-        .find_map(|l| l.strip_prefix("error: "))
-        .or_else(|| text.lines().find(|l| !l.trim().is_empty()))
-        .unwrap_or("(empty error file)")
-        .trim()
-        .to_owned()
 }
 
 #[cfg(test)]
@@ -205,10 +239,42 @@ mod tests {
                 String::new()
             }
         );
-        fs::write(dir.join(SESSION_JSON), text).unwrap();
+        fs::write(dir.join(layout::SESSION_JSON), text).unwrap();
         if scene {
             fs::create_dir_all(dir.join("scene")).unwrap();
         }
+    }
+
+    /// What the watcher leaves for a failed capture: an error file and a ledger entry.
+    fn failed(root: &Path, name: &str, why: &str) {
+        fs::write(
+            layout::error_file(root, name),
+            format!("it failed: {why}\n"),
+        )
+        .unwrap();
+        let mut l = ledger::load(root).unwrap().unwrap_or_default();
+        let file = |f: &str| crate::watch::ledger::FileIdentity {
+            file: f.into(),
+            size: 1,
+            mtime_ns: 1,
+            head_blake3: String::new(),
+        };
+        l.runs.push(crate::watch::ledger::Run {
+            capture: name.into(),
+            run: 1,
+            identity: crate::watch::ledger::Identity {
+                video: file("v.mp4"),
+                scan: file("s.jpg"),
+            },
+            outcome: Outcome::Failed,
+            session: None,
+            elements: None,
+            error: Some(why.into()),
+            started: 0,
+            finished: 0,
+            secs: 0.0,
+        });
+        l.store(root).unwrap();
     }
 
     fn states(root: &Path) -> Vec<(String, SessionState)> {
@@ -230,11 +296,7 @@ mod tests {
             r#"[{"decision": "reject", "element": 1}]"#,
             true,
         );
-        fs::write(
-            tmp.path().join("d.error.txt"),
-            "sumie watch could not process the capture d.\nerror: the video d.mp4 has no frames\n",
-        )
-        .unwrap();
+        failed(tmp.path(), "d", "the video d.mp4 has no frames");
         // Not sessions: a half-written one, the kept previous one, a stray folder.
         fs::create_dir_all(tmp.path().join(".e.sumie.partial-1")).unwrap();
         session(tmp.path(), "f", "[]", false);
@@ -263,7 +325,7 @@ mod tests {
     fn a_failed_capture_keeps_its_earlier_session_to_open() {
         let tmp = tempfile::tempdir().unwrap();
         session(tmp.path(), "a", "[]", false);
-        fs::write(tmp.path().join("a.error.txt"), "error: bad scan\n").unwrap();
+        failed(tmp.path(), "a", "bad scan");
         let rows = catalog(tmp.path()).unwrap();
         assert_eq!(rows.len(), 1);
         assert_eq!(rows[0].state, SessionState::Failed);
@@ -275,7 +337,11 @@ mod tests {
     fn an_unreadable_session_is_listed_as_failed_with_the_reason() {
         let tmp = tempfile::tempdir().unwrap();
         fs::create_dir_all(tmp.path().join("a.sumie")).unwrap();
-        fs::write(tmp.path().join("a.sumie").join(SESSION_JSON), "{oops").unwrap();
+        fs::write(
+            tmp.path().join("a.sumie").join(layout::SESSION_JSON),
+            "{oops",
+        )
+        .unwrap();
         let rows = catalog(tmp.path()).unwrap();
         assert_eq!(rows[0].state, SessionState::Failed);
         assert!(
@@ -288,9 +354,31 @@ mod tests {
     }
 
     #[test]
-    fn the_automatic_decision_is_how_accept_all_is_written() {
-        let v = serde_json::to_value(crate::scene::Decision::AcceptAll).unwrap();
-        assert_eq!(v["decision"], AUTOMATIC_DECISION);
+    fn an_error_file_the_ledger_does_not_know_points_at_itself() {
+        let tmp = tempfile::tempdir().unwrap();
+        fs::write(tmp.path().join("a.error.txt"), "whatever it says\n").unwrap();
+        let rows = catalog(tmp.path()).unwrap();
+        assert_eq!(rows[0].state, SessionState::Failed);
+        assert_eq!(
+            rows[0].error,
+            Some(format!("see {}", tmp.path().join("a.error.txt").display()))
+        );
+    }
+
+    #[test]
+    fn decisions_a_newer_sumie_wrote_count_as_a_curators() {
+        let tmp = tempfile::tempdir().unwrap();
+        session(
+            tmp.path(),
+            "a",
+            r#"[{"decision": "accept_all"}, {"decision": "paint_it_blue", "how": [1]}]"#,
+            false,
+        );
+        let rows = catalog(tmp.path()).unwrap();
+        assert_eq!(
+            (rows[0].state, rows[0].decisions),
+            (SessionState::Reviewed, 1)
+        );
     }
 
     #[test]

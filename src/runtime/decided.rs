@@ -1,15 +1,16 @@
 //! Writing the curator's result: elements.json and elements/*.png as the decisions make them
 //! (rejected elements left out, merged ones composited, crops moved by a corrected
 //! registration), from the pipeline's crops kept in proposal/. The whole elements/ folder is
-//! built aside and swapped in, so a reader never sees half of it.
+//! built aside and swapped in with elements.json ([`crate::publish::Staged`]), so a reader
+//! never sees half of it, and a failed write leaves both as they were.
 
-use std::fs;
 use std::path::Path;
 
 use anyhow::{Context, Result};
 use image::RgbaImage;
 
-use super::session::{ELEMENTS_DIR, ELEMENTS_JSON, write_atomic};
+use super::session::{ELEMENTS_DIR, ELEMENTS_JSON};
+use crate::publish::{self, Staged};
 use crate::review::derive::{Derived, Element, ElementState};
 use crate::scene::{
     BoxPx, ElementEntry, ElementsFile, Mat3, Point, ScanRef, SessionFile, apply, invert, mul,
@@ -19,11 +20,8 @@ use crate::scene::{
 pub fn write(dir: &Path, session: &SessionFile, derived: &Derived) -> Result<usize> {
     let (sw, sh) = (session.inputs.scan_width, session.inputs.scan_height);
     let mut scan: Option<RgbaImage> = None;
-    let tmp = dir.join(format!(".{ELEMENTS_DIR}.partial-{}", std::process::id()));
-    if tmp.exists() {
-        fs::remove_dir_all(&tmp)?;
-    }
-    fs::create_dir_all(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+    let staged = Staged::new(&dir.join(ELEMENTS_DIR))?;
+    let tmp = staged.path();
     let kept: Vec<&Element> = derived
         .elements
         .iter()
@@ -39,8 +37,7 @@ pub fn write(dir: &Path, session: &SessionFile, derived: &Derived) -> Result<usi
             (bbox, img) = reproject(bbox, &img, &c, scan.as_ref(), (sw, sh));
         }
         let name = format!("element_{k:03}.png");
-        img.save(tmp.join(&name))
-            .with_context(|| format!("writing {}", tmp.join(&name).display()))?;
+        publish::write_png(&tmp.join(&name), &img)?;
         entries.push(ElementEntry {
             id: k as u32,
             image: format!("{ELEMENTS_DIR}/{name}"),
@@ -68,18 +65,9 @@ pub fn write(dir: &Path, session: &SessionFile, derived: &Derived) -> Result<usi
         fps: (session.inputs.fps > 0.0).then_some(session.inputs.fps),
         elements: entries,
     };
-    let live = dir.join(ELEMENTS_DIR);
-    let old = dir.join(format!(".{ELEMENTS_DIR}.old-{}", std::process::id()));
-    if live.exists() {
-        fs::rename(&live, &old).with_context(|| format!("moving {} aside", live.display()))?;
-    }
-    fs::rename(&tmp, &live).with_context(|| format!("moving in {}", live.display()))?;
     let mut bytes = serde_json::to_vec_pretty(&elements).expect("elements serialise");
     bytes.push(b'\n');
-    write_atomic(&dir.join(ELEMENTS_JSON), &bytes)?;
-    if old.exists() {
-        let _ = fs::remove_dir_all(&old);
-    }
+    staged.publish_then(|| publish::write_file(&dir.join(ELEMENTS_JSON), &bytes))?;
     Ok(kept.len())
 }
 

@@ -14,6 +14,7 @@ pub mod catalog;
 pub mod decided;
 mod export;
 mod frames;
+pub mod lock;
 mod progress;
 pub mod review_bench;
 pub mod session;
@@ -190,8 +191,8 @@ fn watch_command(a: &WatchArgs) -> Result<ExitCode> {
     let on_signal = stop.clone();
     std::thread::spawn(move || {
         for _ in signals.forever() {
-            if on_signal.escalate() >= 3 {
-                eprintln!("sumie watch: stopping at once (third signal)");
+            if on_signal.signal() == crate::watch::StopLevel::Exiting {
+                eprintln!("sumie watch: stopping at once (second signal)");
                 std::process::exit(130);
             }
         }

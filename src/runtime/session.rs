@@ -1,13 +1,15 @@
-//! The session folder on disk: written whole into a temporary sibling and renamed into place,
-//! so a folder that looks complete always is; files inside are written temp-fsync-rename.
+//! The session folder on disk: written whole into a temporary sibling and renamed into place
+//! ([`crate::publish`]), so a folder that looks complete always is; files inside are written
+//! temp-fsync-rename, and a failed write leaves the previous file as it was.
 
 use std::fs;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 
+use crate::layout;
 use crate::pipeline::{Method, Proposal};
+use crate::publish::{self, Staged, WriteError};
 use crate::scene::{
     Decision, ElementEntry, ElementsFile, ProposedElement, RegistrationFile, ScanRef, SessionFile,
     SessionInputs, SessionProposal,
@@ -16,22 +18,6 @@ use crate::scene::{
 pub use crate::scene::{
     ARRIVAL_PNG, ELEMENTS_DIR, ELEMENTS_JSON, PROPOSAL_DIR, REGISTRATION_JSON, SESSION_JSON,
 };
-
-/// Writes `bytes` to `path` atomically: a temporary file beside it, fsynced, then renamed.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let dir = path.parent().unwrap_or(Path::new("."));
-    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("file");
-    let tmp = dir.join(format!(".{name}.tmp-{}", std::process::id()));
-    let mut f = fs::File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-    f.write_all(bytes)
-        .with_context(|| format!("writing {}", tmp.display()))?;
-    f.sync_all()
-        .with_context(|| format!("syncing {}", tmp.display()))?;
-    drop(f);
-    fs::rename(&tmp, path)
-        .with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))?;
-    Ok(())
-}
 
 fn json<T: serde::Serialize>(v: &T) -> Vec<u8> {
     let mut s = serde_json::to_string_pretty(v).expect("session types serialise");
@@ -86,39 +72,23 @@ pub fn write(
     decisions: Vec<Decision>,
 ) -> Result<Option<PathBuf>> {
     check_out(out)?;
-    let parent = out
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    fs::create_dir_all(parent).with_context(|| format!("creating {}", parent.display()))?;
-    let name = out
-        .file_name()
-        .and_then(|n| n.to_str())
-        .unwrap_or("session");
-    let tmp = parent.join(format!(".{name}.partial-{}", std::process::id()));
-    if tmp.exists() {
-        fs::remove_dir_all(&tmp)
-            .with_context(|| format!("removing the stale {}", tmp.display()))?;
-    }
+    let staged = Staged::new(out)?;
     for sub in [ELEMENTS_DIR, PROPOSAL_DIR] {
-        fs::create_dir_all(tmp.join(sub)).with_context(|| format!("creating {}", tmp.display()))?;
+        let d = staged.path().join(sub);
+        fs::create_dir_all(&d).map_err(|io| WriteError {
+            path: out.join(sub),
+            io,
+        })?;
     }
-    let result = fill(&tmp, src, p, decisions);
-    if let Err(e) = result {
-        let _ = fs::remove_dir_all(&tmp);
-        return Err(e);
-    }
-    let kept = if out.exists() {
+    fill(staged.path(), src, p, decisions)?;
+    if out.exists() {
         let kept = keep_aside(out)?;
-        fs::rename(out, &kept)
-            .with_context(|| format!("keeping the old session as {}", kept.display()))?;
-        Some(kept)
+        staged.publish_keeping(&kept)?;
+        Ok(Some(kept))
     } else {
-        None
-    };
-    fs::rename(&tmp, out)
-        .with_context(|| format!("moving the new session into {}", out.display()))?;
-    Ok(kept)
+        staged.publish()?;
+        Ok(None)
+    }
 }
 
 /// Where the session in `out` goes when a new one replaces it: `out.previous` (replacing an
@@ -132,11 +102,11 @@ fn keep_aside(out: &Path) -> Result<PathBuf> {
     });
     if reviewed {
         return (1..=u32::MAX)
-            .map(|n| PathBuf::from(format!("{}.reviewed-{n}", out.display())))
+            .map(|n| layout::reviewed_of(out, n))
             .find(|p| !p.exists())
             .context("no free name for the reviewed session");
     }
-    let previous = PathBuf::from(format!("{}.previous", out.display()));
+    let previous = layout::previous_of(out);
     if previous.exists() {
         fs::remove_dir_all(&previous)
             .with_context(|| format!("removing {}", previous.display()))?;
@@ -165,9 +135,7 @@ fn fill(dir: &Path, src: &Sources, p: &Proposal, decisions: Vec<Decision>) -> Re
         let img = image::RgbaImage::from_raw(e.bbox.width, e.bbox.height, e.rgba.clone())
             .context("an element crop has the wrong size")?;
         for name in [&image, &kept] {
-            let path = dir.join(name);
-            img.save(&path)
-                .with_context(|| format!("writing {}", path.display()))?;
+            publish::write_png(&dir.join(name), &img)?;
         }
         proposed.push(ProposedElement {
             id: k as u32,
@@ -202,9 +170,7 @@ fn fill(dir: &Path, src: &Sources, p: &Proposal, decisions: Vec<Decision>) -> Re
             let img =
                 image::RgbaImage::from_raw(part.bbox.width, part.bbox.height, part.rgba.clone())
                     .context("a stroke crop has the wrong size")?;
-            let path = dir.join(&image);
-            img.save(&path)
-                .with_context(|| format!("writing {}", path.display()))?;
+            publish::write_png(&dir.join(&image), &img)?;
             proposed.push(ProposedElement {
                 id: next_id,
                 order: k as u32,
@@ -278,12 +244,19 @@ fn fill(dir: &Path, src: &Sources, p: &Proposal, decisions: Vec<Decision>) -> Re
         place: crate::scene::ReviewPlace::default(),
         exported: None,
     };
-    p.arrival
-        .write(&dir.join(ARRIVAL_PNG))
-        .context("writing the arrival map")?;
-    write_atomic(&dir.join(REGISTRATION_JSON), &json(&registration))?;
-    write_atomic(&dir.join(ELEMENTS_JSON), &json(&elements))?;
-    write_atomic(&dir.join(SESSION_JSON), &json(&session))?;
+    let arrival = dir.join(ARRIVAL_PNG);
+    let timing = layout::parent_of(&arrival);
+    fs::create_dir_all(timing).map_err(|io| WriteError {
+        path: timing.to_owned(),
+        io,
+    })?;
+    let map: image::ImageBuffer<image::Luma<u16>, Vec<u16>> =
+        image::ImageBuffer::from_raw(p.arrival.width, p.arrival.height, p.arrival.cells.clone())
+            .context("the arrival map has the wrong size")?;
+    publish::write_png(&arrival, &map)?;
+    publish::write_file(&dir.join(REGISTRATION_JSON), &json(&registration))?;
+    publish::write_file(&dir.join(ELEMENTS_JSON), &json(&elements))?;
+    publish::write_file(&dir.join(SESSION_JSON), &json(&session))?;
     Ok(())
 }
 
@@ -351,9 +324,11 @@ fn parse(bytes: &[u8]) -> std::result::Result<SessionFile, ParseError> {
     serde_json::from_slice(bytes).map_err(|e| ParseError::Bad(e.to_string()))
 }
 
-/// Saves a session's decisions (and everything else in it) over `dir/session.json`.
-pub fn save(dir: &Path, s: &SessionFile) -> Result<Vec<u8>> {
+/// Saves a session's decisions (and everything else in it) over `dir/session.json`; the bytes
+/// written. On failure (a full disk, say) the file on disk is the one saved before, whole, and
+/// the error names it: the caller keeps the session in memory and tries again.
+pub fn save(dir: &Path, s: &SessionFile) -> Result<Vec<u8>, WriteError> {
     let bytes = json(s);
-    write_atomic(&dir.join(SESSION_JSON), &bytes)?;
+    publish::write_file(&dir.join(SESSION_JSON), &bytes)?;
     Ok(bytes)
 }

@@ -1,13 +1,15 @@
 //! `sumie watch`: the imperative loop of capture-machine mode. It turns file-system events
-//! (notify, debounced; or polling) into observations for [`crate::watch::inbox`], asks
-//! [`crate::watch::ledger`] whether a ready capture is new, runs [`auto::process`] on a queue of
-//! worker threads, and keeps the ledger file, the error files and the log. The decisions live
-//! in the pure modules; this file only moves data between them and the world.
+//! (notify, debounced; or polling) into observations for [`crate::watch::inbox`], hands ready
+//! captures to [`crate::watch::Scheduler`] (which asks the ledger whether they are new), runs
+//! [`auto::process`] on worker threads, and keeps the ledger file, the error files and the log.
+//! The loop never waits on a file: reading a capture's files (to identify them) happens on a
+//! thread of its own, and only regular files are ever opened.
 
-use std::collections::{BTreeMap, VecDeque};
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::fs;
 use std::io::Read;
+use std::os::unix::fs::{FileTypeExt, OpenOptionsExt};
 use std::panic::{AssertUnwindSafe, catch_unwind, resume_unwind};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, AtomicU8, Ordering};
@@ -20,19 +22,25 @@ use notify::event::{AccessKind, AccessMode, ModifyKind, RenameMode};
 use notify::{EventKind, EventKindMask, RecursiveMode};
 use notify_debouncer_full::{DebounceEventResult, DebouncedEvent, new_debouncer_opt};
 
+use crate::layout;
 use crate::pipeline::Params;
 use crate::runtime::auto::{self, Summary};
 use crate::runtime::catalog::{self, SessionState};
+use crate::runtime::lock::{self, Attempt, Lock};
 use crate::runtime::session;
-use crate::watch::inbox::{Capture, Change, Inbox, Observed, Seen, Stat, classify};
+use crate::watch::inbox::{Capture, Change, Inbox, Observed, Role, Seen, Stat, Unusable, classify};
 use crate::watch::ledger::{
-    FileIdentity, Identity, LEDGER_FILE, Ledger, Outcome, Run, Verdict, WatcherInfo, utc,
+    self, FileIdentity, Identity, LEDGER_FILE, Ledger, Outcome, Run, Started, Verdict, WatcherInfo,
+    utc,
 };
+use crate::watch::scheduler::{Job, Offered, Scheduler, StopLevel};
 
-/// The lock file that keeps two watchers from sharing a ROOT.
-const LOCK_FILE: &str = ".sumie-watch.pid";
 /// How much of each file the identity hashes.
 const HEAD_BYTES: u64 = 1 << 20;
+/// Reading a capture's files taking longer than this is worth a line in the log.
+const SLOW_READ: Duration = Duration::from_secs(20);
+/// How long a stopping watcher waits for its jobs to notice before it leaves without them.
+const STOP_GRACE: Duration = Duration::from_secs(30);
 
 /// What `sumie watch` is told.
 #[derive(Clone, Debug)]
@@ -50,8 +58,7 @@ pub struct Options {
     pub params: Params,
 }
 
-/// Asks a running [`watch`] to stop: first to finish the jobs it is running, then (asked
-/// again, or with [`Stop::abandon`]) to abandon them. Clones share the request.
+/// Asks a running [`watch`] to stop (see [`StopLevel`]). Clones share the request.
 #[derive(Clone, Debug, Default)]
 pub struct Stop(Arc<AtomicU8>);
 
@@ -61,25 +68,36 @@ impl Stop {
         Self::default()
     }
 
+    fn raise(&self, to: impl Fn(StopLevel) -> StopLevel) -> StopLevel {
+        let old = self
+            .0
+            .fetch_update(Ordering::SeqCst, Ordering::SeqCst, |v| {
+                Some(to(StopLevel::from_u8(v)).as_u8())
+            })
+            .unwrap_or_else(|v| v);
+        to(StopLevel::from_u8(old))
+    }
+
     /// Take no new job; finish the running ones, then return.
     pub fn finish(&self) {
-        self.0.fetch_max(1, Ordering::SeqCst);
+        self.raise(|l| l.max(StopLevel::Finishing));
     }
 
     /// Abandon the running jobs at their next progress step (nothing is left half-written:
     /// the session folder is renamed into place only once complete), then return.
     pub fn abandon(&self) {
-        self.0.fetch_max(2, Ordering::SeqCst);
+        self.raise(|l| l.max(StopLevel::Abandoning));
     }
 
-    /// One more request (a signal): 1 finishes, 2 abandons, 3 and more mean "now".
+    /// A signal arrived: the level it leads to ([`StopLevel::after_signal`]).
     #[allow(clippy::must_use_candidate)] // a signal handler calls it for its effect
-    pub fn escalate(&self) -> u8 {
-        self.0.fetch_add(1, Ordering::SeqCst).saturating_add(1)
+    pub fn signal(&self) -> StopLevel {
+        self.raise(StopLevel::after_signal)
     }
 
-    fn level(&self) -> u8 {
-        self.0.load(Ordering::SeqCst)
+    #[must_use]
+    pub fn level(&self) -> StopLevel {
+        StopLevel::from_u8(self.0.load(Ordering::SeqCst))
     }
 }
 
@@ -91,14 +109,12 @@ pub struct Report {
     pub abandoned: usize,
 }
 
-/// A job handed to a worker.
-struct Job {
-    name: String,
-    run: u32,
+/// A job as a worker gets it.
+struct Work {
+    job: Job,
     video: PathBuf,
     scan: PathBuf,
     out: PathBuf,
-    identity: Identity,
     started: u64,
 }
 
@@ -113,16 +129,14 @@ enum JobResult {
 /// The unwinding payload that abandons a job from inside its progress callback.
 struct Abandoned;
 
+/// Both files of a capture, identified.
+type Identified = Result<((FileIdentity, Stat), (FileIdentity, Stat)), String>;
+
 enum Msg {
     Fs(Vec<DebouncedEvent>),
     FsErrors(Vec<notify::Error>),
-    Finished(Box<Job>, JobResult, f64),
-}
-
-/// A capture waiting for a worker.
-struct Queued {
-    capture: Capture,
-    identity: Identity,
+    Finished(Box<Work>, JobResult, f64),
+    Identified(Capture, Identified),
 }
 
 /// Runs `f` as one job: an error or a panic becomes [`JobResult::Failed`] (the watcher never
@@ -145,21 +159,30 @@ fn run_job(f: impl FnOnce() -> Result<Summary>) -> JobResult {
     }
 }
 
-fn worker(jobs: &Mutex<Receiver<Job>>, tx: &Sender<Msg>, params: &Params, abort: &AtomicBool) {
+fn worker(jobs: &Mutex<Receiver<Work>>, tx: &Sender<Msg>, params: &Params, abort: &AtomicBool) {
     loop {
-        let job = jobs.lock().unwrap_or_else(PoisonError::into_inner).recv();
-        let Ok(job) = job else { return };
+        let work = jobs.lock().unwrap_or_else(PoisonError::into_inner).recv();
+        let Ok(work) = work else { return };
         let t = Instant::now();
         let result = run_job(|| {
-            auto::process(&job.video, &job.scan, &job.out, params, &mut |_, _, _| {
-                if abort.load(Ordering::SeqCst) {
-                    resume_unwind(Box::new(Abandoned));
-                }
-            })
+            if abort.load(Ordering::SeqCst) {
+                resume_unwind(Box::new(Abandoned));
+            }
+            auto::process(
+                &work.video,
+                &work.scan,
+                &work.out,
+                params,
+                &mut |_, _, _| {
+                    if abort.load(Ordering::SeqCst) {
+                        resume_unwind(Box::new(Abandoned));
+                    }
+                },
+            )
         });
         if tx
             .send(Msg::Finished(
-                Box::new(job),
+                Box::new(work),
                 result,
                 t.elapsed().as_secs_f64(),
             ))
@@ -176,6 +199,11 @@ fn unix_now() -> u64 {
         .map_or(0, |d| d.as_secs())
 }
 
+fn nanos(t: SystemTime) -> u64 {
+    t.duration_since(UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
+}
+
 fn stat_of(meta: &fs::Metadata) -> Stat {
     Stat {
         size: meta.len(),
@@ -183,71 +211,109 @@ fn stat_of(meta: &fs::Metadata) -> Stat {
     }
 }
 
-/// A file's identity for the ledger: size, time and the hash of its first MiB. A file that
-/// can be stat'ed but not read (permissions) gets an empty hash: its job then fails with the
-/// reason, recorded like any bad capture.
-fn identify(inbox: &Path, rel: &Path) -> Result<(FileIdentity, Stat)> {
-    let path = inbox.join(rel);
-    let meta = fs::metadata(&path).with_context(|| format!("reading {}", path.display()))?;
-    let stat = stat_of(&meta);
-    let mut head = Vec::new();
-    let hash = match fs::File::open(&path).and_then(|f| f.take(HEAD_BYTES).read_to_end(&mut head)) {
-        Ok(_) => blake3::hash(&head).to_hex().to_string(),
-        Err(_) => String::new(),
+/// What a path in the inbox holds.
+enum Entry {
+    File(Stat),
+    Dir,
+    Unusable(Unusable),
+    Gone,
+}
+
+/// Looks at `path` without opening it: symlinks are followed, and anything but a regular file
+/// or a folder is [`Entry::Unusable`].
+fn entry(path: &Path) -> Entry {
+    let Ok(link) = fs::symlink_metadata(path) else {
+        return Entry::Gone;
     };
-    let mtime_ns = stat
-        .mtime
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX));
+    let meta = if link.file_type().is_symlink() {
+        match fs::metadata(path) {
+            Ok(m) => m,
+            Err(e) if e.raw_os_error() == Some(rustix::io::Errno::LOOP.raw_os_error()) => {
+                return Entry::Unusable(Unusable::Loop);
+            }
+            Err(_) => return Entry::Unusable(Unusable::Dangling),
+        }
+    } else {
+        link
+    };
+    let t = meta.file_type();
+    if t.is_file() {
+        Entry::File(stat_of(&meta))
+    } else if t.is_dir() {
+        Entry::Dir
+    } else if t.is_fifo() {
+        Entry::Unusable(Unusable::Pipe)
+    } else if t.is_socket() {
+        Entry::Unusable(Unusable::Socket)
+    } else if t.is_char_device() || t.is_block_device() {
+        Entry::Unusable(Unusable::Device)
+    } else {
+        Entry::Unusable(Unusable::NotAFile)
+    }
+}
+
+/// A file's identity for the ledger: size, time and the hash of its first MiB. It is opened
+/// without blocking and read only if it is a regular file, so a pipe swapped in at the last
+/// moment cannot hang the read. A file that can be stat'ed but not read (permissions) gets an
+/// empty hash: its job then fails with the reason, recorded like any bad capture.
+fn identify(inbox: &Path, rel: &Path) -> Result<(FileIdentity, Stat), String> {
+    let path = inbox.join(rel);
+    let opened = fs::OpenOptions::new()
+        .read(true)
+        .custom_flags(rustix::fs::OFlags::NONBLOCK.bits() as i32)
+        .open(&path);
+    let (stat, hash) = match opened {
+        Ok(f) => {
+            let meta = f
+                .metadata()
+                .map_err(|e| format!("reading {}: {e}", path.display()))?;
+            if !meta.is_file() {
+                return Err(format!("{} is not a regular file", path.display()));
+            }
+            let mut head = Vec::new();
+            let hash = match f.take(HEAD_BYTES).read_to_end(&mut head) {
+                Ok(_) => blake3::hash(&head).to_hex().to_string(),
+                Err(_) => String::new(),
+            };
+            (stat_of(&meta), hash)
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::PermissionDenied => {
+            let meta =
+                fs::metadata(&path).map_err(|e| format!("reading {}: {e}", path.display()))?;
+            (stat_of(&meta), String::new())
+        }
+        Err(e) => return Err(format!("reading {}: {e}", path.display())),
+    };
     Ok((
         FileIdentity {
             file: rel.to_string_lossy().into_owned(),
             size: stat.size,
-            mtime_ns,
+            mtime_ns: nanos(stat.mtime),
             head_blake3: hash,
         },
         stat,
     ))
 }
 
-/// Whether process `pid` is alive (Linux; elsewhere every pid counts as gone).
-fn alive(pid: u32) -> bool {
-    cfg!(target_os = "linux") && Path::new(&format!("/proc/{pid}")).exists()
-}
-
-/// Holds ROOT for one watcher; removes the lock file when dropped.
-struct Lock(PathBuf);
-
-impl Lock {
-    fn take(root: &Path) -> Result<Self> {
-        let path = root.join(LOCK_FILE);
-        if let Ok(text) = fs::read_to_string(&path)
-            && let Ok(pid) = text.trim().parse::<u32>()
-            && alive(pid)
-        {
-            bail!(
-                "another sumie watch (pid {pid}) is writing to {}; stop it, or choose another --out",
-                root.display()
-            );
-        }
-        session::write_atomic(&path, format!("{}\n", std::process::id()).as_bytes())?;
-        Ok(Self(path))
-    }
-}
-
-impl Drop for Lock {
-    fn drop(&mut self) {
-        let _ = fs::remove_file(&self.0);
-    }
-}
-
-/// Reads ROOT's ledger, or starts one when there is none.
-pub fn load_ledger(root: &Path) -> Result<Ledger> {
-    let path = root.join(LEDGER_FILE);
-    match fs::read_to_string(&path) {
-        Ok(text) => Ok(Ledger::parse(&text, &path)?),
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(Ledger::default()),
-        Err(e) => Err(e).with_context(|| format!("reading {}", path.display())),
+/// Reads both files of `c` on a thread of its own and reports back on `tx`: a read that
+/// stalls (a hung network share) stalls only that thread.
+fn identify_in_background(inbox: PathBuf, c: Capture, tx: Sender<Msg>) {
+    let spawned = std::thread::Builder::new()
+        .name(format!("sumie-identify-{}", c.name))
+        .spawn({
+            let tx = tx.clone();
+            let c = c.clone();
+            move || {
+                let r =
+                    identify(&inbox, &c.video).and_then(|v| Ok((v, identify(&inbox, &c.scan)?)));
+                let _ = tx.send(Msg::Identified(c, r));
+            }
+        });
+    if let Err(e) = spawned {
+        let _ = tx.send(Msg::Identified(
+            c,
+            Err(format!("cannot start a thread: {e}")),
+        ));
     }
 }
 
@@ -314,9 +380,12 @@ struct Watcher<'a> {
     inbox: Inbox,
     ledger: Ledger,
     dirty: bool,
-    queue: VecDeque<Queued>,
-    running: BTreeMap<String, Identity>,
+    scheduler: Scheduler,
+    /// Captures whose files are being read, as they were when asked, and since when.
+    identifying: BTreeMap<String, (Capture, Instant, bool)>,
     report: Report,
+    tx: Sender<Msg>,
+    lock: Lock,
     log: &'a mut dyn FnMut(&str),
 }
 
@@ -331,12 +400,9 @@ impl Watcher<'_> {
 
     fn save(&mut self) -> Result<()> {
         if self.dirty {
-            self.ledger.queue = self.queue.iter().map(|q| q.capture.name.clone()).collect();
-            self.ledger.running = self.running.keys().cloned().collect();
-            session::write_atomic(
-                &self.root.join(LEDGER_FILE),
-                self.ledger.to_json().as_bytes(),
-            )?;
+            self.ledger.queue = self.scheduler.queued();
+            self.ledger.running = self.scheduler.running();
+            self.ledger.store(&self.root)?;
             self.dirty = false;
         }
         Ok(())
@@ -344,16 +410,17 @@ impl Watcher<'_> {
 
     /// Looks at `rel` on disk and tells the inbox what is there.
     fn look(&mut self, rel: &Path, seen: Seen, now: Instant) {
-        let path = self.inbox_dir.join(rel);
-        match fs::metadata(&path) {
-            Ok(m) if m.is_dir() => {
+        match entry(&self.inbox_dir.join(rel)) {
+            Entry::Dir => {
                 // A folder created or moved in: what is already in it will get no event.
                 if classify(&rel.join("x.mp4")).is_some() {
                     self.scan_dir(rel, Seen::Found, now);
+                } else if self.inbox.observe(rel, None, seen, now) == Observed::Removed {
+                    self.say(format!("gone {}", rel.display()));
                 }
             }
-            Ok(m) => {
-                let observed = self.inbox.observe(rel, Some(stat_of(&m)), seen, now);
+            Entry::File(stat) => {
+                let observed = self.inbox.observe(rel, Some(stat), seen, now);
                 if observed == Observed::New {
                     let what = match seen {
                         Seen::Finished => "arrived whole",
@@ -363,11 +430,20 @@ impl Watcher<'_> {
                     self.say(format!(
                         "seen {} ({what}, {} bytes)",
                         rel.display(),
-                        m.len()
+                        stat.size
                     ));
                 }
             }
-            Err(_) => {
+            Entry::Unusable(why) => {
+                if self.inbox.refuse(rel, why) {
+                    self.say(format!(
+                        "ignored {}: {}, not a regular file (only files and symlinks to files are read)",
+                        rel.display(),
+                        why.describe()
+                    ));
+                }
+            }
+            Entry::Gone => {
                 if self.inbox.observe(rel, None, seen, now) == Observed::Removed {
                     self.say(format!("gone {}", rel.display()));
                 }
@@ -384,8 +460,7 @@ impl Watcher<'_> {
         let mut names: Vec<PathBuf> = entries.flatten().map(|e| rel.join(e.file_name())).collect();
         names.sort();
         for p in names {
-            let is_dir = fs::metadata(self.inbox_dir.join(&p)).is_ok_and(|m| m.is_dir());
-            if is_dir {
+            if matches!(entry(&self.inbox_dir.join(&p)), Entry::Dir) {
                 if rel.as_os_str().is_empty() && classify(&p.join("x.mp4")).is_some() {
                     self.scan_dir(&p, seen, now);
                 }
@@ -460,11 +535,15 @@ impl Watcher<'_> {
     fn on_changes(&mut self, now: Instant) {
         for change in self.inbox.poll(now) {
             match change {
-                Change::Ready(c) => self.on_ready(c, now),
+                Change::Ready(c) => {
+                    self.identifying
+                        .insert(c.name.clone(), (c.clone(), now, false));
+                    identify_in_background(self.inbox_dir.clone(), c, self.tx.clone());
+                }
                 Change::Waiting { name, missing } => {
                     let have = match missing {
-                        crate::watch::inbox::Role::Scan => "video",
-                        crate::watch::inbox::Role::Video => "scan",
+                        Role::Scan => "video",
+                        Role::Video => "scan",
                     };
                     self.say(format!(
                         "waiting {name}: its {have} is complete, its {} is not in the inbox yet",
@@ -475,8 +554,8 @@ impl Watcher<'_> {
                     self.say(format!("ambiguous {name}: {why}"));
                 }
                 Change::Withdrawn { name } => {
-                    if let Some(i) = self.queue.iter().position(|q| q.capture.name == name) {
-                        self.queue.remove(i);
+                    self.identifying.remove(&name);
+                    if self.scheduler.withdraw(&name) {
                         self.say(format!(
                             "withdrawn {name}: a file changed or left the inbox before its turn"
                         ));
@@ -486,15 +565,36 @@ impl Watcher<'_> {
         }
     }
 
-    fn on_ready(&mut self, c: Capture, now: Instant) {
-        let (video, scan) = match (
-            identify(&self.inbox_dir, &c.video),
-            identify(&self.inbox_dir, &c.scan),
-        ) {
-            (Ok(v), Ok(s)) => (v, s),
-            (Err(e), _) | (_, Err(e)) => {
-                // Gone between the settle and now: its removal event follows.
-                self.say(format!("vanished {}: {e:#}", c.name));
+    /// Says so once when reading a capture's files takes long (a stalled disk or share).
+    fn slow_reads(&mut self, now: Instant) {
+        let slow: Vec<String> = self
+            .identifying
+            .iter_mut()
+            .filter(|(_, (_, since, said))| !*said && now.duration_since(*since) > SLOW_READ)
+            .map(|(name, (_, _, said))| {
+                *said = true;
+                name.clone()
+            })
+            .collect();
+        for name in slow {
+            self.say(format!(
+                "still reading {name}'s files after {} s (a stalled disk or network share?); the other captures go on",
+                SLOW_READ.as_secs()
+            ));
+        }
+    }
+
+    fn on_identified(&mut self, c: Capture, r: Identified, now: Instant) {
+        // Only the answer to the latest question counts: the capture may have changed since.
+        if self.identifying.get(&c.name).map(|(asked, ..)| asked) != Some(&c) {
+            return;
+        }
+        self.identifying.remove(&c.name);
+        let (video, scan) = match r {
+            Ok(vs) => vs,
+            Err(e) => {
+                // Gone (or replaced) between the settle and now: its event follows.
+                self.say(format!("vanished {}: {e}", c.name));
                 return;
             }
         };
@@ -509,99 +609,85 @@ impl Watcher<'_> {
             video: video.0,
             scan: scan.0,
         };
-        if self.running.get(&c.name) == Some(&identity) {
-            return;
-        }
-        if let Some(q) = self.queue.iter_mut().find(|q| q.capture.name == c.name) {
-            q.capture = c;
-            q.identity = identity;
-            return;
-        }
-        let files = format!("{} + {}", c.video.display(), c.scan.display());
-        match self.ledger.verdict(&c.name, &identity) {
-            Verdict::Already { run, outcome } => {
-                self.say(format!(
-                    "skipped {}: these files were already processed (run {run}, {})",
-                    c.name,
-                    outcome.noun()
-                ));
-                return;
-            }
-            Verdict::Changed { previous } => self.say(format!(
-                "changed {}: {files} differ from run {previous}; processing again, the old session is kept as {}.sumie.previous (or .reviewed-N if a curator decided in it)",
-                c.name, c.name
-            )),
-            Verdict::Resumed => self.say(format!(
-                "resumed {} ({files}): its last run did not finish",
-                c.name
-            )),
-            Verdict::New => {}
-        }
         let name = c.name.clone();
-        self.queue.push_back(Queued {
-            capture: c,
-            identity,
-        });
-        self.say(format!(
-            "queued {name} ({files}); {} waiting",
-            self.queue.len()
-        ));
+        let files = format!("{} + {}", c.video.display(), c.scan.display());
+        let offered = self.scheduler.offer(c, identity, &self.ledger);
+        match offered {
+            Offered::Running | Offered::Updated => {}
+            Offered::Skipped { run, outcome } => self.say(format!(
+                "skipped {name}: these files were already processed (run {run}, {})",
+                outcome.noun()
+            )),
+            Offered::Queued { verdict, waiting } => {
+                match verdict {
+                    Verdict::Changed { previous } => self.say(format!(
+                        "changed {name}: {files} differ from run {previous}; processing again, the old session is kept as {name}{}{} (or {}N if a curator decided in it)",
+                        layout::SESSION_SUFFIX,
+                        layout::PREVIOUS_SUFFIX,
+                        layout::REVIEWED_INFIX
+                    )),
+                    Verdict::Resumed => self.say(format!(
+                        "resumed {name} ({files}): its last run did not finish"
+                    )),
+                    Verdict::New | Verdict::Already { .. } => {}
+                }
+                self.say(format!("queued {name} ({files}); {waiting} waiting"));
+            }
+        }
     }
 
-    fn dispatch(&mut self, jobs: &Sender<Job>) -> Result<()> {
-        while self.running.len() < self.opts.jobs.max(1) {
-            // A capture already running waits for its run to end (a changed file).
-            let Some(i) = self
-                .queue
-                .iter()
-                .position(|q| !self.running.contains_key(&q.capture.name))
-            else {
-                break;
-            };
-            let q = self.queue.remove(i).expect("the index is in the queue");
-            let name = q.capture.name.clone();
-            let run = self.ledger.next_run(&name);
-            let job = Job {
-                run,
-                video: self.inbox_dir.join(&q.capture.video),
-                scan: self.inbox_dir.join(&q.capture.scan),
-                out: self.root.join(format!("{name}.sumie")),
-                identity: q.identity.clone(),
+    fn dispatch(&mut self, jobs: &Sender<Work>) -> Result<()> {
+        while let Some(job) = self.scheduler.next(&self.ledger) {
+            let name = job.capture.name.clone();
+            let work = Work {
+                video: self.inbox_dir.join(&job.capture.video),
+                scan: self.inbox_dir.join(&job.capture.scan),
+                out: layout::session_dir(&self.root, &name),
                 started: unix_now(),
-                name: name.clone(),
+                job,
             };
-            self.running.insert(name.clone(), q.identity);
-            self.say(format!("started {name} (run {run})"));
-            jobs.send(job).context("the workers stopped")?;
+            self.ledger.jobs.push(Started {
+                capture: name.clone(),
+                run: work.job.run,
+                identity: work.job.identity.clone(),
+                video: work.video.display().to_string(),
+                scan: work.scan.display().to_string(),
+                session: format!("{name}{}", layout::SESSION_SUFFIX),
+                started_ns: nanos(SystemTime::now()),
+            });
+            self.say(format!("started {name} (run {})", work.job.run));
+            // The ledger knows the job before any of it can reach the disk.
+            self.save()?;
+            jobs.send(work).context("the workers stopped")?;
         }
         Ok(())
     }
 
-    fn on_finished(&mut self, job: Job, result: JobResult, secs: f64) {
-        self.running.remove(&job.name);
-        let error_file = self.root.join(format!("{}.error.txt", job.name));
-        let session_rel = format!("{}.sumie", job.name);
+    fn on_finished(&mut self, work: Work, result: JobResult, secs: f64) {
+        let name = work.job.capture.name.clone();
+        self.scheduler.finished(&name);
+        self.ledger.jobs.retain(|j| j.capture != name);
+        let error_file = layout::error_file(&self.root, &name);
         let mut run = Run {
-            capture: job.name.clone(),
-            run: job.run,
-            identity: job.identity.clone(),
+            capture: name.clone(),
+            run: work.job.run,
+            identity: work.job.identity.clone(),
             outcome: Outcome::Done,
             session: None,
             elements: None,
             error: None,
-            started: job.started,
+            started: work.started,
             finished: unix_now(),
             secs,
         };
         match result {
             JobResult::Done(s) => {
-                run.session = Some(session_rel);
+                run.session = Some(format!("{name}{}", layout::SESSION_SUFFIX));
                 run.elements = Some(s.elements);
                 let _ = fs::remove_file(&error_file);
                 self.report.done += 1;
                 self.say(format!(
-                    "done {}: {} elements in {secs:.1} s, wrote {}",
-                    job.name,
+                    "done {name}: {} elements in {secs:.1} s, wrote {}",
                     s.elements,
                     s.out.display()
                 ));
@@ -610,58 +696,164 @@ impl Watcher<'_> {
                 run.outcome = Outcome::Failed;
                 let text = format!(
                     "sumie watch could not process the capture {name} (run {n}, {at}).\n\
-                     video: {v} ({vs} bytes)\nscan: {s} ({ss} bytes)\n\
-                     error: {why}\n\n\
+                     video: {v} ({vs} bytes)\nscan: {s} ({ss} bytes)\n\n\
+                     What went wrong: {why}\n\n\
                      Replace the capture's files in the inbox to try again: a changed capture is processed as a new run.\n",
-                    name = job.name,
-                    n = job.run,
+                    n = work.job.run,
                     at = utc(run.finished),
-                    v = job.video.display(),
-                    vs = job.identity.video.size,
-                    s = job.scan.display(),
-                    ss = job.identity.scan.size,
+                    v = work.video.display(),
+                    vs = work.job.identity.video.size,
+                    s = work.scan.display(),
+                    ss = work.job.identity.scan.size,
                 );
-                let wrote = session::write_atomic(&error_file, text.as_bytes());
+                let wrote = crate::publish::write_file(&error_file, text.as_bytes());
                 self.report.failed += 1;
                 let where_ = match wrote {
                     Ok(()) => format!("see {}", error_file.display()),
-                    Err(e) => format!("and {e:#}"),
+                    Err(e) => format!("and {e}"),
                 };
-                self.say(format!("failed {}: {why}; {where_}", job.name));
+                self.say(format!("failed {name}: {why}; {where_}"));
                 run.error = Some(why);
             }
             JobResult::Abandoned => {
                 run.outcome = Outcome::Abandoned;
                 self.report.abandoned += 1;
                 self.say(format!(
-                    "abandoned {}: stopped before it finished, nothing written; it runs again at the next start",
-                    job.name
+                    "abandoned {name}: stopped before it finished, nothing written; it runs again at the next start"
                 ));
             }
         }
         self.ledger.runs.push(run);
     }
 
-    /// Removes half-written session folders that a killed process left in ROOT.
-    fn remove_stale_partials(&mut self) {
+    /// The runs a watcher that died (kill -9, a power cut) left unfinished: a run whose
+    /// session folder was written whole is recorded as done (its export completed first if
+    /// it was cut short); any other is recorded as abandoned and runs again.
+    fn recover(&mut self) {
+        let mut stale: Vec<String> = std::mem::take(&mut self.ledger.running);
+        for job in std::mem::take(&mut self.ledger.jobs) {
+            stale.retain(|n| *n != job.capture);
+            let at = unix_now();
+            let recovered = recovered_session(&self.root, &job);
+            let mut run = Run {
+                capture: job.capture.clone(),
+                run: job.run,
+                identity: job.identity.clone(),
+                outcome: Outcome::Abandoned,
+                session: None,
+                elements: None,
+                error: None,
+                started: job.started_ns / 1_000_000_000,
+                finished: at,
+                secs: 0.0,
+            };
+            match recovered {
+                Ok(elements) => {
+                    run.outcome = Outcome::Done;
+                    run.session = Some(job.session.clone());
+                    run.elements = Some(elements);
+                    let _ = fs::remove_file(layout::error_file(&self.root, &job.capture));
+                    self.say(format!(
+                        "recovered {}: the last watcher stopped after writing its session {}; not run again",
+                        job.capture, job.session
+                    ));
+                }
+                Err(why) => {
+                    run.error = Some(format!("interrupted: {why}"));
+                    self.say(format!(
+                        "interrupted {}: the last watcher stopped while processing it ({why}); it runs again",
+                        job.capture
+                    ));
+                }
+            }
+            self.ledger.runs.push(run);
+        }
+        // Ledgers from before jobs were recorded name only the captures.
+        for name in stale {
+            self.say(format!(
+                "interrupted {name}: the last watcher stopped while processing it; it runs again"
+            ));
+        }
+    }
+
+    /// Removes what killed processes left in ROOT: half-written session folders and
+    /// temporary files (never one whose process still runs).
+    fn remove_stale_temporaries(&mut self) {
         let Ok(entries) = fs::read_dir(&self.root) else {
             return;
         };
         for e in entries.flatten() {
             let name = e.file_name().to_string_lossy().into_owned();
-            let Some((_, pid)) = name.rsplit_once(".partial-") else {
+            let Some(pid) = layout::temp_owner(&name) else {
                 continue;
             };
-            if name.starts_with('.')
-                && pid.parse::<u32>().is_ok_and(|p| !alive(p))
-                && fs::remove_dir_all(e.path()).is_ok()
-            {
+            if lock::alive(pid) {
+                continue;
+            }
+            let path = e.path();
+            let removed = if path.is_dir() {
+                fs::remove_dir_all(&path)
+            } else {
+                fs::remove_file(&path)
+            };
+            if removed.is_ok() {
                 self.say(format!(
-                    "removed {}: a half-written session that a stopped process left",
-                    e.path().display()
+                    "removed {}: left half-written by a process that stopped",
+                    path.display()
                 ));
             }
         }
+    }
+}
+
+/// Whether the interrupted `job` wrote its session whole (and exported it; the export is run
+/// again when it was cut short): the number of elements, or why not.
+fn recovered_session(root: &Path, job: &Started) -> Result<usize, String> {
+    let dir = root.join(&job.session);
+    let json = dir.join(layout::SESSION_JSON);
+    let written = fs::metadata(&json)
+        .and_then(|m| m.modified())
+        .map_err(|_| "it wrote no session".to_owned())?;
+    if nanos(written) < job.started_ns {
+        return Err("its session folder is from an earlier run".into());
+    }
+    let s = session::read(&dir).map_err(|e| e.to_string())?;
+    let same = |recorded: &str, read: &str| {
+        fs::canonicalize(read).is_ok_and(|p| p.display().to_string() == recorded)
+    };
+    if !same(&s.inputs.video, &job.video) || !same(&s.inputs.scan, &job.scan) {
+        return Err("its session folder is of other files".into());
+    }
+    let scene = dir.join(crate::export::SCENE_DIR);
+    if !scene.join(crate::export::SCRIPT).is_file()
+        || !scene.join(crate::export::PLANT_GLB).is_file()
+    {
+        crate::export::export(
+            &dir,
+            &crate::export::ExportOptions::default(),
+            &mut |_, _, _| {},
+        )
+        .map_err(|e| {
+            format!("its session was written but not exported, and exporting it failed: {e}")
+        })?;
+    }
+    Ok(s.proposal
+        .elements
+        .iter()
+        .filter(|e| e.part_of.is_none())
+        .count())
+}
+
+/// Takes ROOT's watcher lock, or says who holds it.
+fn lock_root(root: &Path) -> Result<Lock> {
+    let path = root.join(layout::WATCH_LOCK);
+    match Lock::try_take(&path, "sumie watch")? {
+        Attempt::Held(l) => Ok(l),
+        Attempt::Busy(h) => bail!(
+            "{} is in use by another {}: two watchers on one ROOT would process captures twice. Stop that one, or give this one another --out",
+            root.display(),
+            h.map_or_else(|| "sumie watch".to_owned(), |h| h.describe())
+        ),
     }
 }
 
@@ -680,8 +872,8 @@ pub fn watch(opts: &Options, stop: &Stop, log: &mut dyn FnMut(&str)) -> Result<R
     fs::create_dir_all(&opts.root).with_context(|| format!("creating {}", opts.root.display()))?;
     let root =
         fs::canonicalize(&opts.root).with_context(|| format!("reading {}", opts.root.display()))?;
-    let _lock = Lock::take(&root)?;
-    let ledger = load_ledger(&root)?;
+    let lock = lock_root(&root)?;
+    let ledger = ledger::load(&root)?.unwrap_or_default();
     let (tx, rx) = channel::<Msg>();
     let fs_watch = start_fs_watch(&inbox_dir, opts.settle, opts.poll, tx.clone())
         .with_context(|| format!("watching {}", inbox_dir.display()))?;
@@ -693,9 +885,11 @@ pub fn watch(opts: &Options, stop: &Stop, log: &mut dyn FnMut(&str)) -> Result<R
         inbox: Inbox::new(opts.settle),
         ledger,
         dirty: true,
-        queue: VecDeque::new(),
-        running: BTreeMap::new(),
+        scheduler: Scheduler::new(opts.jobs),
+        identifying: BTreeMap::new(),
         report: Report::default(),
+        tx: tx.clone(),
+        lock,
         log,
     };
     w.ledger.watcher = Some(WatcherInfo {
@@ -710,6 +904,9 @@ pub fn watch(opts: &Options, stop: &Stop, log: &mut dyn FnMut(&str)) -> Result<R
         || "file-system events".to_owned(),
         |p| format!("polling every {:.1} s", p.as_secs_f64()),
     );
+    w.remove_stale_temporaries();
+    w.recover();
+    w.ledger.queue.clear();
     w.say(format!(
         "watching {} into {} (settle {:.1} s, {} job{}, {mode})",
         inbox_dir.display(),
@@ -718,18 +915,11 @@ pub fn watch(opts: &Options, stop: &Stop, log: &mut dyn FnMut(&str)) -> Result<R
         opts.jobs.max(1),
         if opts.jobs.max(1) == 1 { "" } else { "s" },
     ));
-    for name in std::mem::take(&mut w.ledger.running) {
-        w.say(format!(
-            "interrupted {name}: the last watcher stopped while processing it; it runs again"
-        ));
-    }
-    w.ledger.queue.clear();
-    w.remove_stale_partials();
     w.save()?;
     w.scan_dir(Path::new(""), Seen::Found, Instant::now());
 
     let abort = Arc::new(AtomicBool::new(false));
-    let (job_tx, job_rx) = channel::<Job>();
+    let (job_tx, job_rx) = channel::<Work>();
     let job_rx = Arc::new(Mutex::new(job_rx));
     let workers: Vec<_> = (0..opts.jobs.max(1))
         .map(|i| {
@@ -744,8 +934,7 @@ pub fn watch(opts: &Options, stop: &Stop, log: &mut dyn FnMut(&str)) -> Result<R
     drop(tx);
 
     let tick = (opts.settle / 4).clamp(Duration::from_millis(10), Duration::from_millis(250));
-    let mut stopping = false;
-    let mut abandoning = false;
+    let mut said = StopLevel::Watching;
     let result = (|| -> Result<()> {
         loop {
             match rx.recv_timeout(tick) {
@@ -756,33 +945,33 @@ pub fn watch(opts: &Options, stop: &Stop, log: &mut dyn FnMut(&str)) -> Result<R
                     }
                     w.scan_dir(Path::new(""), Seen::Found, Instant::now());
                 }
-                Ok(Msg::Finished(job, result, secs)) => w.on_finished(*job, result, secs),
+                Ok(Msg::Finished(work, result, secs)) => w.on_finished(*work, result, secs),
+                Ok(Msg::Identified(c, r)) => w.on_identified(c, r, Instant::now()),
                 Err(RecvTimeoutError::Timeout) => {}
                 Err(RecvTimeoutError::Disconnected) => bail!("the watcher's threads stopped"),
             }
             let level = stop.level();
-            if level >= 1 && !stopping {
-                stopping = true;
-                let running: Vec<String> = w.running.keys().cloned().collect();
-                w.say(if running.is_empty() {
+            if level >= StopLevel::Finishing && said < StopLevel::Finishing {
+                let running = w.scheduler.running();
+                w.say(if running.is_empty() || level >= StopLevel::Abandoning {
                     "stopping".to_owned()
                 } else {
-                    format!(
-                        "stopping: finishing {} (stop again to abandon)",
-                        running.join(", ")
-                    )
+                    format!("stopping: finishing {}", running.join(", "))
                 });
             }
-            if level >= 2 && !abandoning {
-                abandoning = true;
+            if level >= StopLevel::Abandoning && said < StopLevel::Abandoning {
                 abort.store(true, Ordering::SeqCst);
-                if !w.running.is_empty() {
-                    let running: Vec<String> = w.running.keys().cloned().collect();
-                    w.say(format!("stopping now: abandoning {}", running.join(", ")));
+                let running = w.scheduler.running();
+                if !running.is_empty() {
+                    w.say(format!(
+                        "stopping now: abandoning {} at its next step (it runs again at the next start)",
+                        running.join(", ")
+                    ));
                 }
             }
-            if stopping {
-                if w.running.is_empty() {
+            said = said.max(level);
+            if level >= StopLevel::Finishing {
+                if !w.scheduler.is_running() {
                     break;
                 }
             } else {
@@ -792,9 +981,17 @@ pub fn watch(opts: &Options, stop: &Stop, log: &mut dyn FnMut(&str)) -> Result<R
                         w.inbox_dir.display()
                     );
                 }
+                if !w.lock.refresh() {
+                    bail!(
+                        "{} is no longer this watcher's: its lock file {} was replaced",
+                        w.root.display(),
+                        w.root.join(layout::WATCH_LOCK).display()
+                    );
+                }
                 let now = Instant::now();
                 w.recheck(now);
                 w.on_changes(now);
+                w.slow_reads(now);
                 w.dispatch(&job_tx)?;
             }
             w.save()?;
@@ -804,25 +1001,39 @@ pub fn watch(opts: &Options, stop: &Stop, log: &mut dyn FnMut(&str)) -> Result<R
     drop(fs_watch);
     drop(job_tx);
     abort.store(true, Ordering::SeqCst);
-    for h in workers {
-        let _ = h.join();
+    // Results of jobs still running (stopping on an error): each notices the abort at its
+    // next step; one stuck in a read is left behind rather than waited for.
+    let deadline = Instant::now() + STOP_GRACE;
+    while w.scheduler.is_running() {
+        match rx.recv_timeout(deadline.saturating_duration_since(Instant::now())) {
+            Ok(Msg::Finished(work, r, secs)) => w.on_finished(*work, r, secs),
+            Ok(_) => {}
+            Err(_) => break,
+        }
     }
-    // Results that arrived while stopping on an error.
-    while let Ok(m) = rx.try_recv() {
-        if let Msg::Finished(job, r, secs) = m {
-            w.on_finished(*job, r, secs);
+    for h in workers {
+        if h.is_finished() {
+            let _ = h.join();
         }
     }
     let r = w.report;
+    let left = w.scheduler.running();
+    let queued = w.scheduler.queued().len();
     w.say(format!(
-        "stopped: {} done, {} failed, {} abandoned in this session; {} still queued",
+        "stopped: {} done, {} failed, {} abandoned in this session; {queued} still queued{}",
         r.done,
         r.failed,
         r.abandoned,
-        w.queue.len()
+        if left.is_empty() {
+            String::new()
+        } else {
+            format!(
+                "; {} did not stop in time and runs again at the next start",
+                left.join(", ")
+            )
+        }
     ));
     w.ledger.watcher = None;
-    w.running.clear();
     w.dirty = true;
     w.save()?;
     result?;
@@ -832,16 +1043,11 @@ pub fn watch(opts: &Options, stop: &Stop, log: &mut dyn FnMut(&str)) -> Result<R
 /// The text `sumie watch --status ROOT` prints: counts by outcome, the queue, the sessions by
 /// state and the last events.
 pub fn status(root: &Path) -> Result<String> {
-    let ledger_path = root.join(LEDGER_FILE);
-    let ledger = if ledger_path.is_file() {
-        Some(load_ledger(root)?)
-    } else {
-        None
-    };
+    let ledger = ledger::load(root)?;
     let mut s = String::new();
     let _ = writeln!(s, "sumie watch: {}", root.display());
     match ledger.as_ref().and_then(|l| l.watcher.as_ref()) {
-        Some(w) if alive(w.pid) => {
+        Some(w) if lock::alive(w.pid) => {
             let mode = w.poll_secs.map_or_else(
                 || "file-system events".to_owned(),
                 |p| format!("polling every {p:.1} s"),
@@ -892,7 +1098,7 @@ pub fn status(root: &Path) -> Result<String> {
         let _ = writeln!(s, "running: {}", list(&l.running));
         let _ = writeln!(s, "queued: {} ({})", l.queue.len(), list(&l.queue));
     }
-    let sessions = catalog::catalog(root)?;
+    let sessions = catalog::catalog_with(root, ledger.as_ref())?;
     let count = |st: SessionState| sessions.iter().filter(|x| x.state == st).count();
     let _ = writeln!(
         s,
@@ -949,13 +1155,50 @@ mod tests {
     }
 
     #[test]
-    fn stopping_twice_escalates_from_finishing_to_abandoning() {
+    fn the_first_signal_abandons_and_finishing_never_lowers_it() {
         let stop = Stop::new();
-        assert_eq!(stop.level(), 0);
-        assert_eq!(stop.escalate(), 1);
-        assert_eq!(stop.clone().escalate(), 2);
-        assert_eq!(stop.level(), 2);
+        assert_eq!(stop.level(), StopLevel::Watching);
         stop.finish();
-        assert_eq!(stop.level(), 2, "finishing never lowers an abandon");
+        assert_eq!(stop.level(), StopLevel::Finishing);
+        assert_eq!(stop.signal(), StopLevel::Abandoning);
+        stop.finish();
+        assert_eq!(
+            stop.level(),
+            StopLevel::Abandoning,
+            "finishing never lowers an abandon"
+        );
+        assert_eq!(stop.clone().signal(), StopLevel::Exiting);
+    }
+
+    #[test]
+    fn only_regular_files_and_symlinks_to_them_are_files() {
+        let tmp = tempfile::tempdir().unwrap();
+        let p = tmp.path();
+        fs::write(p.join("a.mp4"), b"x").unwrap();
+        std::os::unix::fs::symlink(p.join("a.mp4"), p.join("link.mp4")).unwrap();
+        std::os::unix::fs::symlink(p.join("none.mp4"), p.join("dangling.mp4")).unwrap();
+        std::os::unix::fs::symlink(p.join("loop.mp4"), p.join("loop.mp4")).unwrap();
+        let fifo = std::process::Command::new("mkfifo")
+            .arg(p.join("pipe.mp4"))
+            .status()
+            .unwrap();
+        assert!(fifo.success());
+        let kind = |n: &str| match entry(&p.join(n)) {
+            Entry::File(s) => format!("file {}", s.size),
+            Entry::Dir => "dir".into(),
+            Entry::Unusable(u) => u.describe().into(),
+            Entry::Gone => "gone".into(),
+        };
+        assert_eq!(kind("a.mp4"), "file 1");
+        assert_eq!(kind("link.mp4"), "file 1");
+        assert_eq!(kind("dangling.mp4"), "a symlink to nothing");
+        assert_eq!(kind("loop.mp4"), "a symlink that loops");
+        assert_eq!(kind("pipe.mp4"), "a named pipe");
+        assert_eq!(kind("/dev/null"), "a device");
+        assert_eq!(kind("nothing.mp4"), "gone");
+        // Identifying a pipe returns at once instead of waiting for a writer.
+        let e = identify(p, Path::new("pipe.mp4")).unwrap_err();
+        assert!(e.contains("not a regular file"), "{e}");
+        assert!(identify(p, Path::new("link.mp4")).is_ok());
     }
 }

@@ -49,6 +49,38 @@ impl Role {
     }
 }
 
+/// Why something at a capture's path cannot be read as one of its files. Only regular files
+/// (and symlinks to them) are: reading a pipe or a device could block for good.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Unusable {
+    /// A named pipe (FIFO).
+    Pipe,
+    Socket,
+    /// A character or block device.
+    Device,
+    /// A symlink to nothing.
+    Dangling,
+    /// A symlink that leads back to itself.
+    Loop,
+    /// A folder where a file was expected, or anything else that is not a regular file.
+    NotAFile,
+}
+
+impl Unusable {
+    /// What it is, for the log line.
+    #[must_use]
+    pub fn describe(self) -> &'static str {
+        match self {
+            Self::Pipe => "a named pipe",
+            Self::Socket => "a socket",
+            Self::Device => "a device",
+            Self::Dangling => "a symlink to nothing",
+            Self::Loop => "a symlink that loops",
+            Self::NotAFile => "not a regular file",
+        }
+    }
+}
+
 /// Where a file belongs: the capture it is part of, and which half.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Slot {
@@ -94,13 +126,8 @@ pub fn classify(rel: &Path) -> Option<Slot> {
 fn ignored_name(name: &str) -> bool {
     let lower = name.to_ascii_lowercase();
     name.starts_with('.')
-        || [".part", ".tmp", ".sumie", ".sumie.previous"]
-            .iter()
-            .any(|s| lower.ends_with(s))
-        // A reviewed session kept aside when its capture ran again.
-        || lower
-            .rsplit_once(".sumie.reviewed-")
-            .is_some_and(|(_, n)| n.bytes().all(|b| b.is_ascii_digit()))
+        || [".part", ".tmp"].iter().any(|s| lower.ends_with(s))
+        || crate::layout::is_session_name(name)
 }
 
 /// A capture whose files are all complete: what the watcher hands to a job.
@@ -168,6 +195,8 @@ pub struct Inbox {
     files: BTreeMap<PathBuf, FileState>,
     /// The last status reported for each capture.
     said: BTreeMap<String, Status>,
+    /// Paths of a capture that are not regular files, and why, as last said.
+    refused: BTreeMap<PathBuf, Unusable>,
 }
 
 impl Inbox {
@@ -178,7 +207,19 @@ impl Inbox {
             settle,
             files: BTreeMap::new(),
             said: BTreeMap::new(),
+            refused: BTreeMap::new(),
         }
+    }
+
+    /// Records that `rel` holds something that is not a regular file (a pipe, a dangling
+    /// symlink…): it is no file of a capture. Whether this is news worth a log line: the
+    /// first time for this path and reason, never for paths no capture would use.
+    pub fn refuse(&mut self, rel: &Path, why: Unusable) -> bool {
+        if classify(rel).is_none() {
+            return false;
+        }
+        self.files.remove(rel);
+        self.refused.insert(rel.to_owned(), why) != Some(why)
     }
 
     /// Records what is at `rel` (relative to the inbox) at `now`: its size and time, or `None`
@@ -191,6 +232,7 @@ impl Inbox {
         now: Instant,
     ) -> Observed {
         let Some(stat) = stat else {
+            self.refused.retain(|p, _| !p.starts_with(rel));
             return if self.forget(rel) {
                 Observed::Removed
             } else {
@@ -200,6 +242,7 @@ impl Inbox {
         if classify(rel).is_none() {
             return Observed::Ignored;
         }
+        self.refused.remove(rel);
         let Some(f) = self.files.get_mut(rel) else {
             self.files.insert(
                 rel.to_owned(),
@@ -658,6 +701,56 @@ mod tests {
         assert_eq!(
             inbox.observe(Path::new("b"), None, Seen::Changed, t0),
             Observed::Unchanged
+        );
+    }
+
+    #[test]
+    fn something_not_a_file_is_refused_and_said_once() {
+        let t0 = Instant::now();
+        let mut inbox = closed_inbox(t0, &[("a.jpg", 5), ("b.mp4", 1), ("b.jpg", 2)]);
+        assert!(inbox.refuse(Path::new("a.mp4"), Unusable::Pipe));
+        assert!(!inbox.refuse(Path::new("a.mp4"), Unusable::Pipe), "once");
+        assert!(
+            inbox.refuse(Path::new("a.mp4"), Unusable::Dangling),
+            "a new reason is news"
+        );
+        assert!(
+            !inbox.refuse(Path::new("a.txt"), Unusable::Pipe),
+            "no capture's"
+        );
+        // The pipe makes no capture: a waits for its video, b goes ahead.
+        let changes = inbox.poll(ms(t0, 400));
+        assert_eq!(ready_names(&changes), ["b"]);
+        assert!(changes.contains(&Change::Waiting {
+            name: "a".into(),
+            missing: Role::Video
+        }));
+        // Replaced by a real file: refused no more, and a second pipe would be news again.
+        inbox.observe(Path::new("a.mp4"), stat(9), Seen::Finished, ms(t0, 500));
+        assert_eq!(ready_names(&inbox.poll(ms(t0, 800))), ["a"]);
+        assert!(inbox.refuse(Path::new("a.mp4"), Unusable::Pipe));
+        assert_eq!(
+            inbox.poll(ms(t0, 900)),
+            [
+                Change::Withdrawn { name: "a".into() },
+                Change::Waiting {
+                    name: "a".into(),
+                    missing: Role::Video
+                }
+            ]
+        );
+    }
+
+    #[test]
+    fn a_file_that_becomes_a_pipe_is_forgotten() {
+        let t0 = Instant::now();
+        let mut inbox = closed_inbox(t0, &[("a.mp4", 5)]);
+        inbox.refuse(Path::new("a.mp4"), Unusable::Pipe);
+        assert_eq!(inbox.files().count(), 0);
+        inbox.observe(Path::new("a.mp4"), None, Seen::Changed, t0);
+        assert!(
+            inbox.refuse(Path::new("a.mp4"), Unusable::Pipe),
+            "gone, then back"
         );
     }
 

@@ -1,14 +1,16 @@
 //! The watcher's ledger (`ROOT/watch-ledger.json`): every run of every capture with the
-//! identity of its files and its outcome, the queue, and the last events. It is what makes
-//! "never twice" and "a restart resumes" hold, so its rules live here as plain data and
-//! functions; `runtime::watch` reads and writes the file.
+//! identity of its files and its outcome, the queue, the jobs in progress and the last events.
+//! It is what makes "never twice" and "a restart resumes" hold, so its rules live here as plain
+//! data and functions; the only I/O is reading and writing the ledger file itself ([`load`],
+//! [`Ledger::store`]), atomically, so a crash or a full disk never leaves a broken ledger.
 
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-/// The ledger's file name inside ROOT.
-pub const LEDGER_FILE: &str = "watch-ledger.json";
+pub use crate::layout::LEDGER_FILE;
+use crate::publish::{self, WriteError};
+
 /// How many recent events the ledger keeps.
 pub const MAX_EVENTS: usize = 200;
 
@@ -25,6 +27,21 @@ pub enum LedgerError {
         version: u32,
         known: u32,
     },
+    #[error("cannot read {path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+}
+
+/// Reads ROOT's ledger; `None` when ROOT has none yet.
+pub fn load(root: &Path) -> Result<Option<Ledger>, LedgerError> {
+    let path = root.join(LEDGER_FILE);
+    match std::fs::read_to_string(&path) {
+        Ok(text) => Ledger::parse(&text, &path).map(Some),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+        Err(source) => Err(LedgerError::Io { path, source }),
+    }
 }
 
 /// What identifies one file of a capture: a changed file is a new run.
@@ -93,6 +110,23 @@ pub struct Run {
     pub secs: f64,
 }
 
+/// A run in progress, as it was handed to a worker: what a restart after a crash (kill -9, a
+/// power cut) needs to tell a run that finished from one that did not.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Started {
+    pub capture: String,
+    pub run: u32,
+    pub identity: Identity,
+    /// The files the job read, as absolute paths.
+    pub video: String,
+    pub scan: String,
+    /// The session folder it writes, relative to ROOT.
+    pub session: String,
+    /// When it started, nanoseconds since the Unix epoch: a session folder written before
+    /// then is not this run's.
+    pub started_ns: u64,
+}
+
 /// The running watcher, while there is one.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct WatcherInfo {
@@ -129,6 +163,9 @@ pub struct Ledger {
     /// Captures being processed now.
     #[serde(default)]
     pub running: Vec<String>,
+    /// The runs being processed now, in full.
+    #[serde(default)]
+    pub jobs: Vec<Started>,
     #[serde(default)]
     pub events: Vec<LoggedEvent>,
 }
@@ -172,6 +209,7 @@ impl Default for Ledger {
             runs: Vec::new(),
             queue: Vec::new(),
             running: Vec::new(),
+            jobs: Vec::new(),
             events: Vec::new(),
         }
     }
@@ -213,6 +251,12 @@ impl Ledger {
         let mut s = serde_json::to_string_pretty(self).expect("a ledger serialises");
         s.push('\n');
         s
+    }
+
+    /// Writes the ledger into ROOT atomically: on failure the file there is the last one
+    /// stored, whole.
+    pub fn store(&self, root: &Path) -> Result<(), WriteError> {
+        publish::write_file(&root.join(LEDGER_FILE), self.to_json().as_bytes())
     }
 
     /// The runs of `capture`, oldest first.
@@ -442,6 +486,33 @@ mod tests {
         }
         assert_eq!(l.events.len(), MAX_EVENTS);
         assert_eq!(l.events[0].line, "event 5");
+    }
+
+    #[test]
+    fn a_stored_ledger_loads_back_and_a_missing_one_is_none() {
+        let tmp = tempfile::tempdir().unwrap();
+        assert!(load(tmp.path()).unwrap().is_none());
+        let mut l = Ledger::default();
+        l.runs.push(run("a", 1, identity(1), Outcome::Done));
+        l.store(tmp.path()).unwrap();
+        assert_eq!(load(tmp.path()).unwrap(), Some(l));
+    }
+
+    #[test]
+    fn a_ledger_that_cannot_be_stored_stays_as_it_was() {
+        let tmp = tempfile::tempdir().unwrap();
+        let mut l = Ledger::default();
+        l.store(tmp.path()).unwrap();
+        let before = std::fs::read(tmp.path().join(LEDGER_FILE)).unwrap();
+        l.runs.push(run("a", 1, identity(1), Outcome::Done));
+        let whole = l.to_json().len() as u64;
+        for n in 0..whole {
+            let _fault = crate::publish::fault::fail_after(n);
+            let e = l.store(tmp.path()).unwrap_err();
+            assert!(e.to_string().contains(LEDGER_FILE), "{e}");
+            assert_eq!(std::fs::read(tmp.path().join(LEDGER_FILE)).unwrap(), before);
+        }
+        assert_eq!(load(tmp.path()).unwrap(), Some(Ledger::default()));
     }
 
     #[test]
