@@ -9,9 +9,13 @@
 //! - [`watch`]: capture-machine mode's pure core (which files make a capture, the ledger).
 //! - [`layout`]: every name sumie gives a file on disk; [`publish`]: writes never seen half
 //!   done (atomic files and folders), which a full disk cannot corrupt.
+//! - [`budget`]: pixel budgets checked from headers before any decode.
+//! - [`confine`]: the paths a session folder names stay inside it.
 //! - [`cli`] parses the command line; [`runtime`] is the imperative shell that carries it out.
 
+pub mod budget;
 pub mod cli;
+pub mod confine;
 pub mod export;
 pub mod layout;
 pub mod pipeline;

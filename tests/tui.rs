@@ -352,11 +352,35 @@ fn a_folder_of_sessions_lists_their_states_and_opens_one() {
     let root = tmp.path().join("root");
     std::fs::create_dir_all(&root).unwrap();
     copy_session(&root);
+    // What the watcher leaves for a failed capture: the error file and the ledger's reason.
     std::fs::write(
         root.join("bad.error.txt"),
-        "sumie watch could not process the capture bad.\nerror: no sheet of paper in view\n",
+        "sumie watch could not process…\n",
     )
     .unwrap();
+    let file = |f: &str| sumie::watch::ledger::FileIdentity {
+        file: f.into(),
+        size: 1,
+        mtime_ns: 1,
+        head_blake3: String::new(),
+    };
+    let mut ledger = sumie::watch::ledger::Ledger::default();
+    ledger.runs.push(sumie::watch::ledger::Run {
+        capture: "bad".into(),
+        run: 1,
+        identity: sumie::watch::ledger::Identity {
+            video: file("bad.mp4"),
+            scan: file("bad.jpg"),
+        },
+        outcome: sumie::watch::ledger::Outcome::Failed,
+        session: None,
+        elements: None,
+        error: Some("no sheet of paper in view".into()),
+        started: 0,
+        finished: 0,
+        secs: 0.0,
+    });
+    ledger.store(&root).unwrap();
     let t = Tmux::start("list", &root, 120, 30);
     let s = t.wait_for("sessions in");
     assert!(s.contains("no sheet of paper in view"), "{s}");
@@ -410,4 +434,33 @@ fn a_session_folder_replaced_under_the_review_is_not_written_over() {
         vec![Decision::AcceptAll],
         "quitting does not write it either"
     );
+}
+
+#[test]
+fn a_second_review_of_one_session_is_read_only_and_names_who_holds_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = copy_session(tmp.path());
+    let first = Tmux::start("held", &dir, 200, 48);
+    first.wait_for("camera bump");
+    let second = Tmux::start("readonly", &dir, 200, 48);
+    let s = second.wait_for("READ-ONLY");
+    assert!(
+        s.contains("a sumie review (pid") && s.contains("nothing is saved here"),
+        "{s}"
+    );
+    // Deciding in the read-only review is refused and reaches no file.
+    second.keys(&["x"]);
+    second.wait_for("read-only: a sumie review");
+    std::thread::sleep(Duration::from_millis(300));
+    assert_eq!(decisions(&dir).len(), 1, "only --auto's accept-all");
+    second.keys(&["q"]);
+    assert_eq!(second.wait_exit(), "0");
+    // Both panes write one exit-status file: clear the second's before the first quits.
+    std::fs::remove_file(&second.status).unwrap();
+    // The first review still decides and saves.
+    first.keys(&["x"]);
+    let d = wait_decisions(&dir, 2);
+    assert_eq!(d.last(), Some(&Decision::Reject { element: 0 }));
+    first.keys(&["q"]);
+    assert_eq!(first.wait_exit(), "0");
 }

@@ -168,6 +168,10 @@ pub enum ExportError {
         path: PathBuf,
         source: std::io::Error,
     },
+    #[error(transparent)]
+    Outside(#[from] crate::confine::Outside),
+    #[error(transparent)]
+    Budget(crate::budget::BudgetError),
 }
 
 /// Long steps report `(step, done, total)`.

@@ -91,8 +91,10 @@ impl Source {
             why,
         })?;
         let mut elements = Vec::with_capacity(config.elements.len());
-        for entry in &config.elements {
-            elements.push(load_element(dir, entry)?);
+        for (i, entry) in config.elements.iter().enumerate() {
+            let image =
+                crate::confine::within(dir, &entry.image, &path, &format!("elements[{i}].image"))?;
+            elements.push(load_element(&image, entry)?);
         }
         Ok(Self {
             dir: std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_owned()),
@@ -176,15 +178,20 @@ fn check_config(c: &ElementsFile) -> Result<(), String> {
     Ok(())
 }
 
-fn load_element(dir: &Path, entry: &ElementEntry) -> Result<SourceElement, ExportError> {
-    let path = dir.join(&entry.image);
+fn load_element(path: &Path, entry: &ElementEntry) -> Result<SourceElement, ExportError> {
+    let path = path.to_owned();
     if !path.is_file() {
         return Err(ExportError::MissingImage { path, id: entry.id });
     }
-    let img = image::open(&path).map_err(|e| ExportError::BadImage {
-        path: path.clone(),
-        id: entry.id,
-        why: e.to_string(),
+    // Sized from its header first: a crafted PNG claiming a huge picture is never decoded.
+    let img = crate::budget::open_image(&path, crate::budget::Kind::Crop).map_err(|e| match e {
+        crate::budget::BudgetError::Unreadable { why, .. }
+        | crate::budget::BudgetError::Io { why, .. } => ExportError::BadImage {
+            path: path.clone(),
+            id: entry.id,
+            why,
+        },
+        too_large @ crate::budget::BudgetError::TooLarge { .. } => ExportError::Budget(too_large),
     })?;
     let rgba = match img {
         DynamicImage::ImageRgba8(i) => i,

@@ -1,19 +1,28 @@
-//! Reading the capture: OpenCV's decoder on a thread of its own, handing grey frames to the
-//! stages through a small bounded queue, so decoding and processing keep both cores busy while
-//! memory stays flat however long the video is.
+//! Reading the capture: OpenCV's decoder on a thread of its own, handing grey frames (with
+//! their timestamps) to the stages through a small bounded queue, so decoding and processing
+//! keep both cores busy while memory stays flat however long the video is. Videos as people
+//! have them are taken as they come: any container OpenCV's FFmpeg reads, rotation metadata
+//! applied, variable frame rates timed by each frame's own timestamp, and frames larger than
+//! the working size (4K) scaled down as they are decoded. A header claiming an absurd size or
+//! length is refused before anything is decoded ([`crate::budget`]).
 
 use std::path::{Path, PathBuf};
 use std::sync::mpsc::{Receiver, sync_channel};
 use std::thread::JoinHandle;
 
-use opencv::core::Mat;
+use opencv::core::{Mat, Size};
 use opencv::prelude::*;
 use opencv::videoio::{
     CAP_ANY, CAP_PROP_FPS, CAP_PROP_FRAME_COUNT, CAP_PROP_FRAME_HEIGHT, CAP_PROP_FRAME_WIDTH,
-    VideoCapture,
+    CAP_PROP_POS_MSEC, VideoCapture,
 };
 
 use super::PipelineError;
+use crate::budget::{MAX_VIDEO_FRAMES, MAX_VIDEO_PIXELS};
+
+/// The most pixels a frame keeps: larger frames are scaled down by a whole factor until they
+/// fit (UHD 3840×2160 becomes 1920×1080), so a 4K capture costs what an HD one does.
+pub const WORK_PIXELS: u64 = 2_300_000;
 
 /// Keeps OpenCV's own warnings (a GStreamer backend tried and passed over, say) off stderr:
 /// sumie says what went wrong itself, one line per problem.
@@ -21,55 +30,142 @@ pub fn quiet_logs() {
     let _ = opencv::core::set_log_level(opencv::core::LogLevel::LOG_LEVEL_ERROR);
 }
 
-/// What the container says about the video.
+/// What the container says about the video, at the size the frames are delivered.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct VideoInfo {
+    /// The frames' size as delivered: the working size ([`WORK_PIXELS`]), rotation applied.
     pub width: u32,
     pub height: u32,
+    /// Frames per second as the container has it (its average for a variable frame rate).
     pub fps: f64,
     /// Frames the container claims; the decoder may deliver fewer.
     pub frames: u64,
+    /// The frames' size in the file (rotation applied): `width`×`height` times `shrink`.
+    pub source_width: u32,
+    pub source_height: u32,
+    /// The whole factor frames are scaled down by (1 up to HD).
+    pub shrink: u32,
+}
+
+/// The whole factor that brings a `w`×`h` frame within [`WORK_PIXELS`].
+#[must_use]
+pub fn shrink_for(w: u32, h: u32) -> u32 {
+    (1..=64)
+        .find(|n| u64::from(w / n) * u64::from(h / n) <= WORK_PIXELS)
+        .unwrap_or(64)
 }
 
 fn open(path: &Path) -> Result<VideoCapture, PipelineError> {
-    if !path.is_file() {
-        return Err(PipelineError::Missing(path.to_owned()));
-    }
     let bad = |why: String| PipelineError::BadVideo {
         path: path.to_owned(),
         why,
     };
+    match std::fs::metadata(path) {
+        Err(_) => return Err(PipelineError::Missing(path.to_owned())),
+        // A pipe or a device would keep the decoder waiting for good.
+        Ok(m) if !m.is_file() => {
+            return Err(bad(
+                "it is not a regular file (a pipe, a device or a folder); give the video file itself"
+                    .into(),
+            ));
+        }
+        Ok(_) => {}
+    }
     let cap = VideoCapture::from_file(path, CAP_ANY).map_err(|e| bad(e.to_string()))?;
     if !cap.is_opened().unwrap_or(false) {
         return Err(bad(
-            "OpenCV cannot decode it (not a video, an unsupported codec, or truncated)".into(),
+            "it holds no picture OpenCV can decode: an audio-only file, an unsupported codec, or not a video at all (or truncated)".into(),
         ));
     }
     Ok(cap)
 }
 
-/// Opens `path` and reads its header.
-pub fn probe(path: &Path) -> Result<VideoInfo, PipelineError> {
-    let cap = open(path)?;
-    let get = |p| cap.get(p).unwrap_or(0.0);
-    let info = VideoInfo {
-        width: get(CAP_PROP_FRAME_WIDTH) as u32,
-        height: get(CAP_PROP_FRAME_HEIGHT) as u32,
-        fps: get(CAP_PROP_FPS),
-        frames: get(CAP_PROP_FRAME_COUNT).max(0.0) as u64,
+/// Reads the header of an opened video and refuses one that claims an absurd size or length.
+fn header(cap: &VideoCapture, path: &Path) -> Result<VideoInfo, PipelineError> {
+    let bad = |why: String| PipelineError::BadVideo {
+        path: path.to_owned(),
+        why,
     };
-    if info.width == 0 || info.height == 0 {
-        return Err(PipelineError::BadVideo {
-            path: path.to_owned(),
-            why: "it has no picture (zero width or height)".into(),
-        });
+    let get = |p| cap.get(p).unwrap_or(0.0);
+    let (w, h, fps, frames) = (
+        get(CAP_PROP_FRAME_WIDTH),
+        get(CAP_PROP_FRAME_HEIGHT),
+        get(CAP_PROP_FPS),
+        get(CAP_PROP_FRAME_COUNT),
+    );
+    if !(w >= 1.0 && h >= 1.0) {
+        return Err(bad(
+            "it has no picture (zero width or height): an audio-only file?".into(),
+        ));
     }
-    Ok(info)
+    if w * h > MAX_VIDEO_PIXELS as f64 {
+        return Err(bad(format!(
+            "its header says {w}×{h} px; sumie reads videos up to 4096×2304 (4K), so a run stays within {} MB of memory: record at 4K or less",
+            crate::budget::PEAK_MB
+        )));
+    }
+    if !(fps.is_finite() && (0.0..=10_000.0).contains(&fps)) {
+        return Err(bad(format!(
+            "its header says {fps} frames per second, which no camera records: the file is damaged"
+        )));
+    }
+    let too_long = frames > MAX_VIDEO_FRAMES as f64
+        || (fps > 0.0 && frames / fps > MAX_VIDEO_FRAMES as f64 / 60.0);
+    if !frames.is_finite() || too_long {
+        return Err(bad(format!(
+            "its header says {frames} frames at {fps:.2} fps, more than the 12 hours sumie reads: the file is damaged, or cut it shorter"
+        )));
+    }
+    let (sw, sh) = (w as u32, h as u32);
+    let shrink = shrink_for(sw, sh);
+    Ok(VideoInfo {
+        width: sw / shrink,
+        height: sh / shrink,
+        fps,
+        frames: frames.max(0.0) as u64,
+        source_width: sw,
+        source_height: sh,
+        shrink,
+    })
 }
 
-/// Frames decoded in the background, in order, as grey `CV_8UC1` images.
+/// Opens `path` and reads its header.
+pub fn probe(path: &Path) -> Result<VideoInfo, PipelineError> {
+    header(&open(path)?, path)
+}
+
+/// Scales a decoded frame to the working size (a no-op up to HD).
+fn to_working(frame: Mat, shrink: u32) -> opencv::Result<Mat> {
+    if shrink <= 1 {
+        return Ok(frame);
+    }
+    let (w, h) = (frame.cols() / shrink as i32, frame.rows() / shrink as i32);
+    let mut small = Mat::default();
+    opencv::imgproc::resize(
+        &frame,
+        &mut small,
+        Size::new(w.max(1), h.max(1)),
+        0.0,
+        0.0,
+        opencv::imgproc::INTER_AREA,
+    )?;
+    Ok(small)
+}
+
+/// One decoded frame.
+pub struct Frame {
+    /// 0 for the first frame, counting every frame decoded.
+    pub index: u64,
+    /// When it is shown, in milliseconds from the start: the frame's own timestamp, so a
+    /// variable frame rate keeps its real timing.
+    pub ms: f64,
+    /// Grey `CV_8UC1` at the working size.
+    pub grey: Mat,
+}
+
+/// Frames decoded in the background, in order, as grey `CV_8UC1` images at the working size.
 pub struct Frames {
-    rx: Receiver<(u64, Mat)>,
+    rx: Receiver<Frame>,
     worker: Option<JoinHandle<Result<u64, PipelineError>>>,
     path: PathBuf,
 }
@@ -78,10 +174,12 @@ impl Frames {
     /// Starts decoding `path`.
     pub fn start(path: &Path) -> Result<Self, PipelineError> {
         let mut cap = open(path)?;
+        let info = header(&cap, path)?;
         let (tx, rx) = sync_channel(8);
         let p = path.to_owned();
         let worker = std::thread::spawn(move || -> Result<u64, PipelineError> {
             let mut n = 0;
+            let mut last_ms = f64::NEG_INFINITY;
             loop {
                 let mut bgr = Mat::default();
                 match cap.read(&mut bgr) {
@@ -94,10 +192,15 @@ impl Frames {
                         });
                     }
                 }
+                let ms = frame_ms(cap.get(CAP_PROP_POS_MSEC).ok(), last_ms, n, info.fps);
+                last_ms = ms;
                 let mut grey = Mat::default();
                 opencv::imgproc::cvt_color_def(&bgr, &mut grey, opencv::imgproc::COLOR_BGR2GRAY)
                     .map_err(|e| PipelineError::cv("converting a frame to grey", e))?;
-                if tx.send((n, grey)).is_err() {
+                drop(bgr);
+                let grey = to_working(grey, info.shrink)
+                    .map_err(|e| PipelineError::cv("scaling a frame to the working size", e))?;
+                if tx.send(Frame { index: n, ms, grey }).is_err() {
                     return Ok(n);
                 }
                 n += 1;
@@ -112,6 +215,11 @@ impl Frames {
 
     /// The next frame: `(index, grey)`.
     pub fn next_frame(&mut self) -> Option<(u64, Mat)> {
+        self.next_timed().map(|f| (f.index, f.grey))
+    }
+
+    /// The next frame with its timestamp.
+    pub fn next_timed(&mut self) -> Option<Frame> {
         self.rx.recv().ok()
     }
 
@@ -130,12 +238,26 @@ impl Frames {
     }
 }
 
+/// A frame's time in ms: the decoder's timestamp when it has a sane one (after the previous
+/// frame's), else the frame's place at the nominal rate.
+fn frame_ms(decoder: Option<f64>, last: f64, index: u64, fps: f64) -> f64 {
+    match decoder {
+        Some(ms) if ms.is_finite() && ms > last && (index == 0 || ms > 0.0) => ms,
+        _ => {
+            let nominal = if fps > 0.0 { fps } else { 30.0 };
+            (index as f64 * 1000.0 / nominal).max(last + 1e-3)
+        }
+    }
+}
+
 /// Random access to single frames as RGBA, for the review: sequential reads when stepping
 /// forward, a seek a little before the frame otherwise, with the frames decoded on the way
 /// kept in a small cache so stepping back is cheap too.
 pub struct FrameReader {
     cap: VideoCapture,
     path: PathBuf,
+    /// Frames come at the working size, as the pipeline saw them.
+    shrink: u32,
     /// The index the next `read` delivers.
     next: u64,
     cache: std::collections::VecDeque<(u64, std::sync::Arc<image::RgbaImage>)>,
@@ -148,9 +270,12 @@ const LEAD: u64 = 24;
 
 impl FrameReader {
     pub fn open(path: &Path) -> Result<Self, PipelineError> {
+        let cap = open(path)?;
+        let shrink = header(&cap, path)?.shrink;
         Ok(Self {
-            cap: open(path)?,
+            cap,
             path: path.to_owned(),
+            shrink,
             next: 0,
             cache: std::collections::VecDeque::with_capacity(CACHE),
         })
@@ -184,7 +309,10 @@ impl FrameReader {
             }
             let i = self.next;
             self.next += 1;
-            let img = std::sync::Arc::new(to_rgba(&bgr).map_err(|e| self.bad(&e.to_string()))?);
+            let img = to_working(bgr, self.shrink)
+                .and_then(|bgr| to_rgba(&bgr))
+                .map_err(|e| self.bad(&e.to_string()))?;
+            let img = std::sync::Arc::new(img);
             if self.cache.len() == CACHE {
                 self.cache.pop_front();
             }
@@ -209,4 +337,44 @@ fn to_rgba(bgr: &Mat) -> opencv::Result<image::RgbaImage> {
     let (w, h) = (rgba.cols() as u32, rgba.rows() as u32);
     let bytes = rgba.data_bytes()?.to_vec();
     Ok(image::RgbaImage::from_raw(w, h, bytes).expect("an RGBA Mat has w·h·4 bytes"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frames_above_the_working_size_shrink_by_a_whole_factor() {
+        assert_eq!(shrink_for(640, 480), 1);
+        assert_eq!(shrink_for(1920, 1080), 1);
+        assert_eq!(shrink_for(2048, 1080), 1);
+        assert_eq!(shrink_for(3840, 2160), 2);
+        assert_eq!(shrink_for(4096, 2160), 2);
+        assert_eq!(shrink_for(2160, 3840), 2, "a phone held upright");
+        assert_eq!(shrink_for(4096, 2304), 3);
+    }
+
+    #[test]
+    #[allow(clippy::float_cmp)] // exact: the timestamps are given or whole multiples
+    fn a_frame_without_a_sane_timestamp_is_placed_at_the_nominal_rate() {
+        assert_eq!(frame_ms(Some(0.0), f64::NEG_INFINITY, 0, 25.0), 0.0);
+        assert_eq!(
+            frame_ms(Some(120.0), 40.0, 2, 25.0),
+            120.0,
+            "the decoder's own"
+        );
+        assert_eq!(frame_ms(None, 40.0, 2, 25.0), 80.0);
+        assert_eq!(frame_ms(Some(f64::NAN), 40.0, 2, 25.0), 80.0);
+        // A timestamp that goes back (or stays) is not taken.
+        assert_eq!(frame_ms(Some(30.0), 40.0, 2, 25.0), 80.0);
+        assert!(
+            frame_ms(Some(10.0), 200.0, 3, 25.0) > 200.0,
+            "time never runs back"
+        );
+        assert_eq!(
+            frame_ms(Some(0.0), 0.0, 1, 0.0),
+            1000.0 / 30.0,
+            "no rate: 30 fps"
+        );
+    }
 }

@@ -211,6 +211,27 @@ impl Action {
         }
     }
 
+    /// Whether the action changes the session (a decision, an edit, an export): what a
+    /// read-only review refuses.
+    #[must_use]
+    pub fn edits(self) -> bool {
+        matches!(
+            self,
+            Self::Accept
+                | Self::Reject
+                | Self::Restore
+                | Self::MergePrev
+                | Self::MergeNext
+                | Self::Split
+                | Self::Promote
+                | Self::SetAnchor
+                | Self::EditRegistration
+                | Self::Undo
+                | Self::Redo
+                | Self::Export
+        )
+    }
+
     /// The action a keymap name stands for.
     #[must_use]
     pub fn from_name(name: &str) -> Option<Self> {

@@ -131,6 +131,8 @@ pub struct Review {
     pub help: bool,
     /// Export was asked for once with undecided elements; asking again goes ahead.
     pub export_armed: bool,
+    /// Another review holds the session (why, and who): this one shows it and saves nothing.
+    pub read_only: Option<String>,
     pub keymap: Keymap,
     pub size: (u16, u16),
     pub quit: bool,
@@ -182,6 +184,7 @@ impl Review {
             conflict: false,
             help: false,
             export_armed: false,
+            read_only: None,
             keymap,
             size: (120, 40),
             quit: false,

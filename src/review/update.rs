@@ -59,6 +59,16 @@ pub fn update(r: &mut Review, a: Action) -> Vec<Effect> {
     if !matches!(a, Action::Export | Action::Resized(..)) {
         r.export_armed = false;
     }
+    if let Some(why) = &r.read_only {
+        if a == Action::Quit {
+            r.quit = true;
+            return vec![Effect::Quit];
+        }
+        if a.edits() {
+            r.status = format!("read-only: {why}");
+            return Vec::new();
+        }
+    }
     match a {
         Action::Resized(w, h) => {
             r.size = (w, h);

@@ -85,6 +85,19 @@ impl fmt::Display for Summary {
     }
 }
 
+/// Refuses a scan or a video too large for the memory budget, from their headers alone,
+/// before minutes of work ([`crate::budget`]).
+pub fn check_inputs(video: &Path, scan: &Path) -> Result<()> {
+    match crate::budget::check_image(scan, crate::budget::Kind::Scan) {
+        // A scan the image crate cannot size (not PNG, JPEG or TIFF) is left to the
+        // pipeline, which says what it is.
+        Ok(_) | Err(crate::budget::BudgetError::Unreadable { .. }) => {}
+        Err(e) => return Err(e.into()),
+    }
+    crate::pipeline::video::probe(video)?;
+    Ok(())
+}
+
 /// Whether `params` merge two-stroke elements, for `session.json`.
 fn merges(params: &Params) -> bool {
     match params.method {
@@ -105,6 +118,7 @@ pub fn process(
     progress: Progress,
 ) -> Result<Summary> {
     session::check_out(out)?;
+    check_inputs(video, scan)?;
     let started = std::time::Instant::now();
     let proposal = crate::pipeline::run(video, scan, params, progress)?;
     let sources = session::Sources {

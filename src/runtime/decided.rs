@@ -10,6 +10,7 @@ use anyhow::{Context, Result};
 use image::RgbaImage;
 
 use super::session::{ELEMENTS_DIR, ELEMENTS_JSON};
+use crate::budget::Kind;
 use crate::publish::{self, Staged};
 use crate::review::derive::{Derived, Element, ElementState};
 use crate::scene::{
@@ -32,7 +33,9 @@ pub fn write(dir: &Path, session: &SessionFile, derived: &Derived) -> Result<usi
         let (mut bbox, mut img) = composite(dir, session, e)?;
         if let Some(c) = correction(session, derived, e.keyframe) {
             if scan.is_none() {
-                scan = image::open(&session.inputs.scan).ok().map(|i| i.to_rgba8());
+                scan = crate::budget::open_image(Path::new(&session.inputs.scan), Kind::Scan)
+                    .ok()
+                    .map(|i| i.to_rgba8());
             }
             (bbox, img) = reproject(bbox, &img, &c, scan.as_ref(), (sw, sh));
         }
@@ -82,7 +85,7 @@ fn composite(dir: &Path, session: &SessionFile, e: &Element) -> Result<(BoxPx, R
             .find(|p| p.id == *id)
             .with_context(|| format!("session.json names element {id} but does not propose it"))?;
         let path = dir.join(&p.image);
-        let img = image::open(&path)
+        let img = crate::budget::open_image(&path, Kind::Crop)
             .with_context(|| format!("reading the proposed crop {}", path.display()))?
             .to_rgba8();
         parts.push((p.bbox_px, img));

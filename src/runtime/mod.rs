@@ -122,20 +122,39 @@ fn probe(video: &std::path::Path) -> Result<ExitCode> {
     let started = std::time::Instant::now();
     let mut frames = crate::pipeline::video::Frames::start(video)?;
     let mut reporter = Reporter::new("probe");
-    while let Some((i, _)) = frames.next_frame() {
-        reporter.update("decode", i + 1, info.frames.max(1));
+    // The spread of the gaps between frames tells a variable frame rate.
+    let (mut last, mut gaps) = (None::<f64>, (f64::INFINITY, 0.0_f64));
+    while let Some(f) = frames.next_timed() {
+        reporter.update("decode", f.index + 1, info.frames.max(1));
+        if let Some(l) = last {
+            gaps = (gaps.0.min(f.ms - l), gaps.1.max(f.ms - l));
+        }
+        last = Some(f.ms);
     }
     let n = frames.finish()?;
     reporter.finish();
     let secs = started.elapsed().as_secs_f64();
+    let size = if info.shrink > 1 {
+        format!(
+            "{}×{} (read at {}×{})",
+            info.source_width, info.source_height, info.width, info.height
+        )
+    } else {
+        format!("{}×{}", info.width, info.height)
+    };
+    let rate = if gaps.1 > gaps.0 * 1.5 {
+        format!(
+            "a variable frame rate ({:.2} fps on average; frames {:.0} to {:.0} ms apart)",
+            info.fps, gaps.0, gaps.1
+        )
+    } else {
+        format!("{:.2} fps", info.fps)
+    };
     outln!(
-        "{}: {n} frames ({} in the header), {}×{} at {:.2} fps, {:.1} s of video; decoded in {secs:.2} s ({:.0} frames/s)",
+        "{}: {n} frames ({} in the header), {size} at {rate}, {:.1} s of video; decoded in {secs:.2} s ({:.0} frames/s)",
         video.display(),
         info.frames,
-        info.width,
-        info.height,
-        info.fps,
-        n as f64 / info.fps.max(1e-9),
+        last.map_or(0.0, |ms| ms / 1000.0),
         n as f64 / secs.max(1e-9)
     );
     Ok(ExitCode::SUCCESS)
@@ -241,6 +260,7 @@ fn main_job(cli: &Cli) -> Result<ExitCode> {
         method: cli.method,
         ..crate::pipeline::Params::with_merge(!cli.no_merge)
     };
+    auto::check_inputs(video, scan)?;
     let mut reporter = Reporter::new("pipeline");
     let mut progress = |step, done, total| reporter.update(step, done, total);
     if cli.auto {

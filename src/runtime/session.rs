@@ -281,6 +281,8 @@ pub enum OpenError {
         path: PathBuf,
         source: std::io::Error,
     },
+    #[error(transparent)]
+    Outside(#[from] crate::confine::Outside),
 }
 
 /// Reads `dir/session.json`, refusing a corrupt, foreign or newer one (never touching it).
@@ -293,10 +295,26 @@ pub fn read(dir: &Path) -> std::result::Result<SessionFile, OpenError> {
         path: path.clone(),
         source,
     })?;
-    parse(&bytes).map_err(|e| match e {
-        ParseError::Newer(version) => OpenError::Newer { path, version },
-        ParseError::Bad(message) => OpenError::Corrupt { path, message },
-    })
+    let session = parse(&bytes).map_err(|e| match e {
+        ParseError::Newer(version) => OpenError::Newer {
+            path: path.clone(),
+            version,
+        },
+        ParseError::Bad(message) => OpenError::Corrupt {
+            path: path.clone(),
+            message,
+        },
+    })?;
+    // The review and its export read these crops: they must be the folder's own.
+    for (i, e) in session.proposal.elements.iter().enumerate() {
+        crate::confine::within(
+            dir,
+            &e.image,
+            &path,
+            &format!("proposal.elements[{i}].image"),
+        )?;
+    }
+    Ok(session)
 }
 
 enum ParseError {

@@ -28,8 +28,8 @@ pub fn write(session: &Path, out: &Path, cols: u32) -> Result<()> {
         Rgba([70, 70, 70, 255]),
     );
     for (k, e) in el.elements.iter().enumerate() {
-        let p = session.join(&e.image);
-        let img = image::open(&p)
+        let p = crate::confine::within(session, &e.image, &path, &format!("elements[{k}].image"))?;
+        let img = crate::budget::open_image(&p, crate::budget::Kind::Crop)
             .with_context(|| format!("reading {}", p.display()))?
             .to_rgba8();
         let scale = (f64::from(TILE) / f64::from(img.width().max(img.height()))).min(1.0);

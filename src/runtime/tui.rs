@@ -16,6 +16,7 @@ use notify::Watcher;
 
 use super::frames::Frames;
 use super::session::{self, SESSION_JSON};
+use crate::budget::{Kind, open_image};
 use crate::review::keymap::{Code, Key, Keymap};
 use crate::review::{Action, BigView, Colours, Display, Effect, Review, update};
 
@@ -102,6 +103,8 @@ pub struct Assets {
     /// The session.json bytes last written or read by us, to tell our writes from others'.
     pub on_disk: Vec<u8>,
     scan: Option<Receiver<Option<(RgbaImage, f64)>>>,
+    /// The advisory lock this review holds on the folder (none when read-only).
+    hold: Option<super::lock::Lock>,
 }
 
 /// The longest side of the scan as the review holds it.
@@ -134,7 +137,7 @@ pub fn load(dir: &Path, opts: &Options, colours: Colours) -> Result<(Review, Ass
     let scan_path = PathBuf::from(&review.session.inputs.scan);
     let (tx, rx) = channel();
     std::thread::spawn(move || {
-        let img = image::open(&scan_path).ok().map(|i| {
+        let img = open_image(&scan_path, Kind::Scan).ok().map(|i| {
             let (w, h) = (i.width(), i.height());
             let s = (f64::from(SCAN_SIDE) / f64::from(w.max(h))).min(1.0);
             let small = i.resize(
@@ -152,6 +155,7 @@ pub fn load(dir: &Path, opts: &Options, colours: Colours) -> Result<(Review, Ass
         frames_error,
         on_disk,
         scan: Some(rx),
+        hold: None,
     };
     if let Some(e) = &assets.frames_error {
         review.status = format!("no frames: {e}; the rest of the review works");
@@ -164,7 +168,7 @@ pub fn load(dir: &Path, opts: &Options, colours: Colours) -> Result<(Review, Ass
 fn load_elements(dir: &Path, review: &mut Review) {
     review.pictures.elements.clear();
     for e in &review.session.proposal.elements {
-        if let Ok(img) = image::open(dir.join(&e.image)) {
+        if let Ok(img) = open_image(&dir.join(&e.image), Kind::Crop) {
             review
                 .pictures
                 .elements
@@ -208,6 +212,9 @@ pub fn poll_scan(review: &mut Review, assets: &mut Assets, wait: bool) {
 /// or wrote (another program, or a watcher that replaced the whole folder): that is refused
 /// with [`ChangedOnDisk`], so nothing of theirs is overwritten.
 pub fn save(review: &Review, assets: &mut Assets) -> Result<()> {
+    if let Some(why) = &review.read_only {
+        bail!("read-only: {why}");
+    }
     if changed_on_disk(assets) {
         return Err(ChangedOnDisk.into());
     }
@@ -256,7 +263,15 @@ pub fn run(dir: &Path, opts: &Options) -> Result<()> {
             dir.display()
         );
     }
+    let hold = super::lock::open_review(dir, super::lock::ask_terminal)?;
     let (mut review, mut assets) = load(dir, opts, colours())?;
+    match hold {
+        super::lock::ReviewHold::Held(l) => assets.hold = Some(l),
+        super::lock::ReviewHold::ReadOnly(why) => {
+            review.status = format!("READ-ONLY: {why}");
+            review.read_only = Some(why);
+        }
+    }
     let stop = stop_on_signals()?;
     let (tx, events) = channel();
     let mut watcher = notify::recommended_watcher(tx)?;
@@ -339,6 +354,11 @@ fn event_loop(
             last_look = Instant::now();
             if !review.conflict && changed_on_disk(assets) {
                 update(review, Action::ChangedOnDisk);
+            }
+            if assets.hold.as_mut().is_some_and(|l| !l.refresh()) {
+                assets.hold = None;
+                review.read_only = Some("another review took this session over".into());
+                review.status = "READ-ONLY: another review took this session over".into();
             }
         }
         if carry_out(terminal, review, assets, input, effects)? {
@@ -549,6 +569,7 @@ fn reload(review: &mut Review, assets: &mut Assets) {
             let mut fresh = Review::new(s, &review.name, review.keymap.clone(), review.display);
             fresh.pictures = pictures;
             fresh.size = review.size;
+            fresh.read_only.clone_from(&review.read_only);
             load_elements(&assets.dir, &mut fresh);
             fresh.status = format!(
                 "reloaded session.json: {} decision{}",
