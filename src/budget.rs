@@ -141,19 +141,25 @@ pub fn open_image(path: &Path, kind: Kind) -> Result<image::DynamicImage, Budget
 mod tests {
     use super::*;
 
-    /// A PNG header claiming `w`×`h` pixels with no picture data: what a crafted file is.
+    /// A PNG claiming `w`×`h` pixels with next to no picture data: what a crafted file is.
     fn lying_png(path: &Path, w: u32, h: u32) {
         let mut ihdr = Vec::new();
         ihdr.extend_from_slice(&w.to_be_bytes());
         ihdr.extend_from_slice(&h.to_be_bytes());
         ihdr.extend_from_slice(&[8, 6, 0, 0, 0]);
-        let mut chunk = b"IHDR".to_vec();
-        chunk.extend_from_slice(&ihdr);
-        let crc = crc32(&chunk);
         let mut bytes = b"\x89PNG\r\n\x1a\n".to_vec();
-        bytes.extend_from_slice(&13u32.to_be_bytes());
-        bytes.extend_from_slice(&chunk);
-        bytes.extend_from_slice(&crc.to_be_bytes());
+        // An empty zlib stream, then the end.
+        for (kind, data) in [
+            (&b"IHDR"[..], &ihdr[..]),
+            (b"IDAT", &[0x78, 0x9c, 0x03, 0x00, 0x00, 0x00, 0x00, 0x01]),
+            (b"IEND", &[]),
+        ] {
+            let mut chunk = kind.to_vec();
+            chunk.extend_from_slice(data);
+            bytes.extend_from_slice(&(data.len() as u32).to_be_bytes());
+            bytes.extend_from_slice(&chunk);
+            bytes.extend_from_slice(&crc32(&chunk).to_be_bytes());
+        }
         std::fs::write(path, bytes).unwrap();
     }
 
