@@ -62,6 +62,11 @@ fn compose_help() -> String {
 /// brush-stroke element (leaf, petal, stalk segment), the order they were painted in, and their
 /// pixels in the scan, then writes a session folder: element images, elements.json and a
 /// Blender scene.
+///
+/// Limits, so a run stays within 600 MB of memory: a scan up to 20 megapixels (an A4 sheet at
+/// about 450 dpi; 300 dpi is plenty), a video up to 4096×2304 and 12 hours (any container
+/// OpenCV's FFmpeg reads; frames larger than HD are read at half size or less). Both are
+/// checked from the files' headers before anything is decoded.
 #[derive(Debug, Parser)]
 #[command(name = "sumie", version, after_help = EXAMPLES, args_conflicts_with_subcommands = true)]
 pub struct Cli {

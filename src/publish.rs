@@ -4,7 +4,7 @@
 //! one put back when the swap fails. Every byte goes through here, which is what lets tests
 //! make this thread's writes fail after N bytes ([`fault`]) and prove it.
 
-use std::cell::Cell;
+use std::cell::{Cell, RefCell};
 use std::fs;
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
@@ -22,9 +22,17 @@ pub struct WriteError {
 }
 
 impl WriteError {
-    fn new(path: &Path, io: io::Error) -> Self {
+    /// The error for `path`; a file inside a folder being staged is named where it will be
+    /// (`scene/plant.glb`, not `.scene.partial-…/plant.glb`), which is what a user can act on.
+    fn new(path_of: &Path, io: io::Error) -> Self {
+        let path = STAGING.with(|s| {
+            s.borrow()
+                .iter()
+                .rev()
+                .find_map(|(tmp, out)| path_of.strip_prefix(tmp).ok().map(|rest| out.join(rest)))
+        });
         Self {
-            path: path.to_owned(),
+            path: path.unwrap_or_else(|| path_of.to_owned()),
             io,
         }
     }
@@ -61,6 +69,19 @@ fn next_call() -> u64 {
 thread_local! {
     /// Bytes this thread may still write, and bytes written, while a [`fault`] guard lives.
     static BUDGET: Cell<Option<(u64, u64)>> = const { Cell::new(None) };
+    /// Where each file began in the bytes written, while a guard lives.
+    static STARTS: RefCell<Vec<u64>> = const { RefCell::new(Vec::new()) };
+    /// The folders this thread is staging: (temporary name, where it goes).
+    static STAGING: RefCell<Vec<(PathBuf, PathBuf)>> = const { RefCell::new(Vec::new()) };
+}
+
+/// Notes that a file starts here, for a guard that counts.
+fn file_starts() {
+    BUDGET.with(|b| {
+        if let Some((_, used)) = b.get() {
+            STARTS.with(|s| s.borrow_mut().push(used));
+        }
+    });
 }
 
 /// How many of `want` bytes the fault budget lets through (all of them without a guard).
@@ -79,7 +100,7 @@ fn charge(want: usize) -> usize {
 /// on device" once a budget of bytes is spent, as on a disk that fills up mid-write.
 #[doc(hidden)]
 pub mod fault {
-    use super::BUDGET;
+    use super::{BUDGET, STARTS};
 
     /// Active until dropped; restores whatever budget was active before.
     #[must_use = "the fault lasts as long as the guard"]
@@ -93,6 +114,13 @@ pub mod fault {
         pub fn written(&self) -> u64 {
             BUDGET.with(|b| b.get().map_or(0, |(_, used)| used))
         }
+
+        /// Where each file written since the guard was made began, in those bytes: the
+        /// places a fault is most telling (before a file's first byte, inside it).
+        #[must_use]
+        pub fn file_starts(&self) -> Vec<u64> {
+            STARTS.with(|s| s.borrow().clone())
+        }
     }
 
     impl Drop for Guard {
@@ -104,6 +132,7 @@ pub mod fault {
     /// Writes on this thread fail after `n` more bytes.
     pub fn fail_after(n: u64) -> Guard {
         let before = BUDGET.with(|b| b.replace(Some((n, 0))));
+        STARTS.with(|s| s.borrow_mut().clear());
         Guard { before }
     }
 
@@ -149,6 +178,7 @@ fn sync_dir(dir: &Path) {
 /// names `path`.
 pub fn write_file(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
     let tmp = layout::temp_sibling(path, Temp::File, next_call());
+    file_starts();
     let written = (|| {
         let mut f = Budgeted(fs::File::create(&tmp)?);
         f.write_all(bytes)?;
@@ -198,6 +228,7 @@ impl Staged {
             fs::remove_dir_all(&tmp).map_err(|e| WriteError::new(out, e))?;
         }
         fs::create_dir(&tmp).map_err(|e| WriteError::new(out, e))?;
+        STAGING.with(|s| s.borrow_mut().push((tmp.clone(), out.to_owned())));
         Ok(Self {
             tmp,
             out: out.to_owned(),
@@ -274,6 +305,7 @@ impl Staged {
 
 impl Drop for Staged {
     fn drop(&mut self) {
+        STAGING.with(|s| s.borrow_mut().retain(|(tmp, _)| *tmp != self.tmp));
         if !self.published {
             let _ = fs::remove_dir_all(&self.tmp);
         }
@@ -395,6 +427,18 @@ mod tests {
         assert!(e.to_string().contains("taken"), "{e}");
         assert_eq!(read(&out.join("session.json")), b"2");
         assert_eq!(names(tmp.path()), ["a.sumie", "a.sumie.previous", "taken"]);
+    }
+
+    #[test]
+    fn a_file_in_a_staged_folder_is_named_where_it_will_be() {
+        let tmp = tempfile::tempdir().unwrap();
+        let out = tmp.path().join("scene");
+        let _fault = fault::fail_after(3);
+        let e = publish_dir(&out, |d: &Path| {
+            write_file(&d.join("plant.glb"), b"glTF....")
+        })
+        .unwrap_err();
+        assert_eq!(e.path, out.join("plant.glb"));
     }
 
     #[test]

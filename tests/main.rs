@@ -5,6 +5,7 @@ mod export;
 mod paper;
 mod pipeline;
 mod quality;
+mod reliability;
 mod review;
 mod score;
 mod synth;

@@ -81,15 +81,7 @@ impl Source {
             path: path.clone(),
             source,
         })?;
-        let config: ElementsFile =
-            serde_json::from_str(&text).map_err(|e| ExportError::InvalidConfig {
-                path: path.clone(),
-                why: e.to_string(),
-            })?;
-        check_config(&config).map_err(|why| ExportError::InvalidConfig {
-            path: path.clone(),
-            why,
-        })?;
+        let config = parse_config(&path, &text)?;
         let mut elements = Vec::with_capacity(config.elements.len());
         for (i, entry) in config.elements.iter().enumerate() {
             let image =
@@ -120,6 +112,17 @@ impl Source {
             .fold(f64::NEG_INFINITY, f64::max);
         ((bottom - top) * f64::from(self.config.scan.height)).max(1.0)
     }
+}
+
+/// `text` as the `elements.json` at `path`, parsed and checked (not its images).
+pub fn parse_config(path: &Path, text: &str) -> Result<ElementsFile, ExportError> {
+    let invalid = |why: String| ExportError::InvalidConfig {
+        path: path.to_owned(),
+        why,
+    };
+    let config: ElementsFile = serde_json::from_str(text).map_err(|e| invalid(e.to_string()))?;
+    check_config(&config).map_err(invalid)?;
+    Ok(config)
 }
 
 fn check_config(c: &ElementsFile) -> Result<(), String> {

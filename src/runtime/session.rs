@@ -295,7 +295,14 @@ pub fn read(dir: &Path) -> std::result::Result<SessionFile, OpenError> {
         path: path.clone(),
         source,
     })?;
-    let session = parse(&bytes).map_err(|e| match e {
+    from_bytes(dir, &bytes)
+}
+
+/// `bytes` as `dir/session.json`: refused when corrupt, foreign, newer, or naming an image
+/// outside `dir`; every error names the file.
+pub fn from_bytes(dir: &Path, bytes: &[u8]) -> std::result::Result<SessionFile, OpenError> {
+    let path = dir.join(SESSION_JSON);
+    let session = parse(bytes).map_err(|e| match e {
         ParseError::Newer(version) => OpenError::Newer {
             path: path.clone(),
             version,
