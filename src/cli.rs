@@ -171,8 +171,11 @@ pub enum Command {
     /// (name, size, time, hash of the first MiB) and outcome, so nothing runs twice and a
     /// restart resumes; a changed file is a new run (the old session is kept as
     /// NAME.sumie.previous). A bad capture gets ROOT/NAME.error.txt and the watcher goes on.
-    /// Ctrl-C or SIGTERM finishes the running job and stops; a second one abandons it (nothing
-    /// half-written is left; it runs again at the next start).
+    /// Only regular files (and symlinks to them) are read; a pipe, socket, device or broken
+    /// symlink is ignored with one log line. Ctrl-C or SIGTERM stops within the running job's
+    /// next step, abandoning it (nothing half-written is left; it runs again at the next start);
+    /// a second one exits at once. Killed outright, the next watcher picks up where it was.
+    /// ROOT is locked while a watcher runs: a second one on the same ROOT refuses to start.
     #[command(after_help = WATCH_EXAMPLES)]
     Watch(WatchArgs),
     /// Export a session's plant: a Blender scene with soft-body wind and a glTF scene.

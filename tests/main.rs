@@ -2,6 +2,7 @@
 
 mod common;
 mod export;
+mod fuzz;
 mod paper;
 mod pipeline;
 mod quality;

@@ -11,20 +11,20 @@ use opencv::videoio::VideoWriter;
 
 use crate::common::capture;
 
-fn fixture(name: &str) -> PathBuf {
+pub(crate) fn fixture(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("fixtures")
         .join(name)
 }
 
-fn sumie(args: &[&std::ffi::OsStr]) -> Output {
+pub(crate) fn sumie(args: &[&std::ffi::OsStr]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_sumie"))
         .args(args)
         .output()
         .expect("the binary runs")
 }
 
-fn auto(video: &Path, scan: &Path, out: &Path) -> Output {
+pub(crate) fn auto(video: &Path, scan: &Path, out: &Path) -> Output {
     sumie(&[
         "--auto".as_ref(),
         video.as_os_str(),
@@ -34,7 +34,7 @@ fn auto(video: &Path, scan: &Path, out: &Path) -> Output {
     ])
 }
 
-fn stderr(o: &Output) -> String {
+pub(crate) fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 

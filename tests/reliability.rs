@@ -7,6 +7,8 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
+
+use crate::pipeline::{auto, stderr, sumie};
 use std::sync::OnceLock;
 
 use opencv::prelude::MatTraitConst;
@@ -15,21 +17,16 @@ use sumie::publish::fault;
 use sumie::runtime::session;
 use sumie::scene::{Decision, SessionFile};
 
+/// The stderr of a command that must fail.
+fn fails(o: &Output) -> String {
+    let e = stderr(o);
+    assert!(!o.status.success(), "it did not fail: {e}");
+    e
+}
+
+/// A file of the orchid fixture.
 fn fixture(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("fixtures/orchid")
-        .join(name)
-}
-
-fn sumie(args: &[&std::ffi::OsStr]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_sumie"))
-        .args(args)
-        .output()
-        .expect("the binary runs")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
+    crate::pipeline::fixture("orchid").join(name)
 }
 
 /// `cp -a from to`.
@@ -120,9 +117,7 @@ fn export_refuses_an_element_image_outside_the_session_naming_the_file_and_field
     edit_json(&elements, |v| {
         v["elements"][0]["image"] = "../../../etc/hostname".into();
     });
-    let o = sumie(&["export".as_ref(), dir.as_os_str()]);
-    let e = stderr(&o);
-    assert!(!o.status.success(), "{e}");
+    let e = fails(&sumie(&["export".as_ref(), dir.as_os_str()]));
     assert!(
         e.contains("orchid.sumie/elements.json: elements[0].image is \"../../../etc/hostname\"")
             && e.contains("through `..`"),
@@ -134,9 +129,7 @@ fn export_refuses_an_element_image_outside_the_session_naming_the_file_and_field
     let elsewhere = tmp.path().join("private.png");
     std::fs::rename(&crop, &elsewhere).unwrap();
     std::os::unix::fs::symlink(&elsewhere, &crop).unwrap();
-    let o = sumie(&["export".as_ref(), dir.as_os_str()]);
-    let e = stderr(&o);
-    assert!(!o.status.success(), "{e}");
+    let e = fails(&sumie(&["export".as_ref(), dir.as_os_str()]));
     assert!(
         e.contains("elements.json: elements[0].image") && e.contains("through a symlink"),
         "{e}"
@@ -168,15 +161,7 @@ fn a_scan_over_the_pixel_budget_is_refused_from_its_header_before_any_work() {
         .save(&big)
         .unwrap();
     let out = tmp.path().join("o.sumie");
-    let o = sumie(&[
-        "--auto".as_ref(),
-        fixture("capture.mp4").as_os_str(),
-        big.as_os_str(),
-        "--out".as_ref(),
-        out.as_os_str(),
-    ]);
-    let e = stderr(&o);
-    assert!(!o.status.success(), "{e}");
+    let e = fails(&auto(&fixture("capture.mp4"), &big, &out));
     for needle in [
         "big.png",
         "5000×4100",
@@ -206,9 +191,7 @@ fn an_element_image_over_the_pixel_budget_is_refused_by_export() {
     image::GrayImage::new(5_000, 4_100)
         .save(dir.join("elements/element_003.png"))
         .unwrap();
-    let o = sumie(&["export".as_ref(), dir.as_os_str()]);
-    let e = stderr(&o);
-    assert!(!o.status.success(), "{e}");
+    let e = fails(&sumie(&["export".as_ref(), dir.as_os_str()]));
     assert!(
         e.contains("element_003.png is 5000×4100") && e.contains("element images up to 20"),
         "{e}"
@@ -248,9 +231,7 @@ fn a_video_header_beyond_the_budget_is_refused_before_decoding() {
         "ultrafast",
         s(&huge),
     ]);
-    let o = sumie(&["probe".as_ref(), huge.as_os_str()]);
-    let e = stderr(&o);
-    assert!(!o.status.success(), "{e}");
+    let e = fails(&sumie(&["probe".as_ref(), huge.as_os_str()]));
     assert!(
         e.contains("8k.mp4") && e.contains("7680×4320") && e.contains("up to 4096×2304"),
         "{e}"
@@ -277,9 +258,7 @@ fn a_video_header_beyond_the_budget_is_refused_before_decoding() {
     // rate, start, length.
     bytes[strh + 8 + 32..strh + 8 + 36].copy_from_slice(&2_000_000_000u32.to_le_bytes());
     std::fs::write(&avi, &bytes).unwrap();
-    let o = sumie(&["probe".as_ref(), avi.as_os_str()]);
-    let e = stderr(&o);
-    assert!(!o.status.success(), "{e}");
+    let e = fails(&sumie(&["probe".as_ref(), avi.as_os_str()]));
     assert!(
         e.contains("long.avi") && e.contains("more than the 12 hours"),
         "{e}"
@@ -291,14 +270,10 @@ fn a_video_header_beyond_the_budget_is_refused_before_decoding() {
 
 /// A folder for tests that write a lot: in memory where the machine has /dev/shm (each failed
 /// write syncs; on a disk that makes thousands of them slow).
-fn scratch() -> tempfile::TempDir {
-    let shm = Path::new("/dev/shm");
-    if shm.is_dir()
-        && let Ok(d) = tempfile::tempdir_in(shm)
-    {
-        return d;
-    }
-    tempfile::tempdir().unwrap()
+pub fn scratch() -> tempfile::TempDir {
+    tempfile::tempdir_in("/dev/shm")
+        .or_else(|_| tempfile::tempdir())
+        .unwrap()
 }
 
 /// The byte counts to fail a write at: every one when `total` is small (or SUMIE_FAULT_EVERY is
@@ -671,13 +646,11 @@ fn a_phone_video_with_rotation_metadata_is_turned_upright() {
     let score = auto_score(&phone, &tmp.path().join("phone.sumie"));
     assert!(score.recall >= 0.9 && score.precision >= 0.9, "{score:?}");
     // Without the tag the sheet lies on its side, which the pipeline says plainly.
-    let o = sumie(&[
-        "--auto".as_ref(),
-        sideways.as_os_str(),
-        fixture("scan.jpg").as_os_str(),
-        "--out".as_ref(),
-        tmp.path().join("side.sumie").as_os_str(),
-    ]);
+    let o = auto(
+        &sideways,
+        &fixture("scan.jpg"),
+        &tmp.path().join("side.sumie"),
+    );
     assert!(!o.status.success());
     assert!(stderr(&o).contains("the right way up?"), "{}", stderr(&o));
 }
@@ -736,13 +709,7 @@ fn an_audio_only_file_is_named_as_such() {
         "aac",
         s(&audio),
     ]);
-    let o = sumie(&[
-        "--auto".as_ref(),
-        audio.as_os_str(),
-        fixture("scan.jpg").as_os_str(),
-        "--out".as_ref(),
-        tmp.path().join("o.sumie").as_os_str(),
-    ]);
+    let o = auto(&audio, &fixture("scan.jpg"), &tmp.path().join("o.sumie"));
     let e = stderr(&o);
     assert!(!o.status.success());
     assert!(e.contains("voice.mp4") && e.contains("audio-only"), "{e}");

@@ -671,6 +671,88 @@ fn a_named_pipe_in_the_inbox_is_ignored_once_and_never_blocks_the_watcher() {
     whole_session(&place.root(), "e");
 }
 
+/// Starts two watchers on one inbox and ROOT at once: exactly one keeps running, the other
+/// says the lock stopped it. The one running.
+fn start_twins(place: &Place) -> std::process::Child {
+    let (mut a, mut b) = (spawn_watch(place), spawn_watch(place));
+    let t = Instant::now();
+    loop {
+        let (ea, eb) = (a.try_wait().unwrap(), b.try_wait().unwrap());
+        let (running, refused) = match (ea, eb) {
+            (None, None) => {
+                assert!(t.elapsed() < PATIENCE, "neither twin stopped");
+                sleep(STEP);
+                continue;
+            }
+            (Some(s), None) => (b, (a, s)),
+            (None, Some(s)) => (a, (b, s)),
+            (Some(_), Some(_)) => panic!("both twins stopped"),
+        };
+        let (mut child, status) = refused;
+        let mut err = String::new();
+        std::io::Read::read_to_string(&mut child.stderr.take().unwrap(), &mut err).unwrap();
+        assert!(!status.success(), "{err}");
+        assert!(err.contains("is in use by another sumie watch"), "{err}");
+        return running;
+    }
+}
+
+#[test]
+fn a_watcher_killed_with_sigkill_again_and_again_processes_every_capture_exactly_once() {
+    let place = Place::new();
+    let names: Vec<String> = (0..6).map(|i| format!("k{i}")).collect();
+    for n in &names {
+        place.drop_capture(n);
+    }
+    let mut child = start_twins(&place);
+    // Moments chosen to land in different steps of the jobs (decoding, writing, exporting).
+    for ms in [1_700, 2_900, 1_100, 3_700, 2_300] {
+        sleep(Duration::from_millis(ms));
+        signal(&child, "-KILL");
+        child.wait().unwrap();
+        let path = place.root().join(LEDGER_FILE);
+        let text = fs::read_to_string(&path).unwrap();
+        Ledger::parse(&text, &path).expect("the ledger is whole after a kill -9");
+        child = start_twins(&place);
+    }
+    let t = Instant::now();
+    while !names.iter().all(|n| done(&place.ledger(), n) >= 1) {
+        assert!(
+            t.elapsed() < PATIENCE,
+            "not every capture was processed: {:?}",
+            place.ledger().runs
+        );
+        sleep(STEP);
+    }
+    signal(&child, "-TERM");
+    let (status, stderr) = exited(child, Duration::from_secs(20));
+    assert!(status.success(), "{stderr}");
+    let l = place.ledger();
+    for n in &names {
+        assert_eq!(
+            done(&l, n),
+            1,
+            "{n} done exactly once: {:?}",
+            l.runs_of(n).collect::<Vec<_>>()
+        );
+        whole_session(&place.root(), n);
+        assert!(
+            !place.root().join(format!("{n}.sumie.previous")).exists(),
+            "{n}'s session was written twice"
+        );
+    }
+    let leftovers: Vec<String> = fs::read_dir(place.root())
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with('.') && n != ".sumie-watch.lock")
+        .collect();
+    assert!(
+        leftovers.is_empty(),
+        "half-written leftovers: {leftovers:?}"
+    );
+}
+
 #[test]
 fn a_second_watcher_on_the_same_root_refuses_to_start_and_says_who_holds_it() {
     let place = Place::new();

@@ -155,6 +155,11 @@ impl Lock {
                 return Err(e).with_context(|| format!("locking {}", path.display()));
             }
         }
+        Ok(Attempt::Held(Self::held(file, path, what)?))
+    }
+
+    /// The lock on `file` (locked, or the file's word all there is), its holder written.
+    fn held(file: File, path: &Path, what: &str) -> Result<Self> {
         let mut lock = Self {
             file,
             path: path.to_owned(),
@@ -162,7 +167,7 @@ impl Lock {
             refreshed: Instant::now(),
         };
         lock.write_holder()?;
-        Ok(Attempt::Held(lock))
+        Ok(lock)
     }
 
     /// Takes the lock from a holder that has gone: a new lock file replaces the old one, so
@@ -171,13 +176,7 @@ impl Lock {
         let fresh = crate::layout::temp_sibling(path, crate::layout::Temp::File, 0);
         let file = open(&fresh)?;
         let _ = file.try_lock();
-        let mut lock = Self {
-            file,
-            path: path.to_owned(),
-            holder: Holder::me(what),
-            refreshed: Instant::now(),
-        };
-        lock.write_holder()?;
+        let lock = Self::held(file, path, what)?;
         fs::rename(&fresh, path).with_context(|| format!("replacing {}", path.display()))?;
         Ok(lock)
     }

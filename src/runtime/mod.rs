@@ -216,10 +216,21 @@ fn watch_command(a: &WatchArgs) -> Result<ExitCode> {
             }
         }
     });
-    // A closed stderr (a detached terminal) must not stop the watcher: its ledger keeps the log.
-    watch::watch(&opts, &stop, &mut |line| {
-        let _ = writeln!(std::io::stderr().lock(), "{line}");
-    })?;
+    // Lines go to stderr from a thread of their own: a closed stderr (a detached terminal) or
+    // one that stops reading (a paused pager) must not stop the watcher, whose ledger keeps
+    // the log anyway. Lines that find the queue full are dropped.
+    let (tx, rx) = std::sync::mpsc::sync_channel::<String>(1_000);
+    let printer = std::thread::spawn(move || {
+        for line in rx {
+            let _ = writeln!(std::io::stderr().lock(), "{line}");
+        }
+    });
+    let result = watch::watch(&opts, &stop, &mut |line| {
+        let _ = tx.try_send(line.to_owned());
+    });
+    drop(tx);
+    let _ = printer.join();
+    result?;
     Ok(ExitCode::SUCCESS)
 }
 
@@ -295,5 +306,5 @@ fn default_out(video: &std::path::Path) -> std::path::PathBuf {
     let stem = video
         .file_stem()
         .map_or_else(|| "capture".into(), |s| s.to_string_lossy().into_owned());
-    video.with_file_name(format!("{stem}.sumie"))
+    video.with_file_name(format!("{stem}{}", crate::layout::SESSION_SUFFIX))
 }

@@ -779,31 +779,38 @@ impl Watcher<'_> {
     /// Removes what killed processes left in ROOT: half-written session folders and
     /// temporary files (never one whose process still runs).
     fn remove_stale_temporaries(&mut self) {
-        let Ok(entries) = fs::read_dir(&self.root) else {
-            return;
-        };
-        for e in entries.flatten() {
-            let name = e.file_name().to_string_lossy().into_owned();
-            let Some(pid) = layout::temp_owner(&name) else {
-                continue;
-            };
-            if lock::alive(pid) {
-                continue;
-            }
-            let path = e.path();
-            let removed = if path.is_dir() {
-                fs::remove_dir_all(&path)
-            } else {
-                fs::remove_file(&path)
-            };
-            if removed.is_ok() {
-                self.say(format!(
-                    "removed {}: left half-written by a process that stopped",
-                    path.display()
-                ));
-            }
+        for path in remove_stale_temporaries(&self.root) {
+            self.say(format!(
+                "removed {}: left half-written by a process that stopped",
+                path.display()
+            ));
         }
     }
+}
+
+/// Removes the temporary siblings in `dir` whose process has stopped (a kill -9 mid-write);
+/// the paths removed.
+fn remove_stale_temporaries(dir: &Path) -> Vec<PathBuf> {
+    let Ok(entries) = fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let mut removed = Vec::new();
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if layout::temp_owner(&name).is_none_or(lock::alive) {
+            continue;
+        }
+        let path = e.path();
+        let gone = if path.is_dir() {
+            fs::remove_dir_all(&path)
+        } else {
+            fs::remove_file(&path)
+        };
+        if gone.is_ok() {
+            removed.push(path);
+        }
+    }
+    removed
 }
 
 /// Whether the interrupted `job` wrote its session whole (and exported it; the export is run
@@ -818,6 +825,8 @@ fn recovered_session(root: &Path, job: &Started) -> Result<usize, String> {
         return Err("its session folder is from an earlier run".into());
     }
     let s = session::read(&dir).map_err(|e| e.to_string())?;
+    // An export cut short leaves its temporary scene inside the session.
+    remove_stale_temporaries(&dir);
     let same = |recorded: &str, read: &str| {
         fs::canonicalize(read).is_ok_and(|p| p.display().to_string() == recorded)
     };
