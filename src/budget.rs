@@ -2,18 +2,19 @@
 //! claiming a huge picture (a crafted PNG, a broken video header) is refused instead of
 //! taking gigabytes. The figures keep a whole run (pipeline and export) within 600 MB.
 //!
-//! How the scan budget was set: peak memory of `sumie --auto` on the orchid capture with its
-//! scan resized (`/usr/bin/time -v`) grows by about 24 bytes per scan pixel over ~100 MB
-//! (146 MB at 3 MP, 238 MB at 12 MP, 573 MB at 27 MP, 1104 MB at 48 MP), so 20 MP stays under
-//! 600 MB. `scripts/bench-memory` measures it again.
+//! How the scan budget was set (`scripts/bench-memory`): peak memory of `sumie --auto` on the
+//! orchid capture, its scan and video resized, grows with the scan and with the frames' size.
+//! With 640×480 frames: 140 MB at 3 MP, 235 MB at 12 MP, 353 MB at 20 MP. With 1920×1080
+//! frames, the largest working size: 546 MB at 12 MP, 619 MB at 16 MP, 687 MB at 20 MP. So
+//! 12 MP keeps every capture under 600 MB; a 4K video is read at half size (488 MB at 12 MP).
 
 use std::io::BufReader;
 use std::path::{Path, PathBuf};
 
 /// The memory a run stays within, in MB.
 pub const PEAK_MB: u64 = 600;
-/// The largest scan, in pixels (an A4 sheet at about 450 dpi).
-pub const MAX_SCAN_PIXELS: u64 = 20_000_000;
+/// The largest scan, in pixels (an A4 sheet at about 350 dpi).
+pub const MAX_SCAN_PIXELS: u64 = 12_000_000;
 /// The largest image in a session folder (an element crop is at most the scan).
 pub const MAX_IMAGE_PIXELS: u64 = MAX_SCAN_PIXELS;
 /// The largest video frame, in pixels: 4096×2304, so DCI and UHD 4K fit.
@@ -189,7 +190,7 @@ mod tests {
             "scan.png",
             "30000×30000",
             "900.0 megapixels",
-            "20 megapixels",
+            "12 megapixels",
             "600 MB",
         ] {
             assert!(e.contains(needle), "{needle:?} not in {e}");
@@ -206,7 +207,7 @@ mod tests {
         assert_eq!(check_image(&p, Kind::Crop).unwrap(), (40, 30));
         assert_eq!(open_image(&p, Kind::Crop).unwrap().width(), 40);
         let lie = tmp.path().join("lie.png");
-        lying_png(&lie, 4_000, 4_000);
+        lying_png(&lie, 3_000, 3_000);
         let e = open_image(&lie, Kind::Crop).unwrap_err().to_string();
         assert!(e.contains("lie.png") && e.contains("not an image"), "{e}");
     }

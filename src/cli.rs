@@ -63,8 +63,8 @@ fn compose_help() -> String {
 /// pixels in the scan, then writes a session folder: element images, elements.json and a
 /// Blender scene.
 ///
-/// Limits, so a run stays within 600 MB of memory: a scan up to 20 megapixels (an A4 sheet at
-/// about 450 dpi; 300 dpi is plenty), a video up to 4096×2304 and 12 hours (any container
+/// Limits, so a run stays within 600 MB of memory: a scan up to 12 megapixels (an A4 sheet at
+/// about 350 dpi; 300 dpi is plenty), a video up to 4096×2304 and 12 hours (any container
 /// OpenCV's FFmpeg reads; frames larger than HD are read at half size or less). Both are
 /// checked from the files' headers before anything is decoded.
 #[derive(Debug, Parser)]

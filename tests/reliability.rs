@@ -11,7 +11,7 @@ use std::process::{Command, Output};
 use crate::pipeline::{auto, stderr, sumie};
 use std::sync::OnceLock;
 
-use opencv::prelude::MatTraitConst;
+use opencv::prelude::{MatTraitConst, MatTraitConstManual};
 use sumie::pipeline::video::{FrameReader, Frames};
 use sumie::publish::fault;
 use sumie::runtime::session;
@@ -166,7 +166,7 @@ fn a_scan_over_the_pixel_budget_is_refused_from_its_header_before_any_work() {
         "big.png",
         "5000×4100",
         "20.5 megapixels",
-        "up to 20 megapixels",
+        "up to 12 megapixels",
         "600 MB",
     ] {
         assert!(e.contains(needle), "{needle:?} not in {e}");
@@ -179,7 +179,7 @@ fn a_scan_over_the_pixel_budget_is_refused_from_its_header_before_any_work() {
     let help = sumie(&["--help".as_ref()]);
     let help = String::from_utf8_lossy(&help.stdout);
     assert!(
-        help.contains("20 megapixels") && help.contains("600 MB"),
+        help.contains("12 megapixels") && help.contains("600 MB"),
         "--help states the budget:\n{help}"
     );
 }
@@ -193,7 +193,7 @@ fn an_element_image_over_the_pixel_budget_is_refused_by_export() {
         .unwrap();
     let e = fails(&sumie(&["export".as_ref(), dir.as_os_str()]));
     assert!(
-        e.contains("element_003.png is 5000×4100") && e.contains("element images up to 20"),
+        e.contains("element_003.png is 5000×4100") && e.contains("element images up to 12"),
         "{e}"
     );
 }
@@ -568,11 +568,26 @@ fn auto_score(video: &Path, out: &Path) -> sumie::score::Score {
     sumie::score::score(out, &fixture(""))
 }
 
+/// Every frame of `video` as the pipeline reads it (grey, working size), flattened.
+fn grey_frames(video: &Path) -> Vec<Vec<u8>> {
+    let mut frames = Frames::start(video).unwrap();
+    let mut out = Vec::new();
+    while let Some((_, m)) = frames.next_frame() {
+        out.push(m.data_bytes().unwrap().to_vec());
+    }
+    frames.finish().unwrap();
+    out
+}
+
 #[test]
 fn videos_in_mkv_webm_and_avi_are_read_like_mp4() {
     let tmp = tempfile::tempdir().unwrap();
-    for (name, args) in [
-        ("remux.mkv", &["-c", "copy"][..]),
+    let mp4 = grey_frames(&fixture("capture.mp4"));
+    assert_eq!(mp4.len(), 910);
+    for (name, args, tolerance) in [
+        // The same H.264 stream in another container: the very same frames.
+        ("remux.mkv", &["-c", "copy"][..], 0.0),
+        ("mjpeg.avi", &["-c:v", "mjpeg", "-q:v", "3"][..], 3.0),
         (
             "vp8.webm",
             &[
@@ -587,25 +602,37 @@ fn videos_in_mkv_webm_and_avi_are_read_like_mp4() {
                 "-cpu-used",
                 "16",
             ][..],
+            3.0,
         ),
-        ("mjpeg.avi", &["-c:v", "mjpeg", "-q:v", "3"][..]),
     ] {
         let video = orchid_as(tmp.path(), name, args);
-        let info = sumie::pipeline::video::probe(&video).unwrap();
-        assert_eq!(
-            (info.width, info.height, info.frames),
-            (640, 480, 910),
-            "{name}"
-        );
-        let score = auto_score(&video, &tmp.path().join(format!("{name}.sumie")));
-        // The fixture itself scores 1.0 and 1.0; re-encoding (webm, avi) costs one element
-        // split in two (0.91 precision measured), which is the pipeline's, not the reader's.
+        let frames = grey_frames(&video);
+        assert_eq!(frames.len(), mp4.len(), "{name}");
+        // Re-encoded frames differ by the codec's loss only (mean grey levels per pixel).
+        let worst = frames
+            .iter()
+            .zip(&mp4)
+            .map(|(a, b)| {
+                a.iter()
+                    .zip(b)
+                    .map(|(x, y)| f64::from(x.abs_diff(*y)))
+                    .sum::<f64>()
+                    / a.len() as f64
+            })
+            .fold(0.0, f64::max);
         assert!(
-            score.recall >= 0.9 && score.precision >= 0.85,
-            "{name}: recall {} precision {}",
-            score.recall,
-            score.precision
+            worst <= tolerance,
+            "{name}: a frame differs by {worst:.2} grey levels"
         );
+        if name.ends_with(".webm") {
+            // And end to end: the fixture itself scores 1.0 and 1.0; VP8's loss costs one
+            // element split in two (0.91 precision measured), the pipeline's, not the reader's.
+            let score = auto_score(&video, &tmp.path().join("webm.sumie"));
+            assert!(
+                score.recall >= 0.9 && score.precision >= 0.85,
+                "{name}: {score:?}"
+            );
+        }
     }
 }
 
@@ -718,8 +745,8 @@ fn an_audio_only_file_is_named_as_such() {
 #[test]
 fn a_4k_video_is_read_at_half_size_and_gives_the_hd_result() {
     let tmp = tempfile::tempdir().unwrap();
-    // Every sixth frame keeps the test short; the same frames at 640×480 are the reference.
-    let pick = "select='not(mod(n\\,6))',setpts=N/30/TB";
+    // Every tenth frame keeps the test short; the same frames at 640×480 are the reference.
+    let pick = "select='not(mod(n\\,10))',setpts=N/30/TB";
     let uhd = orchid_as(
         tmp.path(),
         "uhd.mp4",
@@ -760,7 +787,7 @@ fn a_4k_video_is_read_at_half_size_and_gives_the_hd_result() {
         (2880, 2160, 2, 1440, 1080)
     );
     let mut reader = FrameReader::open(&uhd).unwrap();
-    let big = reader.frame(100).unwrap();
+    let big = reader.frame(60).unwrap();
     assert_eq!(
         big.dimensions(),
         (1440, 1080),
@@ -768,7 +795,7 @@ fn a_4k_video_is_read_at_half_size_and_gives_the_hd_result() {
     );
     let mut small = FrameReader::open(&sd).unwrap();
     let reference = image::imageops::resize(
-        &*small.frame(100).unwrap(),
+        &*small.frame(60).unwrap(),
         1440,
         1080,
         image::imageops::FilterType::Triangle,
@@ -781,7 +808,7 @@ fn a_4k_video_is_read_at_half_size_and_gives_the_hd_result() {
         / (1440.0 * 1080.0);
     assert!(
         diff < 6.0,
-        "frame 100 differs by {diff:.1} grey levels on average"
+        "frame 60 differs by {diff:.1} grey levels on average"
     );
     let hd = |v: &Path, name: &str| {
         let out = tmp.path().join(name);
