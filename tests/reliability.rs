@@ -624,7 +624,7 @@ fn videos_in_mkv_webm_and_avi_are_read_like_mp4() {
             worst <= tolerance,
             "{name}: a frame differs by {worst:.2} grey levels"
         );
-        if name.ends_with(".webm") {
+        if name == "vp8.webm" {
             // And end to end: the fixture itself scores 1.0 and 1.0; VP8's loss costs one
             // element split in two (0.91 precision measured), the pipeline's, not the reader's.
             let score = auto_score(&video, &tmp.path().join("webm.sumie"));

@@ -88,11 +88,12 @@ impl fmt::Display for Summary {
 /// Refuses a scan or a video too large for the memory budget, from their headers alone,
 /// before minutes of work ([`crate::budget`]).
 pub fn check_inputs(video: &Path, scan: &Path) -> Result<()> {
-    match crate::budget::check_image(scan, crate::budget::Kind::Scan) {
-        // A scan the image crate cannot size (not PNG, JPEG or TIFF) is left to the
-        // pipeline, which says what it is.
-        Ok(_) | Err(crate::budget::BudgetError::Unreadable { .. }) => {}
-        Err(e) => return Err(e.into()),
+    // Only a scan too large stops here: a missing one, or one the image crate cannot size
+    // (not PNG, JPEG or TIFF), is left to the pipeline, which says what it is.
+    if let Err(e @ crate::budget::BudgetError::TooLarge { .. }) =
+        crate::budget::check_image(scan, crate::budget::Kind::Scan)
+    {
+        return Err(e.into());
     }
     crate::pipeline::video::probe(video)?;
     Ok(())

@@ -357,8 +357,9 @@ fn event_loop(
             }
             if assets.hold.as_mut().is_some_and(|l| !l.refresh()) {
                 assets.hold = None;
-                review.read_only = Some("another review took this session over".into());
-                review.status = "READ-ONLY: another review took this session over".into();
+                let why = "this session's lock is gone (another review took it over, or the folder was replaced)";
+                review.status = format!("READ-ONLY: {why}");
+                review.read_only = Some(why.into());
             }
         }
         if carry_out(terminal, review, assets, input, effects)? {
