@@ -81,18 +81,12 @@ impl Source {
             path: path.clone(),
             source,
         })?;
-        let config: ElementsFile =
-            serde_json::from_str(&text).map_err(|e| ExportError::InvalidConfig {
-                path: path.clone(),
-                why: e.to_string(),
-            })?;
-        check_config(&config).map_err(|why| ExportError::InvalidConfig {
-            path: path.clone(),
-            why,
-        })?;
+        let config = parse_config(&path, &text)?;
         let mut elements = Vec::with_capacity(config.elements.len());
-        for entry in &config.elements {
-            elements.push(load_element(dir, entry)?);
+        for (i, entry) in config.elements.iter().enumerate() {
+            let image =
+                crate::confine::within(dir, &entry.image, &path, &format!("elements[{i}].image"))?;
+            elements.push(load_element(&image, entry)?);
         }
         Ok(Self {
             dir: std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_owned()),
@@ -118,6 +112,17 @@ impl Source {
             .fold(f64::NEG_INFINITY, f64::max);
         ((bottom - top) * f64::from(self.config.scan.height)).max(1.0)
     }
+}
+
+/// `text` as the `elements.json` at `path`, parsed and checked (not its images).
+pub fn parse_config(path: &Path, text: &str) -> Result<ElementsFile, ExportError> {
+    let invalid = |why: String| ExportError::InvalidConfig {
+        path: path.to_owned(),
+        why,
+    };
+    let config: ElementsFile = serde_json::from_str(text).map_err(|e| invalid(e.to_string()))?;
+    check_config(&config).map_err(invalid)?;
+    Ok(config)
 }
 
 fn check_config(c: &ElementsFile) -> Result<(), String> {
@@ -176,15 +181,20 @@ fn check_config(c: &ElementsFile) -> Result<(), String> {
     Ok(())
 }
 
-fn load_element(dir: &Path, entry: &ElementEntry) -> Result<SourceElement, ExportError> {
-    let path = dir.join(&entry.image);
+fn load_element(path: &Path, entry: &ElementEntry) -> Result<SourceElement, ExportError> {
+    let path = path.to_owned();
     if !path.is_file() {
         return Err(ExportError::MissingImage { path, id: entry.id });
     }
-    let img = image::open(&path).map_err(|e| ExportError::BadImage {
-        path: path.clone(),
-        id: entry.id,
-        why: e.to_string(),
+    // Sized from its header first: a crafted PNG claiming a huge picture is never decoded.
+    let img = crate::budget::open_image(&path, crate::budget::Kind::Crop).map_err(|e| match e {
+        crate::budget::BudgetError::Unreadable { why, .. }
+        | crate::budget::BudgetError::Io { why, .. } => ExportError::BadImage {
+            path: path.clone(),
+            id: entry.id,
+            why,
+        },
+        too_large @ crate::budget::BudgetError::TooLarge { .. } => ExportError::Budget(too_large),
     })?;
     let rgba = match img {
         DynamicImage::ImageRgba8(i) => i,

@@ -214,6 +214,8 @@ pub struct Review {
     pub ink: Option<Arc<Ink>>,
     /// The runtime is still reading the crops and the timing (`ink` may yet come).
     pub ink_pending: bool,
+    /// Another review holds the session (why, and who): this one shows it and saves nothing.
+    pub read_only: Option<String>,
     pub keymap: Keymap,
     pub size: (u16, u16),
     pub quit: bool,
@@ -259,6 +261,7 @@ impl Review {
             exported_decisions: None,
             ink: None,
             ink_pending: false,
+            read_only: None,
             keymap,
             size: (120, 40),
             quit: false,

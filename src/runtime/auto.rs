@@ -106,6 +106,20 @@ impl fmt::Display for Summary {
     }
 }
 
+/// Refuses a scan or a video too large for the memory budget, from their headers alone,
+/// before minutes of work ([`crate::budget`]).
+pub fn check_inputs(video: &Path, scan: &Path) -> Result<()> {
+    // Only a scan too large stops here: a missing one, or one the image crate cannot size
+    // (not PNG, JPEG or TIFF), is left to the pipeline, which says what it is.
+    if let Err(e @ crate::budget::BudgetError::TooLarge { .. }) =
+        crate::budget::check_image(scan, crate::budget::Kind::Scan)
+    {
+        return Err(e.into());
+    }
+    crate::pipeline::video::probe(video)?;
+    Ok(())
+}
+
 /// Runs the pipeline on `video` and `scan`, accepts every proposal and writes the session
 /// folder `out` atomically (an earlier session there is kept as `out.previous`). Nothing is
 /// written when it fails, and an `out` that holds something other than a session is refused
@@ -118,6 +132,7 @@ pub fn process(
     progress: Progress,
 ) -> Result<Summary> {
     session::check_out(out)?;
+    check_inputs(video, scan)?;
     let started = std::time::Instant::now();
     let proposal = crate::pipeline::run(video, scan, params, progress)?;
     let sources = session::Sources {

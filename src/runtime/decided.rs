@@ -2,16 +2,18 @@
 //! decisions make them (rejected elements left out, merged ones composited, elements cut by
 //! time or region composited from the scan, crops moved by a corrected registration), from
 //! the pipeline's crops kept in proposal/. Every element keeps the id the review shows it
-//! under. The whole elements/ folder is built aside and swapped in, so a reader never sees
-//! half of it.
+//! under. The whole elements/ folder is built aside and swapped in with elements.json and
+//! registration.json ([`crate::publish::Staged`]), so a reader never sees half of it, and a
+//! failed write leaves them as they were.
 
-use std::fs;
 use std::path::Path;
 
 use anyhow::{Context, Result};
 use image::RgbaImage;
 
-use super::session::{ELEMENTS_DIR, ELEMENTS_JSON, REGISTRATION_JSON, write_atomic};
+use super::session::{ELEMENTS_DIR, ELEMENTS_JSON, REGISTRATION_JSON};
+use crate::budget::Kind;
+use crate::publish::{self, Staged};
 use crate::review::Ink;
 use crate::review::derive::{Derived, Element, ElementState};
 use crate::scene::{
@@ -33,7 +35,7 @@ impl ScanInk {
 
     fn load(session: &SessionFile) -> Result<Self> {
         let path = &session.inputs.scan;
-        let rgba = image::open(path)
+        let rgba = crate::budget::open_image(Path::new(path), Kind::Scan)
             .with_context(|| format!("reading the scan {path} to cut elements from it"))?
             .to_rgba8();
         let delta = session
@@ -85,11 +87,8 @@ pub fn write(
     let (sw, sh) = (session.inputs.scan_width, session.inputs.scan_height);
     let mut scan: Option<RgbaImage> = None;
     let mut scan_ink: Option<ScanInk> = None;
-    let tmp = dir.join(format!(".{ELEMENTS_DIR}.partial-{}", std::process::id()));
-    if tmp.exists() {
-        fs::remove_dir_all(&tmp)?;
-    }
-    fs::create_dir_all(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+    let staged = Staged::new(&dir.join(ELEMENTS_DIR))?;
+    let tmp = staged.path();
     let kept: Vec<&Element> = derived
         .elements
         .iter()
@@ -111,15 +110,16 @@ pub fn write(
         };
         if let Some(c) = correction(session, derived, e.keyframe) {
             if scan.is_none() {
-                scan = image::open(&session.inputs.scan).ok().map(|i| i.to_rgba8());
+                scan = crate::budget::open_image(Path::new(&session.inputs.scan), Kind::Scan)
+                    .ok()
+                    .map(|i| i.to_rgba8());
             }
             (bbox, img) = reproject(bbox, &img, &c, scan.as_ref(), (sw, sh));
         }
         // The review's id, so `scene compose` lists and `score` name what the review showed.
         let id = e.id();
         let name = format!("element_{id:03}.png");
-        img.save(tmp.join(&name))
-            .with_context(|| format!("writing {}", tmp.join(&name).display()))?;
+        publish::write_png(&tmp.join(&name), &img)?;
         entries.push(ElementEntry {
             id,
             image: format!("{ELEMENTS_DIR}/{name}"),
@@ -148,22 +148,15 @@ pub fn write(
         fps: (session.inputs.fps > 0.0).then_some(session.inputs.fps),
         elements: entries,
     };
-    let live = dir.join(ELEMENTS_DIR);
-    let old = dir.join(format!(".{ELEMENTS_DIR}.old-{}", std::process::id()));
-    if live.exists() {
-        fs::rename(&live, &old).with_context(|| format!("moving {} aside", live.display()))?;
-    }
-    fs::rename(&tmp, &live).with_context(|| format!("moving in {}", live.display()))?;
-    write_atomic(&dir.join(ELEMENTS_JSON), &json(&elements))?;
-    // The corrected registration, so what the export used is what the file says.
+    // The corrected registration goes with them, so what the export used is what the file says.
     let registration = RegistrationFile {
         segments: derived.registration.clone(),
         lens: session.proposal.lens,
     };
-    write_atomic(&dir.join(REGISTRATION_JSON), &json(&registration))?;
-    if old.exists() {
-        let _ = fs::remove_dir_all(&old);
-    }
+    staged.publish_then(|| {
+        publish::write_file(&dir.join(ELEMENTS_JSON), &json(&elements))?;
+        publish::write_file(&dir.join(REGISTRATION_JSON), &json(&registration))
+    })?;
     Ok(written)
 }
 
@@ -224,7 +217,7 @@ fn composite(dir: &Path, session: &SessionFile, e: &Element) -> Result<(BoxPx, R
             .find(|p| p.id == *id)
             .with_context(|| format!("session.json names element {id} but does not propose it"))?;
         let path = dir.join(&p.image);
-        let img = image::open(&path)
+        let img = crate::budget::open_image(&path, Kind::Crop)
             .with_context(|| format!("reading the proposed crop {}", path.display()))?
             .to_rgba8();
         parts.push((p.bbox_px, img));

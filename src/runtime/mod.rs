@@ -15,6 +15,7 @@ pub mod decided;
 mod export;
 mod frames;
 mod inputs;
+pub mod lock;
 mod progress;
 pub mod review_bench;
 pub mod session;
@@ -140,20 +141,39 @@ fn probe(video: &std::path::Path) -> Result<ExitCode> {
     let started = std::time::Instant::now();
     let mut frames = crate::pipeline::video::Frames::start(video)?;
     let mut reporter = Reporter::new("probe");
-    while let Some((i, _)) = frames.next_frame() {
-        reporter.update("decode", i + 1, info.frames.max(1));
+    // The spread of the gaps between frames tells a variable frame rate.
+    let (mut last, mut gaps) = (None::<f64>, (f64::INFINITY, 0.0_f64));
+    while let Some(f) = frames.next_timed() {
+        reporter.update("decode", f.index + 1, info.frames.max(1));
+        if let Some(l) = last {
+            gaps = (gaps.0.min(f.ms - l), gaps.1.max(f.ms - l));
+        }
+        last = Some(f.ms);
     }
     let n = frames.finish()?;
     reporter.finish();
     let secs = started.elapsed().as_secs_f64();
+    let size = if info.shrink > 1 {
+        format!(
+            "{}×{} (read at {}×{})",
+            info.source_width, info.source_height, info.width, info.height
+        )
+    } else {
+        format!("{}×{}", info.width, info.height)
+    };
+    let rate = if gaps.1 > gaps.0 * 1.5 {
+        format!(
+            "a variable frame rate ({:.2} fps on average; frames {:.0} to {:.0} ms apart)",
+            info.fps, gaps.0, gaps.1
+        )
+    } else {
+        format!("{:.2} fps", info.fps)
+    };
     outln!(
-        "{}: {n} frames ({} in the header), {}×{} at {:.2} fps, {:.1} s of video; decoded in {secs:.2} s ({:.0} frames/s)",
+        "{}: {n} frames ({} in the header), {size} at {rate}, {:.1} s of video; decoded in {secs:.2} s ({:.0} frames/s)",
         video.display(),
         info.frames,
-        info.width,
-        info.height,
-        info.fps,
-        n as f64 / info.fps.max(1e-9),
+        last.map_or(0.0, |ms| ms / 1000.0),
         n as f64 / secs.max(1e-9)
     );
     Ok(ExitCode::SUCCESS)
@@ -206,16 +226,27 @@ fn watch_command(a: &WatchArgs) -> Result<ExitCode> {
     let on_signal = stop.clone();
     std::thread::spawn(move || {
         for _ in signals.forever() {
-            if on_signal.escalate() >= 3 {
-                eprintln!("sumie watch: stopping at once (third signal)");
+            if on_signal.signal() == crate::watch::StopLevel::Exiting {
+                eprintln!("sumie watch: stopping at once (second signal)");
                 std::process::exit(130);
             }
         }
     });
-    // A closed stderr (a detached terminal) must not stop the watcher: its ledger keeps the log.
-    watch::watch(&opts, &stop, &mut |line| {
-        let _ = writeln!(std::io::stderr().lock(), "{line}");
-    })?;
+    // Lines go to stderr from a thread of their own: a closed stderr (a detached terminal) or
+    // one that stops reading (a paused pager) must not stop the watcher, whose ledger keeps
+    // the log anyway. Lines that find the queue full are dropped.
+    let (tx, rx) = std::sync::mpsc::sync_channel::<String>(1_000);
+    let printer = std::thread::spawn(move || {
+        for line in rx {
+            let _ = writeln!(std::io::stderr().lock(), "{line}");
+        }
+    });
+    let result = watch::watch(&opts, &stop, &mut |line| {
+        let _ = tx.try_send(line.to_owned());
+    });
+    drop(tx);
+    let _ = printer.join();
+    result?;
     Ok(ExitCode::SUCCESS)
 }
 
@@ -259,6 +290,7 @@ fn main_job(cli: &Cli) -> Result<ExitCode> {
     // Refuse a bad --out before spending minutes on the video.
     session::check_out(&out)?;
     let params = pipeline_params(cli.method, cli.no_merge, cli.params.as_deref())?;
+    auto::check_inputs(video, scan)?;
     let mut reporter = Reporter::new("pipeline");
     let mut progress = |step, done, total| reporter.update(step, done, total);
     if cli.auto {
@@ -314,5 +346,5 @@ fn default_out(video: &std::path::Path) -> std::path::PathBuf {
     let stem = video
         .file_stem()
         .map_or_else(|| "capture".into(), |s| s.to_string_lossy().into_owned());
-    video.with_file_name(format!("{stem}.sumie"))
+    video.with_file_name(format!("{stem}{}", crate::layout::SESSION_SUFFIX))
 }

@@ -21,6 +21,7 @@ use notify::Watcher;
 
 use super::frames::Frames;
 use super::session::{self, ARRIVAL_PNG, SESSION_JSON};
+use crate::budget::{Kind, open_image};
 use crate::review::keymap::{Code, Key, Keymap};
 use crate::review::{
     Action, BigView, Colours, Display, Effect, Ink, Mouse, MouseKind, Review, update,
@@ -182,6 +183,8 @@ pub struct Assets {
     pub on_disk: Vec<u8>,
     /// What is still loading in the background, and how many parts are left.
     background: Option<(Receiver<Loaded>, usize)>,
+    /// The advisory lock this review holds on the folder (none when read-only).
+    hold: Option<super::lock::Lock>,
 }
 
 /// A part of the session loaded in the background.
@@ -240,7 +243,7 @@ pub fn load(dir: &Path, opts: &Options, colours: Colours) -> Result<(Review, Ass
         let _ = crops_tx.send(Loaded::Crops(crops, ink));
     });
     std::thread::spawn(move || {
-        let img = image::open(&scan_path).ok().map(|i| {
+        let img = open_image(&scan_path, Kind::Scan).ok().map(|i| {
             let (w, h) = (i.width(), i.height());
             let s = (f64::from(SCAN_SIDE) / f64::from(w.max(h))).min(1.0);
             let small = i.resize(
@@ -258,6 +261,7 @@ pub fn load(dir: &Path, opts: &Options, colours: Colours) -> Result<(Review, Ass
         frames_error,
         on_disk,
         background: Some((rx, 2)),
+        hold: None,
     };
     if let Some(e) = assets.frames_error.clone() {
         update(&mut review, Action::FramesMissing(e));
@@ -295,7 +299,7 @@ fn read_crops(dir: &Path, session: &crate::scene::SessionFile) -> Crops {
         .elements
         .iter()
         .filter_map(|e| {
-            let img = image::open(dir.join(&e.image)).ok()?;
+            let img = open_image(&dir.join(&e.image), Kind::Crop).ok()?;
             Some((e.id, Arc::new(img.to_rgba8())))
         })
         .collect()
@@ -373,6 +377,9 @@ pub fn poll_background(review: &mut Review, assets: &mut Assets, wait: bool) {
 /// or wrote (another program, or a watcher that replaced the whole folder): that is refused
 /// with [`ChangedOnDisk`], so nothing of theirs is overwritten.
 pub fn save(review: &Review, assets: &mut Assets) -> Result<()> {
+    if let Some(why) = &review.read_only {
+        bail!("read-only: {why}");
+    }
     if changed_on_disk(assets) {
         return Err(ChangedOnDisk.into());
     }
@@ -439,7 +446,15 @@ pub fn run(dir: &Path, opts: &Options) -> Result<()> {
             dir.display()
         );
     }
+    let hold = super::lock::open_review(dir, super::lock::ask_terminal)?;
     let (mut review, mut assets) = load(dir, opts, choose_colours(opts.colours)?)?;
+    match hold {
+        super::lock::ReviewHold::Held(l) => assets.hold = Some(l),
+        super::lock::ReviewHold::ReadOnly(why) => {
+            review.status = format!("READ-ONLY: {why}");
+            review.read_only = Some(why);
+        }
+    }
     let stop = stop_on_signals()?;
     let (tx, events) = channel();
     let mut watcher = notify::recommended_watcher(tx)?;
@@ -535,6 +550,12 @@ fn event_loop(
             last_look = Instant::now();
             if !review.conflict && changed_on_disk(assets) {
                 update(review, Action::ChangedOnDisk);
+            }
+            if assets.hold.as_mut().is_some_and(|l| !l.refresh()) {
+                assets.hold = None;
+                let why = "this session's lock is gone (another review took it over, or the folder was replaced)";
+                review.status = format!("READ-ONLY: {why}");
+                review.read_only = Some(why.into());
             }
         }
         // A save a full disk refused is tried again every few seconds.
@@ -770,6 +791,7 @@ fn reload(review: &mut Review, assets: &mut Assets) {
             let mut fresh = Review::new(s, &review.name, review.keymap.clone(), review.display);
             fresh.pictures = pictures;
             fresh.size = review.size;
+            fresh.read_only.clone_from(&review.read_only);
             // A watcher may have replaced the whole folder: its crops and timing too.
             let crops = read_crops(&assets.dir, &fresh.session);
             let ink = read_ink(&assets.dir, &fresh.session, &crops);

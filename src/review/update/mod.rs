@@ -164,6 +164,16 @@ pub fn update(r: &mut Review, a: Action) -> Vec<Effect> {
     if let Some(fx) = outcome(r, &a) {
         return fx;
     }
+    if let Some(why) = &r.read_only {
+        if a == Action::Quit {
+            r.quit = true;
+            return vec![Effect::Quit];
+        }
+        if a.edits() {
+            r.status = format!("read-only: {why}");
+            return Vec::new();
+        }
+    }
     match a {
         Action::Resized(w, h) => {
             r.size = (w, h);
