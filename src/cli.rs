@@ -300,6 +300,20 @@ fn positive_secs(s: &str) -> Result<f64, String> {
     }
 }
 
+/// `1280x720` as (1280, 720); frame sizes from 64 to 4096 px a side.
+fn parse_size(s: &str) -> Result<(usize, usize), String> {
+    let bad = || format!("`{s}` is not a frame size: write WIDTHxHEIGHT, like 1280x720");
+    let (w, h) = s.split_once(['x', 'X', '×']).ok_or_else(bad)?;
+    let (w, h): (usize, usize) = (
+        w.trim().parse().map_err(|_| bad())?,
+        h.trim().parse().map_err(|_| bad())?,
+    );
+    if !(64..=4096).contains(&w) || !(64..=4096).contains(&h) {
+        return Err(format!("`{s}`: a frame must be 64 to 4096 px a side"));
+    }
+    Ok((w, h))
+}
+
 #[derive(Debug, Args)]
 pub struct SynthArgs {
     /// The scenario to paint (see --list).
@@ -322,6 +336,15 @@ pub struct SynthArgs {
     /// benchmarks: `--duration 600` makes a 10-minute video).
     #[arg(long, value_name = "SECS")]
     pub duration: Option<f64>,
+
+    /// The camera's frame size instead of the preset's, as WIDTHxHEIGHT (`1280x720`): the
+    /// same framing, seen by a bigger or smaller sensor.
+    #[arg(long, value_name = "WxH", value_parser = parse_size)]
+    pub size: Option<(usize, usize)>,
+
+    /// The camera's frame rate instead of the preset's (frames per second).
+    #[arg(long, value_name = "FPS")]
+    pub fps: Option<f64>,
 
     /// Also write a contact sheet (frames + scan) to this PNG file.
     #[arg(long, value_name = "FILE")]

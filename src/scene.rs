@@ -176,6 +176,62 @@ pub struct Lens {
     pub k2: f64,
 }
 
+impl Lens {
+    /// Newton steps that invert the radial model: from 2 % of the width at the corners the
+    /// error falls below a thousandth of a pixel within five.
+    const UNDISTORT_STEPS: usize = 8;
+
+    /// The model's focal length and centre for a `width`×`height` frame.
+    #[must_use]
+    pub fn frame(width: u32, height: u32) -> (f64, Point) {
+        (
+            f64::from(width.max(height)),
+            Point {
+                x: (f64::from(width) - 1.0) / 2.0,
+                y: (f64::from(height) - 1.0) / 2.0,
+            },
+        )
+    }
+
+    /// Where an undistorted (pinhole) pixel of a `size` frame is seen through the lens.
+    #[must_use]
+    pub fn distort(&self, p: Point, size: (u32, u32)) -> Point {
+        let (f, c) = Self::frame(size.0, size.1);
+        let (x, y) = ((p.x - c.x) / f, (p.y - c.y) / f);
+        let r2 = x * x + y * y;
+        let s = 1.0 + self.k1 * r2 + self.k2 * r2 * r2;
+        Point {
+            x: c.x + x * s * f,
+            y: c.y + y * s * f,
+        }
+    }
+
+    /// The undistorted pixel a seen pixel `p` of a `size` frame comes from (the inverse of
+    /// [`Lens::distort`], by Newton's method on the radius).
+    #[must_use]
+    pub fn undistort(&self, p: Point, size: (u32, u32)) -> Point {
+        let (f, c) = Self::frame(size.0, size.1);
+        let (xd, yd) = ((p.x - c.x) / f, (p.y - c.y) / f);
+        let rd = xd.hypot(yd);
+        if rd == 0.0 {
+            return p;
+        }
+        // Solve r·(1 + k1 r² + k2 r⁴) = rd for r.
+        let mut r = rd;
+        for _ in 0..Self::UNDISTORT_STEPS {
+            let r2 = r * r;
+            let g = r * (1.0 + self.k1 * r2 + self.k2 * r2 * r2) - rd;
+            let dg = 1.0 + 3.0 * self.k1 * r2 + 5.0 * self.k2 * r2 * r2;
+            r -= g / dg.max(1e-6);
+        }
+        let s = r / rd;
+        Point {
+            x: c.x + xd * s * f,
+            y: c.y + yd * s * f,
+        }
+    }
+}
+
 /// `registration.json`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RegistrationFile {
@@ -452,6 +508,28 @@ pub fn homography(from: &[Point; 4], to: &[Point; 4]) -> Option<Mat3> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_lens_undoes_what_it_does_and_bends_the_corners_by_the_amount_asked() {
+        let lens = Lens {
+            k1: -0.11,
+            k2: 0.01,
+        };
+        let size = (1280, 720);
+        let corner = Point { x: 0.0, y: 0.0 };
+        let seen = lens.distort(corner, size);
+        // Barrel: the corner is pulled towards the centre by about 2 % of the width.
+        let moved = seen.dist(corner);
+        assert!(moved > 20.0 && moved < 30.0, "{moved}");
+        for p in [
+            corner,
+            Point { x: 900.0, y: 100.0 },
+            Point { x: 639.5, y: 359.5 },
+        ] {
+            let back = lens.undistort(lens.distort(p, size), size);
+            assert!(back.dist(p) < 1e-6, "{p:?} → {back:?}");
+        }
+    }
 
     #[test]
     fn four_points_give_back_the_homography_that_moved_them() {

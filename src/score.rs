@@ -70,6 +70,10 @@ pub struct Score {
     /// Median round-trip error of the registration in video pixels; `None` when it could not be
     /// measured (see [`registration_error`]).
     pub registration_error_px: Option<f64>,
+    /// The worst frame's median round-trip error, over every frame of the video, in video
+    /// pixels; `None` when a frame is uncovered or its mapping is not finite (see
+    /// [`registration_error`]).
+    pub registration_worst_px: Option<f64>,
     pub truth_elements: usize,
     pub session_elements: usize,
     pub matched: usize,
@@ -244,7 +248,7 @@ pub fn score(session_dir: &Path, truth_dir: &Path) -> Score {
             .collect();
     }
 
-    let registration_error_px = match (&truth, &registration) {
+    let (registration_error_px, registration_worst_px) = match (&truth, &registration) {
         (Some(truth), Some(registration)) => registration_error(
             truth,
             registration,
@@ -252,7 +256,7 @@ pub fn score(session_dir: &Path, truth_dir: &Path) -> Score {
             &session_dir.join("registration.json"),
             &mut problems,
         ),
-        _ => None,
+        _ => (None, None),
     };
 
     let iou_sum: f64 = pairs.iter().map(|&(_, _, v)| v).sum();
@@ -268,6 +272,7 @@ pub fn score(session_dir: &Path, truth_dir: &Path) -> Score {
         order_accuracy,
         keyframe_in_window,
         registration_error_px,
+        registration_worst_px,
         truth_elements,
         session_elements,
         matched: pairs.len(),
@@ -410,6 +415,8 @@ fn read_elements(session_dir: &Path, problems: &mut Vec<String>) -> Option<Eleme
 #[derive(Deserialize)]
 struct LenientRegistration {
     segments: Vec<LenientSegment>,
+    #[serde(default)]
+    lens: Option<scene::Lens>,
 }
 
 #[derive(Deserialize)]
@@ -448,7 +455,7 @@ fn read_registration(session_dir: &Path, problems: &mut Vec<String>) -> Option<R
                     frame_to_scan: s.frame_to_scan.into(),
                 })
                 .collect(),
-            lens: None,
+            lens: raw.lens,
         }),
         Err(p) => {
             problems.push(p.to_string());
@@ -849,28 +856,37 @@ fn probe_frames(s: &TruthSegment) -> BTreeSet<u64> {
     [s.first_frame, mid, s.last_frame].into_iter().collect()
 }
 
-/// The registration's median round-trip error, in video pixels.
+/// The registration's median round-trip error, and its worst frame's, in video pixels.
 ///
-/// Points `p` are the [`paper_grid`] of `truth.paper.corners_scan`. For each truth segment, at
-/// its first, middle (rounded down) and last frame: `f = truth scan_to_frame(p)`,
-/// `q = session frame_to_scan(f)` with the session segment covering that frame,
-/// `f' = truth scan_to_frame(q)`, and the error is `|f' - f|`. The result is the [`median`] of
-/// every such error. A frame no session segment covers gives +infinity for each of its points
-/// and a problem, so does a non-finite mapping; the figure is `None` when the median is
-/// infinite or there are no points at all.
+/// Points `p` are the [`paper_grid`] of `truth.paper.corners_scan`. At a frame, the truth
+/// segment covering it sees `p` at `f = L(truth scan_to_frame(p))`, where `L` is the truth's lens
+/// (`truth.video.lens`; none: the identity); the session maps it back to
+/// `q = session frame_to_scan(U(f))` with the session segment covering that frame and `U` the
+/// session's lens undone (`registration.json`'s `lens`; none: the identity); and the error is
+/// `|L(truth scan_to_frame(q)) - f|`. The first figure is the [`median`] of every such error at
+/// each truth segment's first, middle (rounded down) and last frame. A probed frame no session
+/// segment covers gives +infinity for each of its points and a problem, so does a non-finite
+/// mapping; the figure is `None` when the median is infinite or there are no points at all.
+/// The second is the largest, over every frame of every truth segment, of that frame's median
+/// error: `None` when any frame is uncovered or infinite (problems are only reported for the
+/// probed frames).
 fn registration_error(
     truth: &Truth,
     registration: &RegistrationFile,
     truth_path: &Path,
     registration_path: &Path,
     problems: &mut Vec<String>,
-) -> Option<f64> {
+) -> (Option<f64>, Option<f64>) {
     let grid = paper_grid(&truth.paper.corners_scan);
+    let size = (truth.video.width, truth.video.height);
+    let seen = |p: Point| truth.video.lens.map_or(p, |l| l.distort(p, size));
+    let unseen = |p: Point| registration.lens.map_or(p, |l| l.undistort(p, size));
     let finite = |p: Point| p.x.is_finite() && p.y.is_finite();
     let mut errors = Vec::new();
+    let mut worst = Some(0.0_f64);
     for (index, segment) in truth.segments.iter().enumerate() {
         let h = &segment.scan_to_frame;
-        let frames_of_grid: Vec<Point> = grid.iter().map(|&p| scene::apply(h, p)).collect();
+        let frames_of_grid: Vec<Point> = grid.iter().map(|&p| seen(scene::apply(h, p))).collect();
         if !frames_of_grid.iter().all(|&f| finite(f)) {
             problems.push(
                 Problem::TruthDegenerate {
@@ -880,44 +896,69 @@ fn registration_error(
                 .to_string(),
             );
         }
-        for frame in probe_frames(segment) {
-            let Some(session) = registration.segment_at(frame) else {
-                problems.push(
-                    Problem::Uncovered {
-                        path: registration_path.to_path_buf(),
-                        frame,
-                    }
-                    .to_string(),
-                );
-                errors.extend(std::iter::repeat_n(f64::INFINITY, grid.len()));
+        let probes = probe_frames(segment);
+        let mut last: Option<usize> = None;
+        for frame in segment.first_frame..=segment.last_frame {
+            let probed = probes.contains(&frame);
+            let Some((k, session)) = registration
+                .segments
+                .iter()
+                .enumerate()
+                .find(|(_, s)| (s.first_frame..=s.last_frame).contains(&frame))
+            else {
+                worst = None;
+                if probed {
+                    problems.push(
+                        Problem::Uncovered {
+                            path: registration_path.to_path_buf(),
+                            frame,
+                        }
+                        .to_string(),
+                    );
+                    errors.extend(std::iter::repeat_n(f64::INFINITY, grid.len()));
+                }
                 continue;
             };
+            // Frames of one truth segment that one session segment covers err alike.
+            if !probed && last == Some(k) {
+                continue;
+            }
             let mut bad = 0;
+            let mut here = Vec::with_capacity(grid.len());
             for &f in &frames_of_grid {
-                let back = scene::apply(h, scene::apply(&session.frame_to_scan, f));
+                let q = scene::apply(&session.frame_to_scan, unseen(f));
+                let back = seen(scene::apply(h, q));
                 let e = (back.x - f.x).hypot(back.y - f.y);
                 if e.is_finite() {
-                    errors.push(e);
+                    here.push(e);
                 } else {
                     if finite(f) {
                         bad += 1;
                     }
-                    errors.push(f64::INFINITY);
+                    here.push(f64::INFINITY);
                 }
             }
-            if bad > 0 {
-                problems.push(
-                    Problem::Degenerate {
-                        path: registration_path.to_path_buf(),
-                        frame,
-                        count: bad,
-                    }
-                    .to_string(),
-                );
+            worst = match (worst, median(&here)) {
+                (Some(w), Some(m)) => Some(w.max(m)),
+                _ => None,
+            };
+            if probed {
+                if bad > 0 {
+                    problems.push(
+                        Problem::Degenerate {
+                            path: registration_path.to_path_buf(),
+                            frame,
+                            count: bad,
+                        }
+                        .to_string(),
+                    );
+                }
+                errors.extend(&here);
             }
+            last = Some(k);
         }
     }
-    median(&errors)
+    (median(&errors), worst.filter(|_| !errors.is_empty()))
 }
 
 #[cfg(test)]

@@ -130,6 +130,7 @@ fn write_truth(dir: &Path) {
             height: 80,
             fps: 30.0,
             frames: 100,
+            lens: None,
         },
         scan: TruthScan {
             file: "scan.png".into(),

@@ -146,7 +146,9 @@ fn edge_offset(
     b: Point,
     u: f64,
     paper_inside: Point,
+    lens: Option<sumie::scene::Lens>,
 ) -> Option<f64> {
+    let size = (frame.width(), frame.height());
     let p = Point {
         x: a.x + (b.x - a.x) * u,
         y: a.y + (b.y - a.y) * u,
@@ -159,7 +161,13 @@ fn edge_offset(
         (nx, ny) = (-nx, -ny);
     }
     let sample = |s: f64| -> f64 {
-        let (x, y) = (p.x + nx * s, p.y + ny * s);
+        // Along the undistorted edge's normal, seen through the lens.
+        let q = Point {
+            x: p.x + nx * s,
+            y: p.y + ny * s,
+        };
+        let q = lens.map_or(q, |l| l.distort(q, size));
+        let (x, y) = (q.x, q.y);
         let (x0, y0) = (x.floor(), y.floor());
         let (fx, fy) = (x - x0, y - y0);
         let g = |xx: f64, yy: f64| f64::from(frame.get_pixel(xx as u32, yy as u32)[0]);
@@ -184,7 +192,9 @@ fn edge_offset(
 
 fn check_corners_land_on_the_paper_edges(dir: &Path) {
     let t = read_truth(dir);
-    for seg in &t.segments {
+    // A drifting sheet has a segment a frame: look at a few spread over the video.
+    let step = t.segments.len().div_ceil(6).max(1);
+    for seg in t.segments.iter().step_by(step) {
         let corners = t.paper.corners_scan.map(|c| apply(&seg.scan_to_frame, c));
         for (c, f) in corners.iter().zip(&seg.corners_frame) {
             // OpenCV fits the homography from f32 points, so agreement is to ~1e-5 px.
@@ -201,7 +211,9 @@ fn check_corners_land_on_the_paper_edges(dir: &Path) {
         for k in 0..4 {
             let (a, b) = (corners[k], corners[(k + 1) % 4]);
             let mut offs: Vec<f64> = (1..20)
-                .filter_map(|i| edge_offset(&frame, a, b, f64::from(i) / 20.0, centre))
+                .filter_map(|i| {
+                    edge_offset(&frame, a, b, f64::from(i) / 20.0, centre, t.video.lens)
+                })
                 .collect();
             assert!(
                 offs.len() >= 8,
@@ -288,6 +300,28 @@ fn calligraphy_truth_agrees_with_its_pictures() {
     check_preset("calligraphy");
     let t = read_truth(&capture("calligraphy", 1));
     assert!(t.elements.iter().all(|e| e.strokes == 1));
+}
+
+#[test]
+fn webcam_truth_agrees_with_its_pictures_through_its_lens() {
+    check_preset("webcam");
+    let t = read_truth(&capture("webcam", 1));
+    assert_eq!((t.video.width, t.video.height), (1280, 720));
+    assert!(
+        t.video.lens.is_some_and(|l| l.k1 < -0.03),
+        "{:?}",
+        t.video.lens
+    );
+}
+
+#[test]
+fn drift_truth_follows_the_sheet_frame_by_frame() {
+    check_preset("drift");
+    let t = read_truth(&capture("drift", 1));
+    assert!(t.segments.len() > 20, "{} segments", t.segments.len());
+    let (a, b) = (&t.segments[0], t.segments.last().unwrap());
+    let moved = a.corners_frame[0].dist(b.corners_frame[0]);
+    assert!(moved > 0.5, "the sheet drifts {moved} px");
 }
 
 fn sumie() -> Command {

@@ -24,6 +24,18 @@ pub struct LightParams {
     pub window: i32,
     /// Then smoothed by a Gaussian of this sigma (cells at that resolution).
     pub blur_sigma: f64,
+    /// Between estimates, follow the whole frame's brightness every frame: a webcam's auto
+    /// exposure and the room's flicker move the frame by a few percent from one frame to the
+    /// next, which a light three frames old would read as ink arriving or leaving.
+    pub follow_gain: bool,
+    /// The gain is read from every this many cells of the grid…
+    pub gain_sample_every: usize,
+    /// …of those that were bare paper when the light was estimated: at least this share of
+    /// it (0–1; sensor noise is a percent or two, the palest wash a quarter darker)…
+    pub gain_bare_share: f32,
+    /// …as the median of their brightening (a hand over some of them pulls a few down), and
+    /// only when this many of them are seen.
+    pub gain_min_cells: usize,
 }
 
 impl Default for LightParams {
@@ -33,6 +45,10 @@ impl Default for LightParams {
             downscale: 4,
             window: 7,
             blur_sigma: 3.0,
+            follow_gain: true,
+            gain_sample_every: 7,
+            gain_bare_share: 0.95,
+            gain_min_cells: 32,
         }
     }
 }
@@ -54,6 +70,10 @@ pub struct Light {
     params: LightParams,
     grid: Grid,
     paper: Option<Vec<u8>>,
+    /// Sampled cells that were bare paper at the last estimate, with their grey then.
+    bare: Vec<(u32, u8)>,
+    /// Scratch for the gain's ratios.
+    ratios: Vec<f32>,
 }
 
 impl Light {
@@ -63,7 +83,26 @@ impl Light {
             params,
             grid,
             paper: None,
+            bare: Vec::new(),
+            ratios: Vec::new(),
         }
+    }
+
+    /// How much brighter the frame is than at the last estimate, from the bare cells.
+    fn gain(&mut self, grey: &[u8]) -> Option<f32> {
+        self.ratios.clear();
+        self.ratios.extend(
+            self.bare
+                .iter()
+                .filter(|(i, _)| grey[*i as usize] != 0)
+                .map(|&(i, g)| f32::from(grey[i as usize]) / f32::from(g)),
+        );
+        if self.ratios.len() < self.params.gain_min_cells.max(1) {
+            return None;
+        }
+        let mid = self.ratios.len() / 2;
+        let (_, m, _) = self.ratios.select_nth_unstable_by(mid, f32::total_cmp);
+        Some(*m)
     }
 
     /// Frame `index`, grey per grid cell.
@@ -89,11 +128,28 @@ impl Light {
             )
             .and_then(|m| m.try_clone())
             .map_err(|e| PipelineError::cv("reading a grid frame", e))?;
-            self.paper = Some(
-                paper_light(&m, &self.params)
-                    .and_then(|l| l.data_bytes().map(<[u8]>::to_vec))
-                    .map_err(|e| PipelineError::cv("estimating the paper's light", e))?,
-            );
+            let paper = paper_light(&m, &self.params)
+                .and_then(|l| l.data_bytes().map(<[u8]>::to_vec))
+                .map_err(|e| PipelineError::cv("estimating the paper's light", e))?;
+            let share = self.params.gain_bare_share;
+            self.bare = (0..grey.len())
+                .step_by(self.params.gain_sample_every.max(1))
+                .filter(|&i| grey[i] != 0 && f32::from(grey[i]) >= f32::from(paper[i]) * share)
+                .map(|i| (i as u32, grey[i]))
+                .collect();
+            self.paper = Some(paper);
+        } else if self.params.follow_gain
+            && let Some(g) = self.gain(&grey)
+        {
+            let paper = self.paper.as_ref().expect("the light was estimated");
+            return Ok(GridFrame {
+                index,
+                paper: paper
+                    .iter()
+                    .map(|&v| (f32::from(v) * g).round().min(255.0) as u8)
+                    .collect(),
+                grey,
+            });
         }
         Ok(GridFrame {
             index,

@@ -6,6 +6,7 @@ pub mod arrival;
 pub mod check;
 pub mod grid;
 pub mod ink;
+pub mod lens;
 pub mod paper;
 pub mod params;
 pub mod project;
@@ -123,13 +124,18 @@ pub fn run(
         frames.finish()?;
         return Err(PipelineError::EmptyVideo(video_path.to_owned()));
     };
-    let tracker =
-        Tracker::start(&first, scan.sheet, &params.register, &params.track)?.ok_or_else(|| {
-            PipelineError::NoPaper {
-                path: video_path.to_owned(),
-                why: "no bright four-sided region with straight edges".to_owned(),
-            }
-        })?;
+    let tracker = Tracker::start(
+        &first,
+        scan.sheet,
+        &params.register,
+        &params.track,
+        &params.lens,
+    )?
+    .ok_or_else(|| PipelineError::NoPaper {
+        path: video_path.to_owned(),
+        why: "no bright four-sided region with straight edges".to_owned(),
+    })?;
+    let lens = tracker.lens();
     let grid = grid_for(
         &tracker.first_quad(),
         &scan.sheet,
@@ -141,7 +147,7 @@ pub fn run(
         .map_err(cv("putting the scan's ink on the grid"))?;
     let sheet = scan.sheet_on(grid);
     let method = ink::start(params, grid, &ink, &sheet);
-    let rectifier = Rectifier::new(grid, params.light);
+    let rectifier = Rectifier::new(grid, params.light, lens);
 
     let total = info.frames.max(1);
     let streamed = stream(&mut frames, first, tracker, rectifier, method, &mut |i| {
@@ -220,7 +226,7 @@ pub fn run(
         agreement,
         residual_px,
         arrival,
-        lens: None,
+        lens,
         specks: Vec::new(),
         warnings: Vec::new(),
         params: Some(serde_json::to_value(params).expect("params serialise")),

@@ -6,6 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use super::arrival::ArrivalParams;
 use super::ink::LightParams;
+use super::lens::LensParams;
 use super::paper::PaperParams;
 use super::project::ProjectParams;
 use super::register::RegisterParams;
@@ -98,6 +99,8 @@ pub struct Params {
     pub check: CheckParams,
     /// Finding the sheet, in the video and on the scanner bed, and the feature fit.
     pub register: RegisterParams,
+    /// The camera's lens, found from the sheet's bowed edges.
+    pub lens: LensParams,
     /// Following the sheet through the video.
     pub track: TrackParams,
     /// The paper's light in each rectified frame.

@@ -1,6 +1,6 @@
 //! Frames to the paper grid: each registered frame warped into the grid (the scan's pixels at
-//! about the video's resolution) with its local paper light, ready for an ink method. All of
-//! the main loop's `Mat` handling is here.
+//! about the video's resolution), through the camera's lens when it has one, with its local
+//! paper light, ready for an ink method. All of the main loop's `Mat` handling is here.
 
 use opencv::core::{Mat, Scalar};
 use opencv::prelude::*;
@@ -9,11 +9,13 @@ use super::PipelineError;
 use super::grid::Grid;
 use super::ink::{GridFrame, Light, LightParams};
 use super::track::Registered;
-use crate::scene::{Mat3, Point, apply, invert, mul};
+use crate::scene::{Lens, Mat3, Point, apply, invert, mul};
 
 /// Rectifies frames into one grid.
 pub struct Rectifier {
     grid: Grid,
+    /// Registration maps undistorted pixels; the warp bends them back through this lens.
+    lens: Option<Lens>,
     light: Light,
     /// The current warp as remap tables, with the frame→grid homography they were built for.
     maps: Option<(Mat3, Mat, Mat)>,
@@ -23,9 +25,10 @@ pub struct Rectifier {
 
 impl Rectifier {
     #[must_use]
-    pub fn new(grid: Grid, light: LightParams) -> Self {
+    pub fn new(grid: Grid, light: LightParams, lens: Option<Lens>) -> Self {
         Self {
             grid,
+            lens,
             light: Light::new(grid, light),
             maps: None,
             finals: Vec::new(),
@@ -39,7 +42,11 @@ impl Rectifier {
         // The warp's per-pixel source coordinates change only with the registration: compute
         // them once as fixed-point maps and remap every frame.
         if self.maps.as_ref().is_none_or(|m| m.0 != to_grid) {
-            self.maps = Some(warp_maps(&to_grid, self.grid).map_err(cv("building the warp"))?);
+            let size = (r.frame.cols() as u32, r.frame.rows() as u32);
+            self.maps = Some(
+                warp_maps(&to_grid, self.grid, self.lens.map(|l| (l, size)))
+                    .map_err(cv("building the warp"))?,
+            );
         }
         let (_, m1, m2) = self.maps.as_ref().expect("maps were just built");
         let mut rect = Mat::default();
@@ -70,8 +77,13 @@ impl Rectifier {
     }
 }
 
-/// Remap tables for warping a frame into the grid with `to_grid` (frame px → grid px).
-fn warp_maps(to_grid: &Mat3, grid: Grid) -> opencv::Result<(Mat3, Mat, Mat)> {
+/// Remap tables for warping a frame into the grid with `to_grid` (frame px → grid px), seen
+/// through a lens (and the frame's size) when there is one.
+fn warp_maps(
+    to_grid: &Mat3,
+    grid: Grid,
+    lens: Option<(Lens, (u32, u32))>,
+) -> opencv::Result<(Mat3, Mat, Mat)> {
     let inv = invert(to_grid).unwrap_or(crate::scene::IDENTITY);
     let (w, h) = (grid.width, grid.height);
     let mut xy = Mat::new_rows_cols_with_default(
@@ -84,13 +96,16 @@ fn warp_maps(to_grid: &Mat3, grid: Grid) -> opencv::Result<(Mat3, Mat, Mat)> {
         let d: &mut [opencv::core::Vec2f] = xy.data_typed_mut()?;
         for y in 0..h {
             for x in 0..w {
-                let p = apply(
+                let mut p = apply(
                     &inv,
                     Point {
                         x: x as f64,
                         y: y as f64,
                     },
                 );
+                if let Some((l, size)) = lens {
+                    p = l.distort(p, size);
+                }
                 d[y * w + x] = opencv::core::Vec2f::from([p.x as f32, p.y as f32]);
             }
         }

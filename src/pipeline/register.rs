@@ -50,7 +50,8 @@ impl Line {
     }
 
     /// Total-least-squares fit through points.
-    fn fit(pts: &[Point]) -> Option<Self> {
+    #[must_use]
+    pub fn fit(pts: &[Point]) -> Option<Self> {
         if pts.len() < 2 {
             return None;
         }
@@ -292,11 +293,14 @@ fn sample(img: &[u8], w: usize, h: usize, x: f64, y: f64) -> Option<f64> {
     )
 }
 
-/// An image as a plain grey buffer, for sampling.
+/// An image as a plain grey buffer, for sampling; with a lens, sampled at undistorted
+/// coordinates (each point is bent through the lens to the pixel that saw it), so the sheet's
+/// edges are straight lines again.
 pub struct Grey<'a> {
     pub data: &'a [u8],
     pub width: usize,
     pub height: usize,
+    pub lens: Option<crate::scene::Lens>,
 }
 
 impl<'a> Grey<'a> {
@@ -305,11 +309,30 @@ impl<'a> Grey<'a> {
             data: m.data_bytes()?,
             width: m.cols() as usize,
             height: m.rows() as usize,
+            lens: None,
         })
     }
 
+    /// The same image seen through `lens`.
+    #[must_use]
+    pub fn through(self, lens: Option<crate::scene::Lens>) -> Self {
+        Self { lens, ..self }
+    }
+
+    /// The frame's size, as the lens model takes it.
+    #[must_use]
+    pub fn size(&self) -> (u32, u32) {
+        (self.width as u32, self.height as u32)
+    }
+
     fn at(&self, x: f64, y: f64) -> Option<f64> {
-        sample(self.data, self.width, self.height, x, y)
+        match self.lens {
+            None => sample(self.data, self.width, self.height, x, y),
+            Some(l) => {
+                let p = l.distort(Point { x, y }, self.size());
+                sample(self.data, self.width, self.height, p.x, p.y)
+            }
+        }
     }
 }
 
@@ -369,6 +392,37 @@ fn refine_edge(
     k: usize,
     params: &RegisterParams,
 ) -> Option<(Line, usize)> {
+    let (mut pts, samples) = edge_crossings(img, quad, k, params);
+    let min = params.min_edge_samples.max(2);
+    if (pts.len() as f64) < samples as f64 * params.min_edge_share || pts.len() < min {
+        return None;
+    }
+    let mut fit = Line::fit(&pts)?;
+    let [first, second] = params.outlier_steps_px;
+    for tol in [first, second, params.outlier_px] {
+        let keep: Vec<Point> = pts
+            .iter()
+            .copied()
+            .filter(|p| fit.distance(*p).abs() <= tol)
+            .collect();
+        if keep.len() < min {
+            return None;
+        }
+        fit = Line::fit(&keep)?;
+        pts = keep;
+    }
+    Some((fit, pts.len()))
+}
+
+/// Where the brightness step crosses half-way along edge `k` of `quad`, sampled every
+/// `edge_sample_px` clear of its ends; also how many samples were tried.
+#[must_use]
+pub fn edge_crossings(
+    img: &Grey,
+    quad: &Quad,
+    k: usize,
+    params: &RegisterParams,
+) -> (Vec<Point>, usize) {
     let (a, b) = quad.edge(k);
     let n = quad.inward_normal(k);
     let len = a.dist(b);
@@ -389,25 +443,7 @@ fn refine_edge(
             });
         }
     }
-    let min = params.min_edge_samples.max(2);
-    if (pts.len() as f64) < samples as f64 * params.min_edge_share || pts.len() < min {
-        return None;
-    }
-    let mut fit = Line::fit(&pts)?;
-    let [first, second] = params.outlier_steps_px;
-    for tol in [first, second, params.outlier_px] {
-        let keep: Vec<Point> = pts
-            .iter()
-            .copied()
-            .filter(|p| fit.distance(*p).abs() <= tol)
-            .collect();
-        if keep.len() < min {
-            return None;
-        }
-        fit = Line::fit(&keep)?;
-        pts = keep;
-    }
-    Some((fit, pts.len()))
+    (pts, samples)
 }
 
 /// Refines a rough quad to sub-pixel corners; `None` when an edge cannot be seen.
@@ -618,10 +654,24 @@ pub fn find_paper(
     params: &RegisterParams,
     level: Option<f64>,
 ) -> opencv::Result<Option<(Quad, usize)>> {
+    find_paper_through(grey, params, level, None)
+}
+
+/// [`find_paper`] through a lens: the corners come out in undistorted pixels.
+pub fn find_paper_through(
+    grey: &Mat,
+    params: &RegisterParams,
+    level: Option<f64>,
+    lens: Option<crate::scene::Lens>,
+) -> opencv::Result<Option<(Quad, usize)>> {
     let Some(rough) = find_rough(grey, params, level)? else {
         return Ok(None);
     };
-    let img = Grey::of(grey)?;
+    let img = Grey::of(grey)?.through(lens);
+    let rough = match lens {
+        Some(l) => Quad(rough.0.map(|p| l.undistort(p, img.size()))),
+        None => rough,
+    };
     // Refine twice: the second pass starts from lines already within a pixel.
     let Some((q, _)) = refine(&img, &rough, params) else {
         return Ok(None);

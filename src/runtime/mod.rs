@@ -96,11 +96,16 @@ fn synth(a: SynthArgs) -> Result<ExitCode> {
     };
     let started = std::time::Instant::now();
     let mut reporter = Reporter::new("synth");
-    let truth = crate::synth::synthesize_as(
+    let knobs = crate::synth::Knobs {
+        duration: a.duration,
+        size: a.size,
+        fps: a.fps,
+    };
+    let truth = crate::synth::synthesize_with(
         &preset,
         a.seed,
         a.scan_format,
-        a.duration,
+        &knobs,
         &out,
         &mut |step, done, total| {
             reporter.update(step, done, total);

@@ -82,9 +82,11 @@ impl GridCapture {
             .flat_map(|e| &e.strokes)
             .map(|s| s.rasterise(k, cw, ch))
             .collect();
-        // The grid the pipeline would choose: the scan scaled to the sheet's size in the video.
+        // The grid the pipeline would choose: the scan scaled to the sheet's size in the video,
+        // as a 640×480 camera sees it whatever this camera's size (the harness tests the ink
+        // stages, which the frame size does not change, at the speed of the small grid).
         let c = plan.poses[0].corners;
-        let in_video = (c[1].0 - c[0].0).hypot(c[1].1 - c[0].1);
+        let in_video = (c[1].0 - c[0].0).hypot(c[1].1 - c[0].1) / plan.camera.scale();
         let in_scan = PAPER_MM.0 * plan.scan.px_per_mm;
         let scale = ((in_scan / in_video.max(1.0)).round() as usize).clamp(1, 16);
         let grid = Grid::new(plan.scan.width as usize, plan.scan.height as usize, scale);

@@ -3,6 +3,7 @@
 //! ([`stroke`]), and the video ([`video`]) and scan ([`scan`]) are rendered from the same
 //! rasters, so `truth.json` knows every pixel's element and every element's frames.
 
+pub mod camera;
 pub mod contact;
 mod cv;
 pub mod grid;
@@ -103,6 +104,17 @@ pub fn synthesize(
     synthesize_as(preset, seed, ScanFormat::Png, None, out, progress)
 }
 
+/// What a capture can be told beyond its preset and seed.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Knobs {
+    /// Stretch the capture to at least this many seconds by rests between elements.
+    pub duration: Option<f64>,
+    /// The camera's frame size, px (the preset's when `None`).
+    pub size: Option<(usize, usize)>,
+    /// The camera's frame rate, frames per second (the preset's when `None`).
+    pub fps: Option<f64>,
+}
+
 /// [`synthesize`] with the scan stored as `format`, and the capture stretched to at least
 /// `duration` seconds by rests between elements.
 pub fn synthesize_as(
@@ -113,10 +125,32 @@ pub fn synthesize_as(
     out: &Path,
     progress: Progress,
 ) -> Result<Truth, SynthError> {
+    let knobs = Knobs {
+        duration,
+        ..Knobs::default()
+    };
+    synthesize_with(preset, seed, format, &knobs, out, progress)
+}
+
+/// [`synthesize`] with the scan stored as `format` and the preset changed by `knobs`.
+pub fn synthesize_with(
+    preset: &str,
+    seed: u64,
+    format: ScanFormat,
+    knobs: &Knobs,
+    out: &Path,
+    progress: Progress,
+) -> Result<Truth, SynthError> {
     let mut plan =
         preset::plan(preset, seed).ok_or_else(|| SynthError::UnknownPreset(preset.to_owned()))?;
+    if let Some(size) = knobs.size {
+        plan.resize_camera(size);
+    }
+    if let Some(fps) = knobs.fps {
+        plan.fps = fps;
+    }
     let mut timeline = Timeline::new(&plan);
-    if let Some(d) = duration.filter(|d| *d > timeline.duration) {
+    if let Some(d) = knobs.duration.filter(|d| *d > timeline.duration) {
         let travel = plan.timing.travel * 2.0;
         plan.timing.rest_after_element =
             ((d - timeline.duration) / plan.elements.len().max(1) as f64 - travel).max(0.0);
@@ -292,17 +326,21 @@ fn build_truth(
 
     let scan_to_paper = invert(&sr.paper_to_scan).expect("the scan mapping is a similarity");
     let mut segments: Vec<TruthSegment> = Vec::new();
+    // A new segment wherever the pose or the sheet's drift changes.
+    let mut current: Option<(usize, crate::scene::Mat3)> = None;
     for (f, &p) in used_poses.iter().enumerate() {
+        let drift = camera::drift_at(plan, timeline, f as f64 / plan.fps);
         match segments.last_mut() {
-            Some(s) if used_poses[s.first_frame as usize] == p => s.last_frame = f as u64,
+            Some(s) if current == Some((p, drift)) => s.last_frame = f as u64,
             _ => {
+                current = Some((p, drift));
                 let corners = plan.poses[p].corners;
-                let m2f = video::mm_to_frame(corners)?;
+                let m2f = mul(&drift, &video::mm_to_frame(corners)?);
                 segments.push(TruthSegment {
                     first_frame: f as u64,
                     last_frame: f as u64,
                     scan_to_frame: mul(&m2f, &scan_to_paper),
-                    corners_frame: corners.map(|(x, y)| Point { x, y }),
+                    corners_frame: corners.map(|(x, y)| apply(&drift, Point { x, y })),
                 });
             }
         }
@@ -319,10 +357,11 @@ fn build_truth(
         seed: plan.seed,
         video: TruthVideo {
             file: VIDEO_FILE.to_owned(),
-            width: video::WIDTH as u32,
-            height: video::HEIGHT as u32,
+            width: plan.camera.width as u32,
+            height: plan.camera.height as u32,
             fps: plan.fps,
             frames,
+            lens: plan.camera.lens,
         },
         scan: TruthScan {
             file: format.file_name().to_owned(),

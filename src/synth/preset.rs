@@ -43,6 +43,14 @@ pub const PRESETS: &[PresetInfo] = &[
         name: "calligraphy",
         about: "many crossing single strokes painted in quick succession; nothing should be merged",
     },
+    PresetInfo {
+        name: "webcam",
+        about: "bamboo through a wide webcam lens at 1280×720: barrel distortion, auto exposure and white balance chasing the dark sleeve, mains flicker, heavy compression",
+    },
+    PresetInfo {
+        name: "drift",
+        about: "an orchid whose sheet slides and turns under the resting hand while it is painted, at a frame size (640×480 to 1920×1080) and rate (10–60 fps) drawn per seed, compressed",
+    },
 ];
 
 /// One element to paint: one or more strokes laid one right after the other.
@@ -90,6 +98,70 @@ pub struct CameraPose {
     pub corners: [(f64, f64); 4],
 }
 
+/// The camera's automatic exposure and white balance, and the room light's mains flicker.
+#[derive(Clone, Debug)]
+pub struct Exposure {
+    /// How much the camera brightens the frame (0.2 = 20 %) once the sleeve covers
+    /// `full_cover` of its view; a sleeve lighter than the scene darkens it as much.
+    pub amount: f64,
+    pub full_cover: f64,
+    /// The exposure follows its target with this time constant, seconds.
+    pub lag_s: f64,
+    /// White balance swings blue against red by this share of the exposure's change.
+    pub white_balance: f64,
+    /// Mains flicker as the frame rate aliases it: amplitude (share of the gain) and
+    /// frequency, Hz.
+    pub flicker: f64,
+    pub flicker_hz: f64,
+}
+
+/// One slide of the sheet on the table, spread over the painting of one element (the hand
+/// rests on the sheet and drags it).
+#[derive(Clone, Copy, Debug)]
+pub struct Drift {
+    pub element: usize,
+    /// Movement of the sheet in video pixels (at the camera's resolution) and its turn, degrees.
+    pub dx: f64,
+    pub dy: f64,
+    pub turn_deg: f64,
+}
+
+/// How the camera records: frame size, lens, exposure, compression, and the sheet's drift.
+#[derive(Clone, Debug)]
+pub struct CameraPlan {
+    pub width: usize,
+    pub height: usize,
+    /// Radial distortion (OpenCV's model, focal max(width, height), centred).
+    pub lens: Option<crate::scene::Lens>,
+    pub exposure: Option<Exposure>,
+    /// Each frame is squeezed through JPEG at this quality before the video encoder, for the
+    /// blocking of a cheap webcam's compression.
+    pub jpeg_quality: Option<i32>,
+    pub drift: Vec<Drift>,
+}
+
+impl CameraPlan {
+    /// The reference frame the poses are drawn for.
+    pub const REFERENCE: (usize, usize) = (640, 480);
+
+    /// The camera's pixels per pixel of the 640×480 frame the poses are drawn in.
+    #[must_use]
+    pub fn scale(&self) -> f64 {
+        self.height as f64 / Self::REFERENCE.1 as f64
+    }
+
+    /// A point of the reference frame in this camera's frame: scaled about the centres.
+    #[must_use]
+    pub fn from_reference(&self, (x, y): (f64, f64)) -> (f64, f64) {
+        let (rw, rh) = Self::REFERENCE;
+        let s = self.scale();
+        (
+            self.width as f64 / 2.0 + (x - rw as f64 / 2.0) * s,
+            self.height as f64 / 2.0 + (y - rh as f64 / 2.0) * s,
+        )
+    }
+}
+
 /// How the finished sheet is scanned.
 #[derive(Clone, Debug)]
 pub struct ScanPlan {
@@ -135,10 +207,37 @@ pub struct Plan {
     pub hand: HandStyle,
     pub light: Lighting,
     pub poses: Vec<CameraPose>,
+    pub camera: CameraPlan,
     pub scan: ScanPlan,
     pub timing: Timing,
     /// Seeds textures (table, paper).
     pub texture_seed: u32,
+}
+
+impl Plan {
+    /// The same capture seen by a camera of `size` px: the same framing, the drift's
+    /// movements scaled with it.
+    pub fn resize_camera(&mut self, (width, height): (usize, usize)) {
+        let old = self.camera.clone();
+        let back = |(x, y): (f64, f64)| {
+            let (rw, rh) = CameraPlan::REFERENCE;
+            let s = old.scale();
+            (
+                rw as f64 / 2.0 + (x - old.width as f64 / 2.0) / s,
+                rh as f64 / 2.0 + (y - old.height as f64 / 2.0) / s,
+            )
+        };
+        self.camera.width = width;
+        self.camera.height = height;
+        let ratio = self.camera.scale() / old.scale();
+        for pose in &mut self.poses {
+            pose.corners = pose.corners.map(|p| self.camera.from_reference(back(p)));
+        }
+        for d in &mut self.camera.drift {
+            d.dx *= ratio;
+            d.dy *= ratio;
+        }
+    }
 }
 
 /// Draws a preset's plan for `seed`; `None` for an unknown name.
@@ -171,6 +270,14 @@ pub fn plan(name: &str, seed: u64) -> Option<Plan> {
             after_element: None,
             corners: [(0.0, 0.0); 4],
         }],
+        camera: CameraPlan {
+            width: CameraPlan::REFERENCE.0,
+            height: CameraPlan::REFERENCE.1,
+            lens: None,
+            exposure: None,
+            jpeg_quality: None,
+            drift: Vec::new(),
+        },
         scan: ScanPlan {
             width: 1500,
             height: 2000,
@@ -240,7 +347,20 @@ pub fn plan(name: &str, seed: u64) -> Option<Plan> {
                 paper: [205.0, 226.0, 238.0],
             };
         }
+        "webcam" => {
+            b.bamboo(&mut plan);
+            b.webcam(&mut plan);
+        }
+        "drift" => {
+            b.orchid(&mut plan);
+            plan.elements.truncate(8);
+            b.drift(&mut plan);
+        }
         _ => b.calligraphy(&mut plan),
+    }
+    // Poses are drawn for a 640×480 frame; other cameras see the same framing.
+    for pose in &mut plan.poses {
+        pose.corners = pose.corners.map(|p| plan.camera.from_reference(p));
     }
     Some(plan)
 }
@@ -514,6 +634,79 @@ impl Builder<'_> {
             (8, 1.2, self.near(Mm::new(100.0, 280.0), 10.0)),
         ];
         plan.elements = els;
+    }
+
+    /// A wide webcam at 1280×720: barrel distortion up to about 2 % of the width at the
+    /// corners, auto exposure with a lag, mains flicker, heavy compression.
+    fn webcam(&mut self, plan: &mut Plan) {
+        plan.camera.width = 1280;
+        plan.camera.height = 720;
+        plan.fps = [15.0, 24.0, 25.0, 30.0][self.rng.random_range(0..4)];
+        plan.camera.lens = Some(crate::scene::Lens {
+            k1: -self.uniform(0.04, 0.11),
+            k2: self.uniform(-0.01, 0.02),
+        });
+        plan.camera.exposure = Some(self.exposure(plan.fps));
+        plan.camera.jpeg_quality = Some(self.rng.random_range(30..=50));
+    }
+
+    /// Auto exposure and white balance that chase the sleeve, and flicker.
+    fn exposure(&mut self, fps: f64) -> Exposure {
+        // 100 Hz (50 Hz mains) or 120 Hz light, aliased by the frame rate.
+        let mains = if self.rng.random_bool(0.5) {
+            100.0
+        } else {
+            120.0
+        };
+        let alias = (mains - (mains / fps).round() * fps).abs();
+        Exposure {
+            amount: self.uniform(0.15, 0.3),
+            full_cover: self.uniform(0.12, 0.25),
+            lag_s: self.uniform(0.6, 1.5),
+            white_balance: self.uniform(0.1, 0.4),
+            flicker: self.uniform(0.005, 0.025),
+            flicker_hz: alias.max(0.5),
+        }
+    }
+
+    /// The sheet slides and turns under the resting hand while three or four elements are
+    /// painted: a few pixels and up to a degree over the capture, at a size and rate drawn
+    /// per seed, with auto exposure and compression.
+    fn drift(&mut self, plan: &mut Plan) {
+        let sizes = [
+            (640, 480),
+            (800, 600),
+            (960, 540),
+            (1280, 720),
+            (1920, 1080),
+        ];
+        let (w, h) = sizes[self.rng.random_range(0..sizes.len())];
+        plan.camera.width = w;
+        plan.camera.height = h;
+        plan.fps = self.uniform(10.0, 60.0).round();
+        plan.camera.exposure = Some(self.exposure(plan.fps));
+        plan.camera.jpeg_quality = Some(self.rng.random_range(35..=60));
+        let n = plan.elements.len();
+        let episodes = self.rng.random_range(3..=4);
+        let mut chosen: Vec<usize> = Vec::new();
+        while chosen.len() < episodes {
+            let e = self.rng.random_range(0..n);
+            if !chosen.contains(&e) {
+                chosen.push(e);
+            }
+        }
+        chosen.sort_unstable();
+        let total_turn = self.uniform(0.3, 1.0) * self.sign();
+        let scale = plan.camera.scale();
+        plan.camera.drift = chosen
+            .into_iter()
+            .map(|element| Drift {
+                element,
+                dx: self.jitter(2.5) * scale,
+                dy: self.jitter(2.5) * scale,
+                turn_deg: total_turn / episodes as f64 * self.uniform(0.5, 1.5),
+            })
+            .collect();
     }
 
     fn calligraphy(&mut self, plan: &mut Plan) {

@@ -27,6 +27,11 @@ pub struct TruthVideo {
     pub height: u32,
     pub fps: f64,
     pub frames: u64,
+    /// The camera's radial distortion (OpenCV's model, as in `registration.json`): the
+    /// segments' `scan_to_frame` map to undistorted pixels, which the lens then bends into the
+    /// video's. None: a pinhole camera.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lens: Option<crate::scene::Lens>,
 }
 
 /// The scan file and its size.
@@ -61,12 +66,13 @@ pub struct TruthPaper {
     pub skew_deg: f64,
 }
 
-/// A stretch of video between camera bumps.
+/// A stretch of video with one registration: between camera bumps, or one step of a sheet
+/// that drifts (then as short as a frame).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TruthSegment {
     pub first_frame: u64,
     pub last_frame: u64,
-    /// Maps scan pixels to video pixels.
+    /// Maps scan pixels to video pixels (undistorted ones, when the video has a lens).
     pub scan_to_frame: Mat3,
     /// The sheet's corners in the video, in the order of `corners_scan`.
     pub corners_frame: [Point; 4],

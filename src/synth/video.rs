@@ -13,8 +13,6 @@ use super::stroke::StrokeRaster;
 use super::timeline::{DISH, Timeline, Tip};
 use crate::scene::{Mat3, invert};
 
-pub const WIDTH: usize = 640;
-pub const HEIGHT: usize = 480;
 /// Resolution of the sheet as the video renders it, px per mm.
 pub const VIDEO_PX_PER_MM: f64 = 1.6;
 /// Per-channel exponents on ink transmittance (B, G, R): sumi ink is a cool black.
@@ -44,6 +42,25 @@ pub struct View {
     pub height: usize,
     /// 3 for BGR (the video), 1 for grey (what an ink method sees, rendered directly).
     pub channels: usize,
+}
+
+impl View {
+    /// A point in 3D (mm, z up from the paper) as the camera sees it.
+    fn project(&self, p: [f64; 3]) -> (f64, f64) {
+        let (cx, cy, cz) = CAMERA;
+        let f = cz / (cz - p[2]).max(1.0);
+        let q = crate::scene::Point {
+            x: cx + (p[0] - cx) * f,
+            y: cy + (p[1] - cy) * f,
+        };
+        let r = crate::scene::apply(&self.mm_to_image, q);
+        (r.x, r.y)
+    }
+
+    /// Where the point's shadow falls, as the camera sees it.
+    fn shadow(&self, p: [f64; 3], dir: (f64, f64)) -> (f64, f64) {
+        self.project([p[0] + p[2] * dir.0, p[1] + p[2] * dir.1, 0.0])
+    }
 }
 
 /// OpenCV's BGR-to-grey weights.
@@ -263,23 +280,6 @@ impl PoseRender {
             self.rebase(o);
         }
     }
-
-    /// A point in 3D (mm, z up from the paper) as the camera sees it.
-    fn project(&self, p: [f64; 3]) -> (f64, f64) {
-        let (cx, cy, cz) = CAMERA;
-        let f = cz / (cz - p[2]).max(1.0);
-        let q = crate::scene::Point {
-            x: cx + (p[0] - cx) * f,
-            y: cy + (p[1] - cy) * f,
-        };
-        let r = crate::scene::apply(&self.view.mm_to_image, q);
-        (r.x, r.y)
-    }
-
-    /// Where the point's shadow falls, as the camera sees it.
-    fn shadow(&self, p: [f64; 3], dir: (f64, f64)) -> (f64, f64) {
-        self.project([p[0] + p[2] * dir.0, p[1] + p[2] * dir.1, 0.0])
-    }
 }
 
 /// A limb or tool piece: a tapered capsule between two 3D points, widths in mm.
@@ -381,7 +381,7 @@ fn fill(img: &mut Mat, poly: Vector<Point>, colour: Scalar) -> CvResult<()> {
 }
 
 /// Pixel scale of 1 mm at a 3D point.
-fn scale_at(pose: &PoseRender, p: [f64; 3], shadow: Option<(f64, f64)>) -> f64 {
+fn scale_at(pose: &View, p: [f64; 3], shadow: Option<(f64, f64)>) -> f64 {
     let at = |q: [f64; 3]| shadow.map_or_else(|| pose.project(q), |d| pose.shadow(q, d));
     let (a, b) = (at(p), at(add(p, [1.0, 0.0, 0.0], 1.0)));
     (b.0 - a.0).hypot(b.1 - a.1)
@@ -390,7 +390,7 @@ fn scale_at(pose: &PoseRender, p: [f64; 3], shadow: Option<(f64, f64)>) -> f64 {
 /// Draws the body (or, with `shadow`, its shadow in white on a mask).
 fn draw_body(
     img: &mut Mat,
-    pose: &PoseRender,
+    pose: &View,
     pieces: &[Piece],
     shadow: Option<(f64, f64)>,
 ) -> CvResult<()> {
@@ -401,7 +401,7 @@ fn draw_body(
             p.wa * 0.5 * scale_at(pose, p.a, shadow),
             p.wb * 0.5 * scale_at(pose, p.b, shadow),
         );
-        let channels = pose.view.channels;
+        let channels = pose.channels;
         let colour = if shadow.is_some() {
             Scalar::all(255.0)
         } else {
@@ -441,20 +441,24 @@ pub fn render(
         .map(|p| {
             Ok(View {
                 mm_to_image: mm_to_frame(p.corners)?,
-                width: WIDTH,
-                height: HEIGHT,
+                width: plan.camera.width,
+                height: plan.camera.height,
                 channels: 3,
             })
         })
         .collect::<CvResult<Vec<_>>>()?;
-    let mut writer = open_writer(path, plan.fps)?;
+    let mut writer = open_writer(path, plan.fps, (plan.camera.width, plan.camera.height))?;
+    let mut optics = super::camera::Optics::new(&plan.camera);
     let used = composite(
         plan,
         timeline,
         rasters,
         &views,
         &|t| timeline.pose_at(t),
-        &mut |_, frame| writer.write(frame),
+        &mut |f, frame| {
+            let drift = super::camera::drift_at(plan, timeline, f as f64 / plan.fps);
+            writer.write(&optics.record(frame, &drift)?)
+        },
         progress,
     )?;
     writer.release()?;
@@ -493,6 +497,8 @@ pub fn composite(
     events.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
 
     let frames = timeline.frames(plan.fps);
+    let mut exposure = super::camera::AutoExposure::new(plan);
+    let mut meter = Meter::new(plan)?;
     let mut next_event = 0;
     let mut buffers: Vec<Option<(Mat, Mat, Mat)>> = vec![None; poses.len()];
     let mut used = Vec::with_capacity(frames as usize);
@@ -526,7 +532,7 @@ pub fn composite(
         let tip = timeline.tip(t);
         let pieces = body(tip, plan);
         mask.set_to(&Scalar::all(0.0), &opencv::core::no_array())?;
-        draw_body(mask, pose, &pieces, Some(plan.hand.shadow_dir))?;
+        draw_body(mask, &pose.view, &pieces, Some(plan.hand.shadow_dir))?;
         // The shadow covers a small part of the view, or none: blur only around it.
         let sigma = 3.0 + tip.z.min(200.0) / 40.0;
         let drawn = opencv::imgproc::bounding_rect(&*mask)?;
@@ -552,7 +558,7 @@ pub fn composite(
                 }
             }
         }
-        draw_body(frame, pose, &pieces, None)?;
+        draw_body(frame, &pose.view, &pieces, None)?;
 
         // Light: a slow drift, a drifting gradient across the table, and flicker.
         opencv::core::set_rng_seed((plan.seed as i32) ^ (f as i32).wrapping_mul(7919))?;
@@ -562,6 +568,17 @@ pub fn composite(
         let flick = f64::from(*flick.at_2d::<f32>(0, 0)?);
         let wave = std::f64::consts::TAU * t / light.drift_period_s + light.phase;
         let g0 = 1.0 + light.drift * wave.sin() + light.flicker * flick;
+        let cover = if exposure.active() {
+            meter.cover(&pieces)?
+        } else {
+            0.0
+        };
+        let chan = exposure.step(t, cover);
+        let chan: [f32; 3] = if nc == 1 {
+            [chan.iter().zip(GREY).map(|(c, k)| c * k).sum(), 0.0, 0.0]
+        } else {
+            chan
+        };
         let gx = light.gradient * (0.6 * wave + 1.0).sin();
         let gy = light.gradient * 0.6 * (0.8 * wave).cos();
         if noise.empty() {
@@ -600,7 +617,7 @@ pub fn composite(
                     let g = row + left + slope * x as f32;
                     let i = (y * w + x) * nc;
                     for ch in 0..nc {
-                        out[i + ch] = round_u8(f32::from(out[i + ch]) * g + nz[i + ch]);
+                        out[i + ch] = round_u8(f32::from(out[i + ch]) * g * chan[ch] + nz[i + ch]);
                     }
                 }
             }
@@ -609,6 +626,46 @@ pub fn composite(
         progress(f + 1, frames);
     }
     Ok(used)
+}
+
+/// What the camera's exposure meters: how much of its view the painter's arm covers, drawn
+/// on a small copy of the first pose's frame (the same for the video and the grid harness).
+struct Meter {
+    view: View,
+    mask: Mat,
+}
+
+impl Meter {
+    /// The metering image is this many times smaller than the camera's frame.
+    const SHRINK: f64 = 8.0;
+
+    fn new(plan: &Plan) -> CvResult<Self> {
+        let s = 1.0 / Self::SHRINK;
+        let shrink = [[s, 0.0, 0.0], [0.0, s, 0.0], [0.0, 0.0, 1.0]];
+        let (w, h) = (
+            (plan.camera.width as f64 * s).round() as usize,
+            (plan.camera.height as f64 * s).round() as usize,
+        );
+        Ok(Self {
+            view: View {
+                mm_to_image: crate::scene::mul(&shrink, &mm_to_frame(plan.poses[0].corners)?),
+                width: w,
+                height: h,
+                channels: 1,
+            },
+            mask: cv::zeros(w, h, 1)?,
+        })
+    }
+
+    /// The share of the view the arm covers (0–1).
+    fn cover(&mut self, pieces: &[Piece]) -> CvResult<f64> {
+        self.mask
+            .set_to(&Scalar::all(0.0), &opencv::core::no_array())?;
+        // Drawn in its own colours on black: every covered pixel is nonzero.
+        draw_body(&mut self.mask, &self.view, pieces, None)?;
+        let n = opencv::core::count_non_zero(&self.mask)?;
+        Ok(f64::from(n) / (self.view.width * self.view.height).max(1) as f64)
+    }
 }
 
 /// How far the noise table's offset moves between frames, at most (values).
@@ -621,16 +678,10 @@ fn round_u8(v: f32) -> u8 {
 }
 
 /// A lossy writer: H.264 as webcams record it, or MPEG-4 part 2 where OpenCV lacks x264.
-fn open_writer(path: &std::path::Path, fps: f64) -> CvResult<VideoWriter> {
+fn open_writer(path: &std::path::Path, fps: f64, (w, h): (usize, usize)) -> CvResult<VideoWriter> {
     for code in [('a', 'v', 'c', '1'), ('m', 'p', '4', 'v')] {
         let fourcc = VideoWriter::fourcc(code.0, code.1, code.2, code.3)?;
-        let writer = VideoWriter::new(
-            path,
-            fourcc,
-            fps,
-            Size::new(WIDTH as i32, HEIGHT as i32),
-            true,
-        )?;
+        let writer = VideoWriter::new(path, fourcc, fps, Size::new(w as i32, h as i32), true)?;
         if writer.is_opened()? {
             return Ok(writer);
         }
