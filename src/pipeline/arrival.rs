@@ -195,7 +195,10 @@ impl Arrival {
             .filter(|&i| any.is_set(i) && sheet.is_set(i))
             .map(|i| i as u32)
             .collect();
-        let doubtful = cells.iter().map(|&i| ink.doubtful.is_set(i as usize)).collect();
+        let doubtful = cells
+            .iter()
+            .map(|&i| ink.doubtful.is_set(i as usize))
+            .collect();
         let drop = cells
             .iter()
             .map(|&i| {

@@ -144,8 +144,7 @@ fn cut(
             let inside = b[y * sw + x] >= 128;
             match how {
                 Inflate::ToScanInk => {
-                    inside
-                        && scan.ink[(sy0 + y) * scan.width + sx0 + x] >= super::scan_ink::PALE
+                    inside && scan.ink[(sy0 + y) * scan.width + sx0 + x] >= super::scan_ink::PALE
                 }
                 Inflate::Interpolate => inside,
             }

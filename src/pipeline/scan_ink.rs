@@ -184,7 +184,13 @@ pub fn find(
         v: sum
             .iter()
             .zip(&on)
-            .map(|(s, n)| if *n > 0 { (*s / f64::from(*n)) as f32 } else { 0.0 })
+            .map(|(s, n)| {
+                if *n > 0 {
+                    (*s / f64::from(*n)) as f32
+                } else {
+                    0.0
+                }
+            })
             .collect(),
     };
 
@@ -224,7 +230,13 @@ pub fn find(
         .iter()
         .zip(&means.v)
         .zip(&sheet)
-        .map(|((l, m), s)| if *s > 0.5 && l - m < first_cut { 1.0 } else { 0.0 })
+        .map(|((l, m), s)| {
+            if *s > 0.5 && l - m < first_cut {
+                1.0
+            } else {
+                0.0
+            }
+        })
         .collect();
     // Twice: the paper's level from the blocks judged bare, its spread there, then judge them
     // again against that.
@@ -289,12 +301,29 @@ pub fn find(
         v: sq_sum
             .iter()
             .zip(&sq_n)
-            .map(|(s, n)| if *n > 0 { (*s / f64::from(*n)) as f32 } else { 0.0 })
+            .map(|(s, n)| {
+                if *n > 0 {
+                    (*s / f64::from(*n)) as f32
+                } else {
+                    0.0
+                }
+            })
             .collect(),
     };
-    let has: Vec<f32> = sq_n.iter().map(|n| if *n > 0 { 1.0 } else { 0.0 }).collect();
+    let has: Vec<f32> = sq_n
+        .iter()
+        .map(|n| if *n > 0 { 1.0 } else { 0.0 })
+        .collect();
     let local = weighted_mean(&px_var, &has, p.spread_sigma)?;
-    let global = median(px_var.v.iter().zip(&has).filter(|(_, h)| **h > 0.0).map(|(v, _)| *v).collect());
+    let global = median(
+        px_var
+            .v
+            .iter()
+            .zip(&has)
+            .filter(|(_, h)| **h > 0.0)
+            .map(|(v, _)| *v)
+            .collect(),
+    );
     let px_spread = Blocks {
         w: bw,
         h: bh,
@@ -368,7 +397,9 @@ mod tests {
             // A cheap normal-ish deviate: the sum of four uniforms, centred.
             let mut s = 0.0;
             for _ in 0..4 {
-                state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+                state = state
+                    .wrapping_mul(6_364_136_223_846_793_005)
+                    .wrapping_add(1);
                 s += (state >> 33) as f64 / (1u64 << 31) as f64;
             }
             (s - 2.0) * (3.0f64).sqrt()
@@ -394,7 +425,12 @@ mod tests {
     }
 
     /// The share of the pixels in a box (in the sheet's half-size coordinates) at `at_least`.
-    fn share(ink: &ScanInk, xs: std::ops::Range<usize>, ys: std::ops::Range<usize>, at_least: u8) -> f64 {
+    fn share(
+        ink: &ScanInk,
+        xs: std::ops::Range<usize>,
+        ys: std::ops::Range<usize>,
+        at_least: u8,
+    ) -> f64 {
         let (mut n, mut hit) = (0, 0);
         for y in ys.start * 2..ys.end * 2 {
             for x in xs.start * 2..xs.end * 2 {

@@ -84,9 +84,11 @@ impl GridCapture {
             .flat_map(|e| &e.strokes)
             .map(|s| s.rasterise(k, cw, ch))
             .collect();
-        // The grid the pipeline would choose: the scan scaled to the sheet's size in the video.
+        // The grid the pipeline would choose: the scan scaled to the sheet's size in the video,
+        // as a 640×480 camera sees it whatever this camera's size (the harness tests the ink
+        // stages, which the frame size does not change, at the speed of the small grid).
         let c = plan.poses[0].corners;
-        let in_video = (c[1].0 - c[0].0).hypot(c[1].1 - c[0].1);
+        let in_video = (c[1].0 - c[0].0).hypot(c[1].1 - c[0].1) / plan.camera.scale();
         let in_scan = PAPER_MM.0 * plan.scan.px_per_mm;
         let scale = ((in_scan / in_video.max(1.0)).round() as usize).clamp(1, 16);
         let grid = Grid::new(plan.scan.width as usize, plan.scan.height as usize, scale);
@@ -147,7 +149,11 @@ impl GridCapture {
 }
 
 /// Per cell, the finished ink's mean darkening of the paper (0–1).
-fn darkening_on_grid(rasters: &[StrokeRaster], grid: Grid, mm_to_grid: &crate::scene::Mat3) -> Vec<f32> {
+fn darkening_on_grid(
+    rasters: &[StrokeRaster],
+    grid: Grid,
+    mm_to_grid: &crate::scene::Mat3,
+) -> Vec<f32> {
     let k = VIDEO_PX_PER_MM;
     let (cw, ch) = (
         (PAPER_MM.0 * k).round() as usize,
@@ -177,7 +183,10 @@ fn darkening_on_grid(rasters: &[StrokeRaster], grid: Grid, mm_to_grid: &crate::s
             }
         }
     }
-    sum.iter().zip(&n).map(|(s, n)| if *n > 0 { s / *n as f32 } else { 0.0 }).collect()
+    sum.iter()
+        .zip(&n)
+        .map(|(s, n)| if *n > 0 { s / *n as f32 } else { 0.0 })
+        .collect()
 }
 
 /// Whether `p` lies inside the convex quad `q`.

@@ -160,7 +160,8 @@ fn normal(seed: u32, x: u32, y: u32, salt: u32) -> f64 {
         z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
         z ^ (z >> 31)
     };
-    let base = (u64::from(seed) << 32) ^ (u64::from(x) << 16) ^ u64::from(y) ^ (u64::from(salt) << 48);
+    let base =
+        (u64::from(seed) << 32) ^ (u64::from(x) << 16) ^ u64::from(y) ^ (u64::from(salt) << 48);
     let (a, b) = (h(base), h(base ^ 0xA5A5_A5A5));
     let u1 = ((a >> 11) as f64 + 0.5) / (1u64 << 53) as f64;
     let u2 = (b >> 11) as f64 / (1u64 << 53) as f64;
@@ -174,7 +175,11 @@ mod tests {
     fn spread(v: &[f32]) -> f64 {
         let n = v.len() as f64;
         let mean = v.iter().map(|x| f64::from(*x)).sum::<f64>() / n;
-        (v.iter().map(|x| (f64::from(*x) - mean).powi(2)).sum::<f64>() / n).sqrt()
+        (v.iter()
+            .map(|x| (f64::from(*x) - mean).powi(2))
+            .sum::<f64>()
+            / n)
+            .sqrt()
     }
 
     #[test]

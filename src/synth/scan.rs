@@ -71,8 +71,7 @@ pub fn render(
             trans[y * cw + x] *= 1.0 - d;
         }
     }
-    let texture =
-        super::paper::PaperTexture::new(&plan.paper, plan.texture_seed).canvas(k, cw, ch);
+    let texture = super::paper::PaperTexture::new(&plan.paper, plan.texture_seed).canvas(k, cw, ch);
     let mut paper = vec![0u8; cw * ch * 3];
     for y in 0..ch {
         for x in 0..cw {
@@ -141,7 +140,8 @@ pub fn render(
             let r = ((i % w) as f32 - cx).hypot((i / w) as f32 - cy) / reach;
             let light = 1.0 - sp.vignette as f32 * r * r;
             for c in 0..3 {
-                let v = (bed + (f32::from(pb[i * 3 + c]) - bed) * a) * light * sp.cast[c] as f32 + nz[i];
+                let v = (bed + (f32::from(pb[i * 3 + c]) - bed) * a) * light * sp.cast[c] as f32
+                    + nz[i];
                 out[i * 3 + c] = lut[v.round().clamp(0.0, 255.0) as usize];
             }
         }
@@ -186,7 +186,11 @@ pub fn render(
 }
 
 /// Writes the upright scan `image` as `plan` stores it: turned on the bed, in its format.
-pub fn write(path: &std::path::Path, image: &Mat, plan: &super::preset::ScanPlan) -> CvResult<bool> {
+pub fn write(
+    path: &std::path::Path,
+    image: &Mat,
+    plan: &super::preset::ScanPlan,
+) -> CvResult<bool> {
     use super::preset::ScanFile;
     let mut turned = image.clone();
     for _ in 0..plan.turns % 4 {
@@ -196,7 +200,10 @@ pub fn write(path: &std::path::Path, image: &Mat, plan: &super::preset::ScanPlan
     }
     let (img, params): (Mat, Vec<i32>) = match plan.file {
         ScanFile::Png => (turned, Vec::new()),
-        ScanFile::Jpeg(q) => (turned, vec![opencv::imgcodecs::IMWRITE_JPEG_QUALITY, i32::from(q)]),
+        ScanFile::Jpeg(q) => (
+            turned,
+            vec![opencv::imgcodecs::IMWRITE_JPEG_QUALITY, i32::from(q)],
+        ),
         ScanFile::Tiff8 => (turned, Vec::new()),
         ScanFile::Tiff16 => {
             // 16 bits a channel, as a scanner's "48-bit colour" writes them.
