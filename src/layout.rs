@@ -23,6 +23,8 @@ pub const LEDGER_FILE: &str = "watch-ledger.json";
 pub const WATCH_LOCK: &str = ".sumie-watch.lock";
 /// The advisory lock a review holds on its session folder while it is open.
 pub const REVIEW_LOCK: &str = ".sumie-review.lock";
+/// In a session folder: the scan turned upright, when it lay turned on the scanner.
+pub const UPRIGHT_SCAN: &str = "scan-upright.png";
 
 /// What a temporary sibling is for.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -305,6 +305,18 @@ pub struct SessionInputs {
     pub scan: String,
     pub scan_width: u32,
     pub scan_height: u32,
+    /// The user's scan, when it lay turned on the scanner and `scan` is the upright copy the
+    /// pipeline wrote into the session (`scan-upright.png`)…
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scan_turned_from: Option<String>,
+    /// …and how many quarter turns clockwise made it upright.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub scan_quarter_turns: u8,
+}
+
+#[allow(clippy::trivially_copy_pass_by_ref)] // serde's skip_serializing_if passes a reference
+fn is_zero(n: &u8) -> bool {
+    *n == 0
 }
 
 /// One element as the pipeline proposed it.

@@ -165,14 +165,16 @@ fn arrival(truth: &GridTruth, ink: &GridMask, found: &[Option<u64>]) -> (f64, f6
 
 /// A picture of the arrival stage: each ink cell coloured by how far its found arrival lies
 /// from the truth's span — green inside, red early, blue late (brighter: further, full at a
-/// second), grey untimed — beside the found elements, each in its own colour.
+/// second), grey untimed — beside the found elements, each in its own colour, and the truth's
+/// elements, each in the colour of the found element matched to it (grey: none matched), so a
+/// split or a merge shows at a glance.
 pub fn picture(
     capture: &GridCapture,
     out: &MethodOutcome,
     path: &std::path::Path,
 ) -> Result<(), String> {
     let (w, h) = (capture.grid.width as u32, capture.grid.height as u32);
-    let mut img = image::RgbImage::from_pixel(w * 2 + 8, h, image::Rgb([255, 255, 255]));
+    let mut img = image::RgbImage::from_pixel(w * 3 + 16, h, image::Rgb([255, 255, 255]));
     let second = capture.truth.fps.max(1.0);
     for c in capture.ink.cells() {
         let (x, y) = ((c % w as usize) as u32, (c / w as usize) as u32);
@@ -209,6 +211,19 @@ pub fn picture(
         for c in e.mask.cells() {
             let (x, y) = ((c % w as usize) as u32, (c / w as usize) as u32);
             img.put_pixel(w + 8 + x, y, image::Rgb(colour));
+        }
+    }
+    let truth: Vec<&GridMask> = capture.truth.elements.iter().map(|e| &e.mask).collect();
+    let found: Vec<&GridMask> = out.elements.iter().map(|e| &e.mask).collect();
+    let (.., pairs) = matching(&truth, &found);
+    for (t, e) in truth.iter().enumerate() {
+        let colour = pairs
+            .iter()
+            .find(|(pt, _)| *pt == t)
+            .map_or([150, 150, 150], |(_, f)| hsv((*f as f64 * 0.618_034).fract()));
+        for c in e.cells() {
+            let (x, y) = ((c % w as usize) as u32, (c / w as usize) as u32);
+            img.put_pixel(2 * (w + 8) + x, y, image::Rgb(colour));
         }
     }
     img.save(path)

@@ -75,6 +75,8 @@ pub fn session() -> SessionFile {
             scan: "/nonexistent/scan.png".into(),
             scan_width: 1000,
             scan_height: 1400,
+            scan_turned_from: None,
+            scan_quarter_turns: 0,
         },
         proposal: SessionProposal {
             method: "arrival".into(),

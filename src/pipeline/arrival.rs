@@ -23,6 +23,10 @@ pub struct ArrivalParams {
     pub min_dark: f32,
     /// A cell's own bare level is the mean of its first this many light, unoccluded readings.
     pub base_frames: u8,
+    /// A cell whose paper light (relative to the frame's) falls under this share of its own
+    /// usual light is in deep shade, under the hand or the arm, and its reading says nothing
+    /// (0–1): a hand over a cell measured 0.58; a whole frame dimmed by auto exposure keeps 1.
+    pub shade_ratio: f32,
     /// Arrivals further apart than this (s) start a new stroke: a brush lift within a stroke
     /// is shorter, the trip to the ink dish between elements is over a second.
     pub stroke_gap_s: f64,
@@ -45,8 +49,13 @@ pub struct ArrivalParams {
     pub end_share: f64,
     /// Merge consecutive strokes into one element (two-stroke leaves)…
     pub merge: bool,
-    /// …when the second starts within this many seconds of the first ending…
+    /// …when the second starts within this many seconds of the first ending (a lift of the
+    /// brush; a trip to the ink dish between elements is longer or leaves the spot)…
     pub merge_gap_s: f64,
+    /// …with the hand near the first's end for at least this share of the frames between
+    /// them (0–1): measured over the stage harness, 1.0 for every lift within an element and
+    /// at most 0.57 between elements, where the hand goes to the dish…
+    pub merge_hand_share: f64,
     /// …where the first ended (within this many stroke widths).
     pub merge_reach: f64,
     /// Side of the square cells (grid px) over which occlusion is counted.
@@ -84,6 +93,7 @@ impl Default for ArrivalParams {
             dark_share: 0.5,
             min_dark: 0.03,
             base_frames: 8,
+            shade_ratio: 0.75,
             stroke_gap_s: 0.25,
             min_burst_fraction: 0.0005,
             min_burst_cells: 2,
@@ -93,7 +103,8 @@ impl Default for ArrivalParams {
             tail_slack_gaps: 3.0,
             end_share: 0.15,
             merge: true,
-            merge_gap_s: 0.7,
+            merge_gap_s: 1.5,
+            merge_hand_share: 0.8,
             merge_reach: 2.0,
             occlusion_cell: 8,
             occluded_px: 2,
@@ -171,6 +182,9 @@ pub struct Arrival {
     /// Per ink cell: its own bare level (brightness / paper light), from its first readings.
     base: Vec<f32>,
     base_n: Vec<u8>,
+    /// Per ink cell: its paper light relative to the frame's, from its first readings.
+    light: Vec<f32>,
+    light_n: Vec<u8>,
     /// Per ink cell: running sum of (dark ? +1 : -1), its minimum, and where that minimum was.
     sum: Vec<i32>,
     best: Vec<i32>,
@@ -178,6 +192,11 @@ pub struct Arrival {
     counted: Vec<u32>,
     counted_at_best: Vec<u32>,
     at: Vec<u32>,
+    /// Per ink cell: the last frame it was seen light with nothing over it, and that frame as
+    /// it stood when `at` was set: the arrival's interval is `since..=at`, the frames between
+    /// hidden (the arm, the sleeve or a shadow lay over the ink as it was painted).
+    clear: Vec<u32>,
+    since: Vec<u32>,
     /// Non-ink cells, for occlusion counting.
     bare: Vec<u32>,
     occlusion: Occlusion,
@@ -228,12 +247,16 @@ impl Arrival {
             drop,
             base: vec![0.0; n],
             base_n: vec![0; n],
+            light: vec![0.0; n],
+            light_n: vec![0; n],
             log: Log::new(n, occlusion.len()),
             sum: vec![0; n],
             best: vec![0; n],
             counted: vec![0; n],
             counted_at_best: vec![0; n],
             at: vec![0; n],
+            clear: vec![0; n],
+            since: vec![0; n],
             bare,
             occlusion,
             frames: 0,
@@ -267,12 +290,40 @@ impl Arrival {
         let blocked: Vec<bool> = (0..occ.len())
             .map(|k| occlusion.around(k).any(|n| occ[n] > occlusion.limit))
             .collect();
+        // The frame's paper level, so a cell's own light can be compared with it: a hand or its
+        // shadow over a cell lowers the local light estimate there, not the whole frame's.
+        let level = {
+            let mut v: Vec<u8> = self
+                .bare
+                .iter()
+                .step_by(7)
+                .map(|&i| paper[i as usize])
+                .filter(|p| *p != 0)
+                .collect();
+            let mid = v.len() / 2;
+            if v.is_empty() {
+                0.0
+            } else {
+                f32::from(*v.select_nth_unstable(mid).1)
+            }
+        };
         for (j, &i) in self.cells.iter().enumerate() {
             let i = i as usize;
-            if grey[i] == 0 || paper[i] == 0 {
+            if grey[i] == 0 || paper[i] == 0 || level == 0.0 {
                 continue;
             }
             let ratio = f32::from(grey[i]) / f32::from(paper[i]);
+            let light = f32::from(paper[i]) / level;
+            // In deep shade (the hand, the arm or their shadow over the cell) a reading says
+            // nothing, light or dark: the light estimate there is the occluder's.
+            if self.light_n[j] > 0 && light < self.light[j] * self.params.shade_ratio {
+                continue;
+            }
+            if self.light_n[j] < self.params.base_frames {
+                let n = f32::from(self.light_n[j]);
+                self.light[j] = (self.light[j] * n + light) / (n + 1.0);
+                self.light_n[j] += 1;
+            }
             let hidden = blocked[occlusion.of(i)];
             // The cell's own bare level: its first light readings with nothing over it.
             if !hidden && self.base_n[j] < self.params.base_frames && !dark(i) {
@@ -289,11 +340,17 @@ impl Arrival {
             if d && hidden {
                 continue;
             }
+            if !d && !hidden {
+                self.clear[j] = t;
+            }
             self.sum[j] += if d { 1 } else { -1 };
             self.counted[j] += 1;
             if self.sum[j] < self.best[j] {
                 self.best[j] = self.sum[j];
                 self.at[j] = t;
+                // Light under a hand may be the hand's shadow over wet ink: the interval reaches
+                // back to the last light reading with nothing over the cell.
+                self.since[j] = self.clear[j];
                 self.counted_at_best[j] = self.counted[j];
             }
         }
@@ -361,6 +418,7 @@ impl Arrival {
                 label[i as usize] = b as u32;
             }
         }
+        self.take_back_hidden(&mut label, &bursts, &reliable);
         fill_labels(&mut label, &is_ink, self.grid.width, self.grid.height);
 
         let slack = (gap as f64 * self.params.tail_slack_gaps).round() as u64;
@@ -384,8 +442,12 @@ impl Arrival {
             })
             .collect();
         strokes.retain(|s| s.mask.count() > 0);
-        let elements = group(&strokes, &self.params, fps);
         self.log.seal();
+        let hand_stayed: Vec<f64> = strokes
+            .windows(2)
+            .map(|w| self.hand_near(w[0].end, w[0].last + 1, w[1].first))
+            .collect();
+        let elements = group(&strokes, &hand_stayed, &self.params, fps);
         let grouped: Vec<(GridElement, u64)> = elements
             .into_iter()
             .map(|g| g.into_element(self.grid))
@@ -439,6 +501,65 @@ impl Arrival {
 }
 
 impl Arrival {
+    /// Ink hidden as it was painted (under the arm, the sleeve, a shadow) is first seen late,
+    /// in a later burst. A cell whose interval began before its own burst and reaches back
+    /// into an earlier burst's frames, touching that burst's cells, is that burst's: grown
+    /// out from each burst, so a stroke keeps the ink it laid down under the arm.
+    fn take_back_hidden(&self, label: &mut [u32], bursts: &[(usize, usize)], reliable: &[bool]) {
+        let (w, h) = (self.grid.width, self.grid.height);
+        let mut of = vec![u32::MAX; w * h];
+        for (j, &i) in self.cells.iter().enumerate() {
+            if reliable[j] {
+                of[i as usize] = j as u32;
+            }
+        }
+        let mut queue: std::collections::VecDeque<usize> =
+            (0..label.len()).filter(|&i| label[i] != u32::MAX).collect();
+        while let Some(i) = queue.pop_front() {
+            let b = label[i];
+            let end = bursts[b as usize].1 as u32;
+            let (x, y) = (i % w, i / w);
+            for (dx, dy) in [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)] {
+                let (nx, ny) = (x as i64 + dx, y as i64 + dy);
+                if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
+                    continue;
+                }
+                let n = ny as usize * w + nx as usize;
+                let (ln, jn) = (label[n], of[n]);
+                if ln == u32::MAX || ln <= b || jn == u32::MAX {
+                    continue;
+                }
+                let since = self.since[jn as usize];
+                if since < bursts[ln as usize].0 as u32 && since <= end {
+                    label[n] = b;
+                    queue.push_back(n);
+                }
+            }
+        }
+    }
+
+    /// The share of frames `from..to` in which anything dark lay on the bare paper near `at`
+    /// (grid px): the hand, resting or hovering there (1 when there are no such frames).
+    fn hand_near(&mut self, at: (f64, f64), from: u64, to: u64) -> f64 {
+        let (w, h) = (self.grid.width, self.grid.height);
+        let i = (at.1.round().max(0.0) as usize).min(h - 1) * w
+            + (at.0.round().max(0.0) as usize).min(w - 1);
+        let k = self.occlusion.of(i);
+        let (mut frames, mut near) = (0u32, 0u32);
+        for f in from..to {
+            let Some((_, occ)) = self.log.read(f) else {
+                break;
+            };
+            frames += 1;
+            near += u32::from(self.occlusion.around(k).any(|q| occ[q] > 0));
+        }
+        if frames == 0 {
+            1.0
+        } else {
+            f64::from(near) / f64::from(frames)
+        }
+    }
+
     /// Per ink cell, the median of its unoccluded readings over `frames` (0: never seen).
     fn quiet_level(&mut self, frames: (u64, u64)) -> Vec<u8> {
         let n = self.cells.len();
@@ -755,14 +876,20 @@ struct Group {
     strokes: Vec<Stroke>,
 }
 
-/// Groups strokes into elements: a stroke that starts right after, and right where, the
-/// previous one ended is its continuation (a turning leaf painted in two strokes).
-fn group(strokes: &[Stroke], p: &ArrivalParams, fps: f64) -> Vec<Group> {
+/// Groups strokes into elements: a stroke that starts soon after, and right where, the previous
+/// one ended, while the hand stayed there, is its continuation (a turning leaf painted in two
+/// strokes). `hand_stayed[k]` is the share of the gap before stroke `k + 1` in which the hand
+/// was near the end of stroke `k`: between elements the hand goes to the ink dish.
+fn group(strokes: &[Stroke], hand_stayed: &[f64], p: &ArrivalParams, fps: f64) -> Vec<Group> {
     let mut out: Vec<Group> = Vec::new();
-    for s in strokes {
+    for (k, s) in strokes.iter().enumerate() {
         if let Some(g) = out.last_mut() {
             let prev = g.strokes.last().expect("a group has strokes");
-            let soon = (s.first.saturating_sub(prev.last) as f64) <= p.merge_gap_s * fps;
+            let stayed = k
+                .checked_sub(1)
+                .and_then(|k| hand_stayed.get(k))
+                .is_some_and(|h| *h >= p.merge_hand_share);
+            let soon = (s.first.saturating_sub(prev.last) as f64) <= p.merge_gap_s * fps && stayed;
             let reach = p.merge_reach * 2.0 * prev.half_width.max(s.half_width);
             let near = (s.start.0 - prev.end.0).hypot(s.start.1 - prev.end.1) <= reach;
             if p.merge && soon && near && prev.mask.touches(&s.mask) {

@@ -103,6 +103,9 @@ pub struct Proposal {
     pub warnings: Vec<String>,
     /// The parameters the run used, as session.json records them.
     pub params: Option<serde_json::Value>,
+    /// The scan lay turned on the scanner: this many quarter turns clockwise make it upright,
+    /// and every scan figure here is of the upright scan.
+    pub scan_turns: u8,
 }
 
 /// Long stages report `(stage, done, total)`.
@@ -117,8 +120,41 @@ pub fn run(
     params: &Params,
     progress: Progress,
 ) -> Result<Proposal, PipelineError> {
-    let cv = |what| move |e| PipelineError::cv(what, e);
     let scan = scan::load(scan_path, &params.scan, &params.scan_ink, &params.register)?;
+    match run_on(video_path, scan_path, scan, true, params, progress)? {
+        Run::Done(p) => Ok(*p),
+        Run::Turned(turns, scan) => {
+            // The scan lay turned on the scanner: once more, with it upright.
+            let scan = scan
+                .turned(turns)
+                .map_err(|e| PipelineError::cv("turning the scan upright", e))?;
+            match run_on(video_path, scan_path, scan, false, params, progress)? {
+                Run::Done(mut p) => {
+                    p.scan_turns = turns;
+                    Ok(*p)
+                }
+                Run::Turned(..) => unreachable!("an upright scan is not turned again"),
+            }
+        }
+    }
+}
+
+/// What one pass made: the proposal, or the finding that the scan lies turned by this many
+/// quarter turns clockwise (and the scan, to turn).
+enum Run {
+    Done(Box<Proposal>),
+    Turned(u8, scan::Scan),
+}
+
+fn run_on(
+    video_path: &Path,
+    scan_path: &Path,
+    scan: scan::Scan,
+    may_turn: bool,
+    params: &Params,
+    progress: Progress,
+) -> Result<Run, PipelineError> {
+    let cv = |what| move |e| PipelineError::cv(what, e);
     let info = video::probe(video_path)?;
     let mut frames = video::Frames::start(video_path)?;
     let Some((_, first)) = frames.next_frame() else {
@@ -169,6 +205,21 @@ pub fn run(
         check::agreement(last, &ink.sure, &sheet, params.arrival.dark_fraction)
     });
     if agreement < params.check.min_agreement {
+        if let Some(last) = &streamed.last {
+            let turned = check::agreement_turned(
+                last,
+                (grid.width, grid.height),
+                &ink.sure,
+                &sheet,
+                params.arrival.dark_fraction,
+            );
+            let best = (1..4u8)
+                .max_by(|a, b| turned[*a as usize].total_cmp(&turned[*b as usize]))
+                .expect("three turns");
+            if may_turn && turned[best as usize] >= params.check.min_agreement {
+                return Ok(Run::Turned(best, scan));
+            }
+        }
         return Err(PipelineError::Mismatch {
             scan: scan_path.to_owned(),
             video: video_path.to_owned(),
@@ -211,7 +262,7 @@ pub fn run(
     let (segments, residual_px) = streamed
         .tracker
         .finish(&streamed.finals, &scan_grid, grid)?;
-    Ok(Proposal {
+    Ok(Run::Done(Box::new(Proposal {
         video: video::VideoInfo {
             frames: decoded,
             ..info
@@ -231,7 +282,8 @@ pub fn run(
         specks: Vec::new(),
         warnings: Vec::new(),
         params: Some(serde_json::to_value(params).expect("params serialise")),
-    })
+        scan_turns: 0,
+    })))
 }
 
 /// The paper grid: the scan's pixels scaled down by the whole number that brings the sheet to

@@ -146,6 +146,50 @@ pub fn load(
     })
 }
 
+impl Scan {
+    /// The scan turned clockwise by `turns` quarter turns: its pixels, its ink and its sheet.
+    pub fn turned(self, turns: u8) -> opencv::Result<Self> {
+        let turns = turns % 4;
+        if turns == 0 {
+            return Ok(self);
+        }
+        let mut bgr = Mat::default();
+        let code = match turns {
+            1 => opencv::core::ROTATE_90_CLOCKWISE,
+            2 => opencv::core::ROTATE_180,
+            _ => opencv::core::ROTATE_90_COUNTERCLOCKWISE,
+        };
+        opencv::core::rotate(&self.bgr, &mut bgr, code)?;
+        let (w, h) = (self.width, self.height);
+        let (ink, width, height) = super::check::turn_cw(&self.ink, w, h, turns);
+        let (darkening, ..) = super::check::turn_cw(&self.darkening, w, h, turns);
+        // A point turned clockwise once: (x, y) → (h − 1 − y, x); the corner that was
+        // bottom-left becomes the top-left.
+        let once = |q: Quad, h: f64| {
+            let p = q.0.map(|p| Point {
+                x: h - 1.0 - p.y,
+                y: p.x,
+            });
+            Quad([p[3], p[0], p[1], p[2]])
+        };
+        let mut sheet = self.sheet;
+        let mut side = h as f64;
+        for k in 0..turns {
+            sheet = once(sheet, side);
+            side = if k % 2 == 0 { w as f64 } else { h as f64 };
+        }
+        Ok(Self {
+            bgr,
+            width,
+            height,
+            sheet,
+            ink,
+            darkening,
+            ..self
+        })
+    }
+}
+
 /// `m` averaged down to the grid's size.
 fn area_resize(m: &impl opencv::core::ToInputArray, grid: Grid) -> opencv::Result<Mat> {
     let mut small = Mat::default();

@@ -35,6 +35,8 @@ pub struct Summary {
     /// The parameters that differ from the defaults (`--params`), as `path = value (default d)`.
     pub params_changed: Vec<String>,
     /// What the pipeline was unsure of.
+    /// Quarter turns clockwise that made the scan upright (it lay turned on the scanner).
+    pub scan_turns: u8,
     pub warnings: Vec<String>,
 }
 
@@ -66,6 +68,7 @@ impl Summary {
                 .map(|p| p.changes())
                 .unwrap_or_default(),
             warnings: proposal.warnings.clone(),
+            scan_turns: proposal.scan_turns,
         }
     }
 }
@@ -91,6 +94,15 @@ impl fmt::Display for Summary {
         )?;
         if let Some(k) = &self.kept {
             write!(f, " (the session there before is kept as {})", k.display())?;
+        }
+        if self.scan_turns != 0 {
+            write!(
+                f,
+                "; the scan lay turned on the scanner: it was turned {}° clockwise to match the \
+                 video (the upright copy is the session's {})",
+                u32::from(self.scan_turns) * 90,
+                crate::layout::UPRIGHT_SCAN
+            )?;
         }
         if !self.params_changed.is_empty() {
             write!(

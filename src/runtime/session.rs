@@ -80,7 +80,7 @@ pub fn write(
             io,
         })?;
     }
-    fill(staged.path(), src, p, decisions)?;
+    fill(staged.path(), out, src, p, decisions)?;
     if out.exists() {
         let kept = keep_aside(out)?;
         staged.publish_keeping(&kept)?;
@@ -126,7 +126,44 @@ fn absolute(p: &Path) -> String {
         .to_string()
 }
 
-fn fill(dir: &Path, src: &Sources, p: &Proposal, decisions: Vec<Decision>) -> Result<()> {
+/// The scan as the session uses it: the user's file, or when it lay turned on the scanner an
+/// upright copy written into the session (`dir`, published as `out`).
+fn upright_scan(dir: &Path, out: &Path, src: &Sources, p: &Proposal) -> Result<String> {
+    if p.scan_turns == 0 {
+        return Ok(absolute(src.scan));
+    }
+    let img = crate::budget::open_image(src.scan, crate::budget::Kind::Scan)
+        .with_context(|| format!("reading the scan {} to turn it upright", src.scan.display()))?;
+    let upright = match p.scan_turns {
+        1 => img.rotate90(),
+        2 => img.rotate180(),
+        _ => img.rotate270(),
+    };
+    let path = dir.join(layout::UPRIGHT_SCAN);
+    // A 16-bit scan stays 16-bit.
+    if upright.color().bytes_per_pixel() > upright.color().channel_count() {
+        publish::write_png(&path, &upright.to_rgb16())?;
+    } else {
+        publish::write_png(&path, &upright.to_rgb8())?;
+    }
+    let parent = layout::parent_of(out);
+    let name = out.file_name().context("the session folder has no name")?;
+    Ok(fs::canonicalize(parent)
+        .unwrap_or_else(|_| parent.to_owned())
+        .join(name)
+        .join(layout::UPRIGHT_SCAN)
+        .display()
+        .to_string())
+}
+
+fn fill(
+    dir: &Path,
+    out: &Path,
+    src: &Sources,
+    p: &Proposal,
+    decisions: Vec<Decision>,
+) -> Result<()> {
+    let scan_file = upright_scan(dir, out, src, p)?;
     let mut proposed = Vec::with_capacity(p.elements.len());
     let mut entries = Vec::with_capacity(p.elements.len());
     for (k, e) in p.elements.iter().enumerate() {
@@ -195,7 +232,7 @@ fn fill(dir: &Path, src: &Sources, p: &Proposal, decisions: Vec<Decision>) -> Re
         format: ElementsFile::FORMAT.to_owned(),
         version: ElementsFile::VERSION,
         scan: ScanRef {
-            file: absolute(src.scan),
+            file: scan_file.clone(),
             width: p.scan_width,
             height: p.scan_height,
         },
@@ -216,9 +253,11 @@ fn fill(dir: &Path, src: &Sources, p: &Proposal, decisions: Vec<Decision>) -> Re
             video_height: p.video.height,
             fps: p.video.fps,
             frames: p.video.frames,
-            scan: absolute(src.scan),
+            scan: scan_file,
             scan_width: p.scan_width,
             scan_height: p.scan_height,
+            scan_turned_from: (p.scan_turns != 0).then(|| absolute(src.scan)),
+            scan_quarter_turns: p.scan_turns,
         },
         proposal: SessionProposal {
             method: match src.method {

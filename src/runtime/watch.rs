@@ -830,7 +830,8 @@ fn recovered_session(root: &Path, job: &Started) -> Result<usize, String> {
     let same = |recorded: &str, read: &str| {
         fs::canonicalize(read).is_ok_and(|p| p.display().to_string() == recorded)
     };
-    if !same(&s.inputs.video, &job.video) || !same(&s.inputs.scan, &job.scan) {
+    let scan = s.inputs.scan_turned_from.as_ref().unwrap_or(&s.inputs.scan);
+    if !same(&s.inputs.video, &job.video) || !same(scan, &job.scan) {
         return Err("its session folder is of other files".into());
     }
     let scene = dir.join(crate::export::SCENE_DIR);
