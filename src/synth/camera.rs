@@ -18,7 +18,7 @@ fn ease(u: f64) -> f64 {
 }
 
 /// The sheet's drift at time `t` (seconds) as a homography of the camera's undistorted
-/// pixels: the slides of every element painted so far, each spread over its painting.
+/// pixels: the slides so far, each spread over the painting of its elements.
 #[must_use]
 pub fn drift_at(plan: &Plan, timeline: &Timeline, t: f64) -> Mat3 {
     if plan.camera.drift.is_empty() {
@@ -30,7 +30,7 @@ pub fn drift_at(plan: &Plan, timeline: &Timeline, t: f64) -> Mat3 {
             .stroke_times
             .iter()
             .zip(&timeline.stroke_element)
-            .filter(|(_, e)| **e == d.element)
+            .filter(|(_, e)| (d.element..d.element + d.elements.max(1)).contains(*e))
             .map(|(s, _)| *s)
             .collect();
         let (Some(first), Some(last)) = (spans.first(), spans.last()) else {

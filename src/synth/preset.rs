@@ -123,11 +123,13 @@ pub struct Exposure {
     pub flicker_hz: f64,
 }
 
-/// One slide of the sheet on the table, spread over the painting of one element (the hand
-/// rests on the sheet and drags it).
+/// One slide of the sheet on the table, spread from the start of one element's painting to
+/// the end of a later one's (the hand rests on the sheet and drags it, a little at a time).
 #[derive(Clone, Copy, Debug)]
 pub struct Drift {
     pub element: usize,
+    /// The slide lasts through this many elements' painting, from `element` on.
+    pub elements: usize,
     /// Movement of the sheet in video pixels (at the camera's resolution) and its turn, degrees.
     pub dx: f64,
     pub dy: f64,
@@ -783,11 +785,13 @@ impl Builder<'_> {
         plan.camera.jpeg_quality = Some(self.rng.random_range(35..=60));
         let n = plan.elements.len();
         let episodes = self.rng.random_range(3..=4);
-        let mut chosen: Vec<usize> = Vec::new();
+        let mut chosen: Vec<(usize, usize)> = Vec::new();
         while chosen.len() < episodes {
-            let e = self.rng.random_range(0..n);
-            if !chosen.contains(&e) {
-                chosen.push(e);
+            // Each slide lasts two to four elements, all of them painted.
+            let span = self.rng.random_range(2..=4);
+            let e = self.rng.random_range(0..=n - span);
+            if !chosen.iter().any(|c| c.0 == e) {
+                chosen.push((e, span));
             }
         }
         chosen.sort_unstable();
@@ -795,8 +799,9 @@ impl Builder<'_> {
         let scale = plan.camera.scale();
         plan.camera.drift = chosen
             .into_iter()
-            .map(|element| Drift {
+            .map(|(element, elements)| Drift {
                 element,
+                elements,
                 dx: self.jitter(2.5) * scale,
                 dy: self.jitter(2.5) * scale,
                 turn_deg: total_turn / episodes as f64 * self.uniform(0.5, 1.5),
