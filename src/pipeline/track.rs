@@ -48,11 +48,9 @@ pub struct TrackParams {
     /// it while the drift is steady) of its piece's corners, inside the 0.3 px a registration
     /// must keep.
     pub piece_px: f64,
-    /// While streaming, frames are rectified with the mean of the latest fits (the smoothing
-    /// window's width of them) once it has moved this far from the one in use (video px): a
-    /// sheet rectified half a pixel off makes every ink edge a cell that seems to darken or
-    /// lighten, which a drifting sheet turns into ink arriving late; the warp is rebuilt
-    /// only then.
+    /// While streaming, frames are rectified with the latest fit once it has moved this far
+    /// from the one in use (video px): a cell of the grid is about a video pixel, and the
+    /// warp is rebuilt only then.
     pub rectify_step_px: f64,
 }
 
@@ -65,10 +63,10 @@ impl Default for TrackParams {
             refine_every: 1,
             refine_min_support: 20,
             refine_max_step_px: 1.5,
-            smooth_frames: 3,
+            smooth_frames: 6,
             smooth_trim: 0.25,
             piece_px: 0.25,
-            rectify_step_px: 0.15,
+            rectify_step_px: 0.5,
         }
     }
 }
@@ -293,19 +291,10 @@ impl Tracker {
             seg.reference = q;
             seg.residuals
                 .extend(shift.iter().flatten().map(|s| s.abs()));
-            // A drifting sheet: rectify with where it is now (the mean of the latest fits, so
-            // their jitter does not rebuild the warp), once that has moved a step.
-            let recent = &seg.fits[seg
-                .fits
-                .len()
-                .saturating_sub(2 * p.smooth_frames as usize + 1)..];
-            let now = Quad(std::array::from_fn(|c| Point {
-                x: recent.iter().map(|(_, q)| q.0[c].x).sum::<f64>() / recent.len() as f64,
-                y: recent.iter().map(|(_, q)| q.0[c].y).sum::<f64>() / recent.len() as f64,
-            }));
-            if now.max_distance(&seg.streaming) > p.rectify_step_px {
-                seg.streaming = now;
-                seg.frame_to_scan = now.homography_to(&self.scan_sheet)?;
+            // A drifting sheet: rectify with where it is now, once that is a cell away.
+            if q.max_distance(&seg.streaming) > p.rectify_step_px {
+                seg.streaming = q;
+                seg.frame_to_scan = q.homography_to(&self.scan_sheet)?;
             }
         }
         self.segments
