@@ -34,18 +34,36 @@ Examples:
 
 const EXPORT_EXAMPLES: &str = "\
 Examples:
-  # The plant half a metre tall in a breeze (the defaults)
+  # The plant half a metre tall, painting itself at the artist's tempo, then a breeze
   sumie export /tmp/orchid.sumie
 
-  # A taller plant in a storm
-  sumie export /tmp/orchid.sumie --wind storm --height 0.8
+  # A taller plant in a storm, the painting replayed four times faster; and a preview
+  sumie export /tmp/orchid.sumie --wind storm --height 0.8 --replay 4 --preview
 
-  # Build the Blender scene headless and save it; render frame 48 of the wind
+  # Build the Blender scene headless and save it; render the rest frame, or frame 48 of
+  # the wind (scene.py's options below override the export's)
   blender -b --python /tmp/orchid.sumie/scene/scene.py -- --save orchid.blend
-  blender -b --python /tmp/orchid.sumie/scene/scene.py -- --render f48.png --frame 48
+  blender -b --python /tmp/orchid.sumie/scene/scene.py -- --render rest.png --frame rest
+  blender -b --python /tmp/orchid.sumie/scene/scene.py -- --render f48.png --frame wind+48
 
   # Check the glTF scene with the Khronos validator (scripts/setup installs it)
-  node scripts/gltf-validate/validate.mjs /tmp/orchid.sumie/scene/plant.glb";
+  node scripts/gltf-validate/validate.mjs /tmp/orchid.sumie/scene/plant.glb
+
+scene.py's own options (blender --background --python DIR/scene/scene.py -- OPTIONS):
+  --save FILE.blend      save the scene, textures packed
+  --render FILE.png      render one frame
+  --frame N|rest|wind+N  the frame to render: a scene frame, the painting finished and still,
+                         or N frames into the wind (default: rest)
+  --wind NAME            the wind scenario: calm, breeze, gusty or storm (default: the export's)
+  --replay SPEED|off     replay the painting at SPEED (1: the artist's tempo) or not at all
+                         (default: the export's)
+  --droop N              gravity on long thin leaves, 0 to 4 (default: the export's)
+  --floor on|off         the floor and its contact shadow (default: the export's)
+  --motion sumie|paper   sumie: stiffness along each element, tips free, living base; paper:
+                         the paper's straight-line stiffness, goals 0.6-1, as sumie did before
+  --percent P            render at P% of the camera's resolution (default 100)
+  --samples S            Eevee render samples (default 16)
+  --preview DIR          render the replay and a breeze to DIR/preview.mp4 and its frames";
 
 fn compose_help() -> String {
     format!(
@@ -170,12 +188,17 @@ pub enum Command {
     /// half-written is left; it runs again at the next start).
     #[command(after_help = WATCH_EXAMPLES)]
     Watch(WatchArgs),
-    /// Export a session's plant: a Blender scene with soft-body wind and a glTF scene.
+    /// Export a session's plant: a Blender scene that paints itself and then moves in the wind,
+    /// and a glTF scene.
     ///
-    /// Writes SESSION_DIR/scene/: scene.py (a Blender 3.4+ script: one textured, subdivided
-    /// grid per element on an empty at the anchor, cosine stiffness as a Soft Body goal, wind
-    /// scenarios, camera and light), plant.glb (glTF 2.0 with a looping sway), scene.json and
-    /// textures/. The folder is replaced whole, never left half-written.
+    /// Writes SESSION_DIR/scene/: scene.py (a Blender 3.4+ script: each element's ink as a
+    /// mesh, stiff where it attaches and free at its tip along its own length, as a Soft Body
+    /// goal; the plant leaning about its anchor; the painting replayed stroke by stroke from
+    /// timing/arrival.png; wind scenarios; an orthographic camera that sees the scan at rest;
+    /// a floor), plant.glb (glTF 2.0: elements appearing as painted, then a sway that bends
+    /// them), scene.json and textures/. The folder is replaced whole, never left half-written.
+    /// Only plant elements go into the plant: inscriptions (role text or seal) are left out
+    /// unless --inscriptions decal.
     #[command(after_help = EXPORT_EXAMPLES)]
     Export(ExportArgs),
 
@@ -321,6 +344,29 @@ pub struct ExportArgs {
     /// The plant's height from the top of its ink to the bottom, in metres.
     #[arg(long, value_name = "METRES", default_value_t = 0.5)]
     pub height: f64,
+
+    /// Replay the painting's creation before the wind, SPEED times faster than the artist
+    /// painted it (1: the artist's tempo), or off. Sessions without timing/arrival.png export
+    /// with the replay off.
+    #[arg(long, value_name = "SPEED|off", default_value = "1")]
+    pub replay: crate::export::Replay,
+
+    /// How much gravity droops long thin leaves: 0 none, 1 the default, up to 4.
+    #[arg(long, value_name = "N", default_value_t = 1.0)]
+    pub droop: f64,
+
+    /// Leave out the floor (and its contact shadow); with it, no element goes below it.
+    #[arg(long)]
+    pub no_floor: bool,
+
+    /// What to do with inscriptions (elements whose role is text or seal).
+    #[arg(long, value_enum, value_name = "WHAT", default_value_t = crate::export::Inscriptions::Omit)]
+    pub inscriptions: crate::export::Inscriptions,
+
+    /// Also render a preview headless in Blender (Eevee): the replay, then a breeze, to
+    /// scene/preview.mp4, and six of its frames side by side to scene/preview.png.
+    #[arg(long)]
+    pub preview: bool,
 }
 
 #[derive(Debug, Subcommand)]

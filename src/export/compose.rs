@@ -10,7 +10,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Deserialize;
 
-use super::plant::{PlantSpec, Scene};
+use super::blender::SceneOptions;
+use super::plant::{Framing, PlantSpec, Scene};
 use super::source::Source;
 use super::{ExportError, ExportReport, Progress, SCENE_GLB, SCRIPT, Wind, write_scene};
 
@@ -212,7 +213,7 @@ impl Layout {
 
     /// The scene this layout describes, reading each session once.
     pub fn scene(&self, path: &Path) -> Result<Scene, ExportError> {
-        let mut scene = Scene::new(&self.name, self.wind);
+        let mut scene = Scene::new(&self.name, self.wind, Framing::Fit);
         let mut loaded: HashMap<PathBuf, usize> = HashMap::new();
         let mut names: HashMap<String, u32> = HashMap::new();
         for (i, lp) in self.plants.iter().enumerate() {
@@ -325,7 +326,14 @@ pub fn compose(layout: &Path, out: &Path, progress: Progress) -> Result<ExportRe
             source,
         })?;
     }
-    write_scene(out, &scene, SCENE_GLB, progress)
+    // A composed scene stands still until the wind: several paintings have no one clock.
+    let opts = SceneOptions {
+        replay: None,
+        floor: true,
+        droop: 1.0,
+        notes: Vec::new(),
+    };
+    write_scene(out, &scene, SCENE_GLB, &opts, progress)
 }
 
 #[cfg(test)]

@@ -1,28 +1,72 @@
 //! `plant.glb`: the scene as glTF 2.0 for any engine, assembled by hand (serde_json for the JSON
-//! chunk, the binary chunk packed here). One textured quad per element with alpha blending, a
-//! node per plant at its anchor, the config's fields as extras, a camera, and a looping sway
-//! (rotation keys whose swing grows with distance from the anchor: the paper's cosine
-//! stiffness) standing in for the wind where there is no soft body.
+//! chunk, the binary chunk packed here). Each element is its ink's mesh (unlit, alpha blended)
+//! on a node at the point where it attaches, under the element it grows from, so a petal rides
+//! its stalk; its sway is a morph target that bends it along its own length (the cosine
+//! stiffness), weighted in time, under a plant node that leans about the anchor (the living
+//! base). With a replay, each element appears when it was painted and the sway follows.
 
 use std::f64::consts::TAU;
 
 use serde_json::{Value, json};
 
-use super::plant::{Plant, Scene, stiffness};
+use super::plant::{Element, Plant, Scene};
+use super::replay::Timeline;
+use super::wind::Sway;
 
 /// The sway loops after this many seconds.
 const LOOP_SECONDS: f64 = 8.0;
-/// Rotation keys per second.
+/// Animation keys per second.
 const KEYS_PER_SECOND: f64 = 12.0;
+/// Seconds over which the sway rises after the replay.
+const RAMP_SECONDS: f64 = 1.0;
 
 const ARRAY_BUFFER: u32 = 34962;
 const ELEMENT_ARRAY_BUFFER: u32 = 34963;
 const FLOAT: u32 = 5126;
 const UNSIGNED_SHORT: u32 = 5123;
+const UNSIGNED_INT: u32 = 5125;
 
-/// Writes the GLB for `scene`; `pngs[t]` is texture `t` encoded as PNG.
+/// The channels and samplers of one animation being built.
+#[derive(Default)]
+struct Animation {
+    channels: Vec<Value>,
+    samplers: Vec<Value>,
+}
+
+impl Animation {
+    fn add(&mut self, node: usize, path: &str, input: usize, output: usize, step: bool) {
+        self.channels.push(json!({
+            "sampler": self.samplers.len(),
+            "target": { "node": node, "path": path },
+        }));
+        self.samplers.push(json!({
+            "input": input,
+            "output": output,
+            "interpolation": if step { "STEP" } else { "LINEAR" },
+        }));
+    }
+
+    fn json(self, name: String) -> Value {
+        json!({ "name": name, "channels": self.channels, "samplers": self.samplers })
+    }
+}
+
+/// The sway's clock: its keys' times in each animation, and the sway's own time at each.
+struct Clock {
+    /// The looping sway: `0..=LOOP_SECONDS`.
+    sway: Vec<f32>,
+    sway_accessor: usize,
+    /// With a replay: the paint animation's times (0, then from the wind's start on) and the
+    /// sway's own time at each (`None` while the painting is still being made).
+    paint: Option<(Vec<Option<f64>>, usize)>,
+    /// When the wind starts, seconds.
+    wind_s: f64,
+}
+
+/// Writes the GLB for `scene`; `pngs[t]` is texture `t` encoded as PNG; `timeline` says when
+/// each element appears and when the sway starts.
 #[must_use]
-pub fn glb(scene: &Scene, pngs: &[Vec<u8>]) -> Vec<u8> {
+pub fn glb(scene: &Scene, pngs: &[Vec<u8>], timeline: &Timeline) -> Vec<u8> {
     let mut b = Builder::default();
     // One material (and image and texture) per distinct texture; clones share them.
     let materials: Vec<Value> = (0..scene.textures.len())
@@ -43,53 +87,117 @@ pub fn glb(scene: &Scene, pngs: &[Vec<u8>]) -> Vec<u8> {
                 },
                 "alphaMode": "BLEND",
                 "doubleSided": true,
+                // Ink is not lit: at rest the picture is the painting.
+                "extensions": { "KHR_materials_unlit": {} },
             })
         })
         .collect();
     let sway = scene.wind.sway();
-    let frames = (LOOP_SECONDS * KEYS_PER_SECOND).round() as usize;
-    let times: Vec<f32> = (0..=frames)
-        .map(|i| (i as f64 / KEYS_PER_SECOND) as f32)
-        .collect();
-    let time_accessor = b.floats(&times, "SCALAR", None, true);
+    let n = (LOOP_SECONDS * KEYS_PER_SECOND).round() as usize;
+    let sway_times: Vec<f32> = (0..=n).map(|i| (i as f64 / KEYS_PER_SECOND) as f32).collect();
+    let sway_accessor = b.floats(&sway_times, "SCALAR", None, true);
+    let wind_s = Timeline::seconds(timeline.wind_start);
+    let paint = timeline.replays().then(|| {
+        let own: Vec<Option<f64>> = std::iter::once(None)
+            .chain(sway_times.iter().map(|&t| Some(f64::from(t))))
+            .collect();
+        let times: Vec<f32> = own
+            .iter()
+            .map(|t| t.map_or(0.0, |t| (wind_s + t) as f32))
+            .collect();
+        (own, b.floats(&times, "SCALAR", None, true))
+    });
+    let clock = Clock {
+        sway: sway_times,
+        sway_accessor,
+        paint,
+        wind_s,
+    };
     let mut nodes: Vec<Value> = Vec::new();
     let mut roots: Vec<usize> = Vec::new();
-    let mut channels: Vec<Value> = Vec::new();
-    let mut samplers: Vec<Value> = Vec::new();
     let mut meshes: Vec<Value> = Vec::new();
+    let mut looping = Animation::default();
+    let mut painting = Animation::default();
     for p in &scene.plants {
         let src = &scene.sources[p.source];
-        let mut children = Vec::new();
-        for e in &p.elements {
+        let name = |e: &Element| format!("{}.element_{:03}", p.name, src.elements[e.source].entry.id);
+        // Pivot nodes first (their indices are needed by children), filled in below.
+        let pivot_of: Vec<usize> = (0..p.elements.len()).map(|k| nodes.len() + k).collect();
+        nodes.extend((0..p.elements.len()).map(|_| Value::Null));
+        let mut children: Vec<Vec<usize>> = vec![Vec::new(); p.elements.len()];
+        let mut base_children = Vec::new();
+        for &k in &p.growth {
+            let e = &p.elements[k];
             let se = &src.elements[e.source];
+            let weights = bend(p, e, sway);
             let mesh = meshes.len();
-            meshes.push(quad_mesh(
-                &mut b,
-                e,
-                &format!("{}.element_{:03}", p.name, se.entry.id),
-            ));
-            let node = nodes.len();
-            children.push(node);
+            meshes.push(ink_mesh(&mut b, e, &name(e)));
+            let ink = nodes.len();
             nodes.push(json!({
-                "name": format!("{}.element_{:03}", p.name, se.entry.id),
+                "name": format!("{}.ink", name(e)),
                 "mesh": mesh,
-                "rotation": quat_z(e.tilt),
                 "extras": se.with_config(json!({
-                    "stiffness": stiffness(e.centre_m, p.reach_m),
+                    "length_m": e.length_m,
+                    "grows_from": e.parent.map(|(q, _)| name(&p.elements[q])),
+                    "appears_s": appears(timeline, se),
                 })),
             }));
-            let angles = sway_angles(p, e.centre_m, e.tilt, sway, &times);
-            let rotations: Vec<f32> = angles.iter().flat_map(|&a| quat_z(a)).collect();
-            let output = b.floats(&rotations, "VEC4", None, false);
-            channels.push(json!({
-                "sampler": samplers.len(),
-                "target": { "node": node, "path": "rotation" },
+            children[k].insert(0, ink);
+            animate(&mut b, &clock, &mut looping, &mut painting, ink, "weights", &weights);
+            appear(&mut b, timeline, &mut painting, ink, se);
+            let pivot = e.pivot();
+            let here = [pivot[0], pivot[1], e.depth];
+            let translation = match e.parent {
+                None => here,
+                Some((q, tri)) => {
+                    let parent = &p.elements[q];
+                    let pp = parent.pivot();
+                    let t = [here[0] - pp[0], here[1] - pp[1], here[2] - parent.depth];
+                    // The child rides the parent's bend at the vertex it hangs from.
+                    let reach = 1.0 - parent.stiffness(tri[0] as usize);
+                    let lift = bend_reach(parent) * reach;
+                    let parent_weights = bend(p, parent, sway);
+                    let moved: Vec<[f64; 3]> = parent_weights
+                        .iter()
+                        .map(|w| [t[0] + w * lift, t[1], t[2]])
+                        .collect();
+                    animate_vec3(&mut b, &clock, &mut looping, &mut painting, pivot_of[k], &moved, t);
+                    children[q].push(pivot_of[k]);
+                    t
+                }
+            };
+            if e.parent.is_none() {
+                base_children.push(pivot_of[k]);
+            }
+            nodes[pivot_of[k]] = json!({ "name": name(e), "translation": translation });
+        }
+        for (k, c) in children.iter().enumerate() {
+            nodes[pivot_of[k]]["children"] = json!(c);
+        }
+        let base = nodes.len();
+        nodes.push(json!({ "name": format!("{}.base", p.name), "children": base_children }));
+        let lean: Vec<f64> = clock
+            .sway
+            .iter()
+            .map(|&t| -scene.wind.base_loop(f64::from(t), LOOP_SECONDS))
+            .collect();
+        animate_rotation(&mut b, &clock, &mut looping, &mut painting, base, &lean);
+        let mut plant_children = vec![base];
+        for d in &p.decals {
+            let se = &src.elements[d.source];
+            let dn = format!("{}.{}_{:03}", p.name, se.entry.role.label(), se.entry.id);
+            let mesh = meshes.len();
+            meshes.push(ink_mesh(&mut b, d, &dn));
+            let node = nodes.len();
+            let pv = d.pivot();
+            nodes.push(json!({
+                "name": dn,
+                "mesh": mesh,
+                "translation": [pv[0], pv[1], d.depth],
+                "extras": se.with_config(json!({ "decal": true })),
             }));
-            samplers.push(json!({
-                "input": time_accessor,
-                "output": output,
-                "interpolation": "LINEAR",
-            }));
+            appear(&mut b, timeline, &mut painting, node, se);
+            plant_children.push(node);
         }
         roots.push(nodes.len());
         let [x, y, z] = p.location;
@@ -97,7 +205,7 @@ pub fn glb(scene: &Scene, pngs: &[Vec<u8>]) -> Vec<u8> {
             "name": p.name,
             "translation": [x, z, -y],
             "rotation": quat_y(p.yaw),
-            "children": children,
+            "children": plant_children,
             "extras": {
                 "session": src.dir.display().to_string(),
                 "height_m": p.height_m,
@@ -112,16 +220,39 @@ pub fn glb(scene: &Scene, pngs: &[Vec<u8>]) -> Vec<u8> {
     let [cx, cy, cz] = cam.location;
     roots.push(nodes.len());
     nodes.push(json!({ "name": "Camera", "camera": 0, "translation": [cx, cz, -cy] }));
+    let camera = match cam.ortho {
+        Some([w, h]) => json!({
+            "name": "Camera",
+            "type": "orthographic",
+            "orthographic": { "xmag": w / 2.0, "ymag": h / 2.0, "znear": cam.clip_start, "zfar": cam.clip_end },
+        }),
+        None => json!({
+            "name": "Camera",
+            "type": "perspective",
+            "perspective": {
+                "yfov": cam.yfov,
+                "aspectRatio": f64::from(cam.resolution[0]) / f64::from(cam.resolution[1]),
+                "znear": cam.clip_start,
+                "zfar": cam.clip_end,
+            },
+        }),
+    };
+    let mut animations = Vec::new();
+    if timeline.replays() {
+        animations.push(painting.json(format!("paint.{}", scene.wind.name())));
+    }
+    animations.push(looping.json(format!("sway.{}", scene.wind.name())));
     let mut root = json!({
         "asset": {
             "version": "2.0",
             "generator": concat!("sumie ", env!("CARGO_PKG_VERSION")),
         },
+        "extensionsUsed": ["KHR_materials_unlit"],
         "scene": 0,
         "scenes": [{
             "name": scene.name,
             "nodes": roots,
-            "extras": { "wind": scene.wind.name() },
+            "extras": { "wind": scene.wind.name(), "wind_starts_s": clock.wind_s },
         }],
         "nodes": nodes,
         "meshes": meshes,
@@ -132,21 +263,8 @@ pub fn glb(scene: &Scene, pngs: &[Vec<u8>]) -> Vec<u8> {
             "wrapS": 33071,
             "wrapT": 33071,
         }],
-        "cameras": [{
-            "name": "Camera",
-            "type": "perspective",
-            "perspective": {
-                "yfov": cam.yfov,
-                "aspectRatio": f64::from(cam.resolution[0]) / f64::from(cam.resolution[1]),
-                "znear": cam.clip_start,
-                "zfar": cam.clip_end,
-            },
-        }],
-        "animations": [{
-            "name": format!("sway.{}", scene.wind.name()),
-            "channels": channels,
-            "samplers": samplers,
-        }],
+        "cameras": [camera],
+        "animations": animations,
     });
     let obj = root.as_object_mut().expect("an object");
     if !b.images.is_empty() {
@@ -168,19 +286,49 @@ pub fn glb(scene: &Scene, pngs: &[Vec<u8>]) -> Vec<u8> {
     pack(&root, &b.bin)
 }
 
-/// The sway of an element `centre_m` from its plant's anchor: a lean with the wind plus two
-/// swings that both loop in [`LOOP_SECONDS`], scaled by how free the element is (1 − stiffness)
-/// and lagging the further it is, so a plant bends from its root.
-fn sway_angles(
-    p: &Plant,
-    centre_m: f64,
-    tilt: f64,
-    sway: super::wind::Sway,
-    times: &[f32],
-) -> Vec<f64> {
-    let free = 1.0 - stiffness(centre_m, p.reach_m);
+/// When (seconds) the replay shows element `se` whole: when half its ink had arrived.
+fn appears(timeline: &Timeline, se: &super::source::SourceElement) -> f64 {
+    match &se.timing {
+        Some(t) if timeline.replays() => timeline.seconds_at(t.median as f64),
+        _ => 0.0,
+    }
+}
+
+/// Makes `node` appear (its scale from 0 to 1, stepped) in the paint animation.
+fn appear(
+    b: &mut Builder,
+    timeline: &Timeline,
+    painting: &mut Animation,
+    node: usize,
+    se: &super::source::SourceElement,
+) {
+    if !timeline.replays() {
+        return;
+    }
+    let at = appears(timeline, se);
+    let (times, scales): (Vec<f32>, Vec<f32>) = if at > 0.0 {
+        (vec![0.0, at as f32], vec![0.0, 0.0, 0.0, 1.0, 1.0, 1.0])
+    } else {
+        (vec![0.0], vec![1.0, 1.0, 1.0])
+    };
+    let input = b.floats(&times, "SCALAR", None, true);
+    let output = b.floats(&scales, "VEC3", None, false);
+    painting.add(node, "scale", input, output, true);
+}
+
+/// How far an element's bend target moves its freest vertex per unit of weight, metres: its
+/// length, so a weight reads as the tip's swing in radians.
+fn bend_reach(e: &Element) -> f64 {
+    e.length_m
+}
+
+/// The bend's weight over the looping sway's keys: a lean with the wind plus two swings that
+/// both loop in [`LOOP_SECONDS`], lagging the farther the element reaches from the anchor.
+fn bend(p: &Plant, e: &Element, sway: Sway) -> Vec<f64> {
+    let pivot = e.pivot();
+    let reach = pivot[0].hypot(pivot[1]) + e.length_m / 2.0;
     let lag = if p.reach_m > 0.0 {
-        1.2 * centre_m / p.reach_m
+        1.2 * reach / p.reach_m
     } else {
         0.0
     };
@@ -189,36 +337,147 @@ fn sway_angles(
         TAU * cycles / LOOP_SECONDS,
         TAU * (2.0 * cycles + 1.0) / LOOP_SECONDS,
     );
-    times
-        .iter()
-        .map(|&t| {
-            let t = f64::from(t);
+    let n = (LOOP_SECONDS * KEYS_PER_SECOND).round() as usize;
+    (0..=n)
+        .map(|i| {
+            let t = i as f64 / KEYS_PER_SECOND;
             let swing = 0.7 * (w1 * t - lag).sin() + 0.3 * (w2 * t - 1.7 * lag).sin();
-            // Clockwise as seen: the wind blows left to right.
-            tilt - free * (sway.lean + sway.amplitude * swing)
+            sway.lean + sway.amplitude * swing
         })
         .collect()
 }
 
-fn quad_mesh(b: &mut Builder, e: &super::plant::Element, name: &str) -> Value {
-    let [x0, y0] = e.min;
-    let [x1, y1] = e.max;
-    let z = e.depth;
-    let positions = [x0, y0, z, x1, y0, z, x1, y1, z, x0, y1, z].map(|v| v as f32);
-    let normals = [0.0f32, 0.0, 1.0].repeat(4);
+/// The ramp that raises the sway over its first second after the replay.
+fn ramp(own: f64) -> f64 {
+    (own / RAMP_SECONDS).clamp(0.0, 1.0)
+}
+
+/// Keys `values` (one per looping key) on `node`'s `path` (scalar per key: morph weights) in
+/// the looping animation, and after the replay in the paint animation.
+fn animate(
+    b: &mut Builder,
+    clock: &Clock,
+    looping: &mut Animation,
+    painting: &mut Animation,
+    node: usize,
+    path: &str,
+    values: &[f64],
+) {
+    let out: Vec<f32> = values.iter().map(|&v| v as f32).collect();
+    let output = b.floats(&out, "SCALAR", None, false);
+    looping.add(node, path, clock.sway_accessor, output, false);
+    if let Some((own, input)) = &clock.paint {
+        let out: Vec<f32> = own
+            .iter()
+            .enumerate()
+            .map(|(i, t)| t.map_or(0.0, |t| (ramp(t) * values[i - 1]) as f32))
+            .collect();
+        let output = b.floats(&out, "SCALAR", None, false);
+        painting.add(node, path, *input, output, false);
+    }
+}
+
+/// Keys translations (one per looping key), resting at `rest` before the sway.
+fn animate_vec3(
+    b: &mut Builder,
+    clock: &Clock,
+    looping: &mut Animation,
+    painting: &mut Animation,
+    node: usize,
+    values: &[[f64; 3]],
+    rest: [f64; 3],
+) {
+    let flat: Vec<f32> = values.iter().flatten().map(|&v| v as f32).collect();
+    let output = b.floats(&flat, "VEC3", None, false);
+    looping.add(node, "translation", clock.sway_accessor, output, false);
+    if let Some((own, input)) = &clock.paint {
+        let out: Vec<f32> = own
+            .iter()
+            .enumerate()
+            .flat_map(|(i, t)| {
+                let k = t.map_or(0.0, ramp);
+                let v = t.map_or(rest, |_| values[i - 1]);
+                (0..3).map(move |c| (rest[c] + k * (v[c] - rest[c])) as f32)
+            })
+            .collect();
+        let output = b.floats(&out, "VEC3", None, false);
+        painting.add(node, "translation", *input, output, false);
+    }
+}
+
+/// Keys rotations about +z (radians, one per looping key).
+fn animate_rotation(
+    b: &mut Builder,
+    clock: &Clock,
+    looping: &mut Animation,
+    painting: &mut Animation,
+    node: usize,
+    angles: &[f64],
+) {
+    let flat: Vec<f32> = angles.iter().flat_map(|&a| quat_z(a)).collect();
+    let output = b.floats(&flat, "VEC4", None, false);
+    looping.add(node, "rotation", clock.sway_accessor, output, false);
+    if let Some((own, input)) = &clock.paint {
+        let out: Vec<f32> = own
+            .iter()
+            .enumerate()
+            .flat_map(|(i, t)| quat_z(t.map_or(0.0, |t| ramp(t) * angles[i - 1])))
+            .collect();
+        let output = b.floats(&out, "VEC4", None, false);
+        painting.add(node, "rotation", *input, output, false);
+    }
+}
+
+/// An element's mesh about its pivot, with its bend as a morph target: each vertex moves with
+/// the wind (+x) by its freedom (1 − stiffness) times the element's length.
+fn ink_mesh(b: &mut Builder, e: &Element, name: &str) -> Value {
+    let pivot = e.pivot();
+    let positions: Vec<f32> = e
+        .shape
+        .verts
+        .iter()
+        .flat_map(|v| [v[0] - pivot[0], v[1] - pivot[1], 0.0])
+        .map(|v| v as f32)
+        .collect();
+    let count = e.shape.verts.len();
+    let normals = [0.0f32, 0.0, 1.0].repeat(count);
     // glTF's texture origin is the image's top-left corner.
-    let (ul, ur) = if e.flip_u { (1.0, 0.0) } else { (0.0, 1.0) };
-    let uvs = [ul, 1.0, ur, 1.0, ur, 0.0, ul, 0.0];
-    let indices: [u16; 6] = [0, 1, 2, 0, 2, 3];
+    let uvs: Vec<f32> = e
+        .shape
+        .uvs
+        .iter()
+        .flat_map(|uv| [uv[0], 1.0 - uv[1]])
+        .map(|v| v as f32)
+        .collect();
+    let bend: Vec<f32> = (0..count)
+        .flat_map(|v| {
+            let free = if e.along.is_empty() { 0.0 } else { 1.0 - e.stiffness(v) };
+            [(free * bend_reach(e)) as f32, 0.0, 0.0]
+        })
+        .collect();
     let pos = b.floats(&positions, "VEC3", Some(ARRAY_BUFFER), true);
     let nrm = b.floats(&normals, "VEC3", Some(ARRAY_BUFFER), false);
     let uv = b.floats(&uvs, "VEC2", Some(ARRAY_BUFFER), false);
-    let bytes: Vec<u8> = indices.iter().flat_map(|i| i.to_le_bytes()).collect();
+    let target = b.floats(&bend, "VEC3", Some(ARRAY_BUFFER), true);
+    let tris: Vec<u32> = e
+        .shape
+        .faces
+        .iter()
+        .flat_map(|f| [f[0], f[1], f[2], f[0], f[2], f[3]])
+        .collect();
+    let (bytes, kind): (Vec<u8>, u32) = if count <= usize::from(u16::MAX) {
+        (
+            tris.iter().flat_map(|&i| (i as u16).to_le_bytes()).collect(),
+            UNSIGNED_SHORT,
+        )
+    } else {
+        (tris.iter().flat_map(|i| i.to_le_bytes()).collect(), UNSIGNED_INT)
+    };
     let view = b.view(&bytes, Some(ELEMENT_ARRAY_BUFFER));
     let idx = b.accessor(json!({
         "bufferView": view,
-        "componentType": UNSIGNED_SHORT,
-        "count": indices.len(),
+        "componentType": kind,
+        "count": tris.len(),
         "type": "SCALAR",
     }));
     json!({
@@ -228,7 +487,10 @@ fn quad_mesh(b: &mut Builder, e: &super::plant::Element, name: &str) -> Value {
             "indices": idx,
             "material": e.texture,
             "mode": 4,
+            "targets": [{ "POSITION": target }],
         }],
+        "weights": [0.0],
+        "extras": { "targetNames": ["bend"] },
     })
 }
 
@@ -360,41 +622,54 @@ mod tests {
         assert_eq!(out.len() % 4, 0);
     }
 
-    fn plant(reach_m: f64) -> Plant {
-        Plant {
+    #[test]
+    fn the_bend_loops_and_lags_the_farther_an_element_reaches() {
+        use crate::export::shape::Shape;
+        let img = image::RgbaImage::from_pixel(4, 40, image::Rgba([0, 0, 0, 255]));
+        let element = |x: f64| {
+            let shape = Shape::over(&img, [x, 0.0], [x + 0.02, 0.2], 0.01, false);
+            let along = shape.along(0);
+            Element {
+                source: 0,
+                texture: 0,
+                min: [x, 0.0],
+                max: [x + 0.02, 0.2],
+                depth: 0.0,
+                tilt: 0.0,
+                centre_m: 0.1,
+                flip_u: false,
+                attach: 0,
+                parent: None,
+                length_m: along.iter().copied().fold(0.0, f64::max),
+                width_m: 0.02,
+                along,
+                shape,
+            }
+        };
+        let p = Plant {
             name: "p".into(),
             source: 0,
             location: [0.0; 3],
             yaw: 0.0,
             height_m: 0.5,
             mirror: false,
-            reach_m,
+            reach_m: 0.5,
+            scan_rect: [[-0.25, -0.1], [0.25, 0.5]],
             elements: Vec::new(),
-        }
-    }
-
-    #[test]
-    fn the_sway_loops_and_grows_with_distance_from_the_anchor() {
-        let p = plant(0.5);
-        let sway = super::super::Wind::Breeze.sway();
-        let times: Vec<f32> = (0..=96).map(|i| i as f32 / 12.0).collect();
-        let range = |d: f64| {
-            let a = sway_angles(&p, d, 0.1, sway, &times);
-            assert!((a[0] - a[a.len() - 1]).abs() < 1e-9, "loops");
-            let lo = a.iter().copied().fold(f64::INFINITY, f64::min);
-            let hi = a.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            (lo, hi)
+            growth: Vec::new(),
+            decals: Vec::new(),
         };
-        let (root_lo, root_hi) = range(0.0);
-        assert!(
-            (root_lo - 0.1).abs() < 1e-12 && (root_hi - 0.1).abs() < 1e-12,
-            "the root holds its tilt"
-        );
-        let (mid_lo, mid_hi) = range(0.25);
-        let (tip_lo, tip_hi) = range(0.5);
-        assert!(tip_hi - tip_lo > 1.5 * (mid_hi - mid_lo) && mid_hi - mid_lo > 0.0);
-        // At the tip the swing is the scenario's: leaning with the wind (clockwise).
-        assert!(tip_lo < 0.1 - sway.lean && tip_hi - tip_lo <= 2.0 * sway.amplitude + 1e-9);
+        let sway = super::super::Wind::Breeze.sway();
+        let (near, far) = (bend(&p, &element(0.0), sway), bend(&p, &element(0.25), sway));
+        for w in [&near, &far] {
+            assert!((w[0] - w[w.len() - 1]).abs() < 1e-9, "loops");
+            // Leaning with the wind on the whole, and swinging.
+            assert!(w.iter().sum::<f64>() / w.len() as f64 > 0.0);
+            let lo = w.iter().copied().fold(f64::INFINITY, f64::min);
+            let hi = w.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            assert!(hi - lo > sway.amplitude && hi - lo <= 2.0 * sway.amplitude + 1e-9);
+        }
+        assert!((near[0] - far[0]).abs() > 1e-3, "the farther element lags");
     }
 
     #[test]

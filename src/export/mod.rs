@@ -1,15 +1,21 @@
 //! Export (the paper's section 5): a session folder's elements become a Blender scene
-//! (`scene.py`, with soft-body stiffness and keyframed wind) and a glTF scene (`plant.glb`, with
-//! a looping sway), written whole into `DIR/scene/`; [`compose`] places several plants in one
-//! static scene. [`export`] is what `sumie export`, `--auto`, the TUI and `sumie watch` call.
+//! (`scene.py`, with soft-body stiffness, keyframed wind and the paint-on replay) and a glTF
+//! scene (`plant.glb`, elements appearing as painted, then a sway), written whole into
+//! `DIR/scene/`; [`compose`] places several plants in one static scene. [`export`] is what
+//! `sumie export`, `--auto`, the TUI and `sumie watch` call; [`preview`] renders it headless.
 //!
-//! - [`source`] reads and checks the session; [`plant`] places it in metres;
-//! - [`blender`] and [`gltf`] draw that one model; [`wind`] holds the scenarios both use.
+//! - [`source`] reads and checks the session; [`shape`] meshes each element's ink; [`plant`]
+//!   places it in metres and finds what grows from what;
+//! - [`blender`] and [`gltf`] draw that one model; [`wind`] and [`replay`] hold the scenarios
+//!   and the timeline both use.
 
 pub mod blender;
 pub mod compose;
 pub mod gltf;
 pub mod plant;
+pub mod preview;
+pub mod replay;
+pub mod shape;
 pub mod source;
 pub mod wind;
 
@@ -20,9 +26,12 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
 pub use compose::compose;
+pub use plant::Inscriptions;
+pub use replay::{BadReplay, Replay};
 pub use wind::{UnknownWind, Wind};
 
-use plant::{PlantSpec, Scene};
+use blender::{ReplayData, SceneOptions};
+use plant::{Framing, PlantSpec, Scene};
 use source::Source;
 
 /// The folder `export` writes inside the session folder.
@@ -45,14 +54,30 @@ pub struct ExportOptions {
     pub wind: Wind,
     /// The plant's height, top of the ink to the bottom, in metres.
     pub height_m: f64,
+    /// How the scene replays the painting before the wind.
+    pub replay: Replay,
+    /// How much gravity droops long thin leaves: 0 none, 1 the default, 2 twice as much.
+    pub droop: f64,
+    /// A floor under the plant, with its contact shadow.
+    pub floor: bool,
+    /// Inscriptions (signature, seal): left out, or flat decals.
+    pub inscriptions: Inscriptions,
 }
 
+/// The most droop asked for.
+pub const MAX_DROOP: f64 = 4.0;
+
 impl Default for ExportOptions {
-    /// A breeze, and a plant half a metre tall.
+    /// A breeze, a plant half a metre tall, the painting replayed at the artist's tempo, the
+    /// default droop, a floor, inscriptions left out.
     fn default() -> Self {
         Self {
             wind: Wind::Breeze,
             height_m: 0.5,
+            replay: Replay::default(),
+            droop: 1.0,
+            floor: true,
+            inscriptions: Inscriptions::Omit,
         }
     }
 }
@@ -77,18 +102,30 @@ pub struct ExportReport {
     /// session that has them).
     pub trimmed: Vec<u32>,
     pub wind: Wind,
+    /// The replay the scene starts with (off when the session cannot replay).
+    pub replay: Replay,
+    /// Inscriptions put in as decals.
+    pub decals: usize,
+    /// What the user should know (why the replay is off, say).
+    pub notes: Vec<String>,
 }
 
 impl fmt::Display for ExportReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(
             f,
-            "{} element{} in {} plant{} (wind {}{}) to {}: {}, {}",
+            "{} element{} in {} plant{} (wind {}, replay {}{}{}) to {}: {}, {}",
             self.elements,
             if self.elements == 1 { "" } else { "s" },
             self.plants,
             if self.plants == 1 { "" } else { "s" },
             self.wind,
+            self.replay,
+            if self.decals == 0 {
+                String::new()
+            } else {
+                format!(", {} inscription decal{}", self.decals, if self.decals == 1 { "" } else { "s" })
+            },
             if self.trimmed.is_empty() {
                 String::new()
             } else {
@@ -97,7 +134,11 @@ impl fmt::Display for ExportReport {
             self.dir.display(),
             file_name(&self.script),
             file_name(&self.glb),
-        )
+        )?;
+        for n in &self.notes {
+            write!(f, "; {n}")?;
+        }
+        Ok(())
     }
 }
 
@@ -150,6 +191,8 @@ pub enum ExportError {
     EmptyImage { path: PathBuf, id: u32 },
     #[error("the plant's height must be a positive number of metres, not {0}")]
     BadHeight(f64),
+    #[error("--droop {0}: give a number from 0 (no droop) to {MAX_DROOP} (1 is the default)")]
+    BadDroop(f64),
     #[error(transparent)]
     UnknownWind(#[from] UnknownWind),
     #[error("{}: {why}", path.display())]
@@ -186,14 +229,53 @@ pub fn export(
     if !(opts.height_m.is_finite() && opts.height_m > 0.0) {
         return Err(ExportError::BadHeight(opts.height_m));
     }
+    if !(0.0..=MAX_DROOP).contains(&opts.droop) {
+        return Err(ExportError::BadDroop(opts.droop));
+    }
     progress("read", 0, 1);
     let source = Source::load(dir)?;
     progress("read", 1, 1);
-    let mut scene = Scene::new(&source.name, opts.wind);
-    let spec = PlantSpec::whole(&source, opts.height_m);
+    let mut notes: Vec<String> = source.no_replay.iter().cloned().collect();
+    let mut scene = Scene::new(&source.name, opts.wind, Framing::Scan);
+    let mut spec = PlantSpec::whole(&source, opts.height_m);
+    spec.inscriptions = opts.inscriptions;
+    let inscriptions = source.elements.len() - source.plant_elements().count();
+    if inscriptions > 0 && opts.inscriptions == Inscriptions::Omit {
+        notes.push(format!(
+            "{inscriptions} inscription{} (signature or seal) left out of the plant (--inscriptions decal keeps them as flat decals)",
+            if inscriptions == 1 { "" } else { "s" }
+        ));
+    }
     let s = scene.add_source(source);
     scene.add_plant(s, &spec);
-    write_scene(&dir.join(SCENE_DIR), &scene, PLANT_GLB, progress)
+    let replay = replay_data(&scene, opts.replay);
+    let scene_opts = SceneOptions {
+        replay,
+        floor: opts.floor,
+        droop: opts.droop,
+        notes,
+    };
+    write_scene(&dir.join(SCENE_DIR), &scene, PLANT_GLB, &scene_opts, progress)
+}
+
+/// The painting's clock for `scene`'s first plant: the video frames its ink (and its decals')
+/// arrived in, if the session timed them.
+fn replay_data(scene: &Scene, replay: Replay) -> Option<ReplayData> {
+    let p = scene.plants.first()?;
+    let src = &scene.sources[p.source];
+    let fps = src.fps?;
+    let timings: Vec<_> = p
+        .elements
+        .iter()
+        .chain(&p.decals)
+        .filter_map(|e| src.elements[e.source].timing.as_ref())
+        .collect();
+    Some(ReplayData {
+        replay,
+        video_fps: fps,
+        first: timings.iter().map(|t| t.first).min()?,
+        last: timings.iter().map(|t| t.last).max()?,
+    })
 }
 
 /// Numbers the temporary folders of one process, so two exports at once (a TUI and a watcher)
@@ -206,6 +288,7 @@ pub(crate) fn write_scene(
     out: &Path,
     scene: &Scene,
     glb_name: &str,
+    opts: &SceneOptions,
     progress: Progress,
 ) -> Result<ExportReport, ExportError> {
     let parent = out
@@ -221,7 +304,7 @@ pub(crate) fn write_scene(
         CALLS.fetch_add(1, Ordering::Relaxed)
     );
     let tmp = parent.join(format!(".{name}.partial-{tag}"));
-    let result = fill(&tmp, scene, glb_name, progress);
+    let result = fill(&tmp, scene, glb_name, opts, progress);
     if let Err(e) = result {
         let _ = fs::remove_dir_all(&tmp);
         return Err(e);
@@ -263,10 +346,19 @@ pub(crate) fn write_scene(
         elements: scene.element_count(),
         trimmed,
         wind: scene.wind,
+        replay: opts.replay.map_or(Replay::Off, |r| r.replay),
+        decals: scene.plants.iter().map(|p| p.decals.len()).sum(),
+        notes: opts.notes.clone(),
     })
 }
 
-fn fill(tmp: &Path, scene: &Scene, glb_name: &str, progress: Progress) -> Result<(), ExportError> {
+fn fill(
+    tmp: &Path,
+    scene: &Scene,
+    glb_name: &str,
+    opts: &SceneOptions,
+    progress: Progress,
+) -> Result<(), ExportError> {
     if tmp.exists() {
         fs::remove_dir_all(tmp).map_err(|source| ExportError::Write {
             path: tmp.to_owned(),
@@ -282,28 +374,45 @@ fn fill(tmp: &Path, scene: &Scene, glb_name: &str, progress: Progress) -> Result
     let mut pngs = Vec::with_capacity(scene.textures.len());
     for (t, &(s, k)) in scene.textures.iter().enumerate() {
         progress("textures", t as u64, n);
-        let img = &scene.sources[s].elements[k].texture;
-        let mut png = Vec::new();
-        image::DynamicImage::ImageRgba8(img.clone())
-            .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
-            .map_err(|e| ExportError::Write {
-                path: textures.join(scene.texture_name(t)),
-                source: std::io::Error::other(e),
-            })?;
-        write_file(&textures.join(scene.texture_name(t)), &png)?;
+        let element = &scene.sources[s].elements[k];
+        let name = scene.texture_name(t);
+        let png = encode(
+            image::DynamicImage::ImageRgba8(element.texture.clone()),
+            &textures.join(&name),
+        )?;
+        write_file(&textures.join(&name), &png)?;
         pngs.push(png);
+        if let Some(timing) = &element.timing {
+            let path = textures.join(blender::timing_name(&name));
+            let png = encode(image::DynamicImage::ImageLuma16(timing.image()), &path)?;
+            write_file(&path, &png)?;
+        }
     }
     progress("textures", n, n);
     progress("scene", 0, 2);
-    let data = blender::scene_json(scene, TEXTURES_DIR);
+    let data = blender::scene_json(scene, TEXTURES_DIR, opts);
     let mut json = serde_json::to_string_pretty(&data).expect("scene JSON serialises");
     json.push('\n');
     write_file(&tmp.join(SCENE_JSON), json.as_bytes())?;
     write_file(&tmp.join(SCRIPT), blender::script(&data).as_bytes())?;
     progress("scene", 1, 2);
-    write_file(&tmp.join(glb_name), &gltf::glb(scene, &pngs))?;
+    let timeline = opts.replay.map_or(replay::Timeline::OFF, |r| {
+        replay::Timeline::new(r.replay, r.video_fps, r.first, r.last)
+    });
+    write_file(&tmp.join(glb_name), &gltf::glb(scene, &pngs, &timeline))?;
     progress("scene", 2, 2);
     Ok(())
+}
+
+/// `img` as PNG bytes (for the file `path`, named if it fails).
+fn encode(img: image::DynamicImage, path: &Path) -> Result<Vec<u8>, ExportError> {
+    let mut png = Vec::new();
+    img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+        .map_err(|e| ExportError::Write {
+            path: path.to_owned(),
+            source: std::io::Error::other(e),
+        })?;
+    Ok(png)
 }
 
 /// Writes and syncs a file, so the rename that publishes the folder publishes whole files.

@@ -1,18 +1,20 @@
 //! A session folder read for export: `elements.json` validated and every element's RGBA crop
 //! checked, trimmed of stray specks (a pale element's box can pick up far-off cells) and
-//! capped in size. Errors name the file; everything after this step works on sound data.
+//! capped in size, with when its ink arrived (from `timing/arrival.png`) for the paint-on
+//! replay. Errors name the file; everything after this step works on sound data.
 
 use std::path::{Path, PathBuf};
 
 use image::{DynamicImage, RgbaImage, imageops};
 
 use super::ExportError;
-use crate::scene::ELEMENTS_JSON;
-use crate::scene::{BoxNorm, ElementEntry, ElementsFile};
+use crate::scene::{ARRIVAL_PNG, ELEMENTS_JSON};
+use crate::scene::{BoxNorm, ElementEntry, ElementsFile, Role};
+use crate::timing::ArrivalMap;
 
-/// The longest side a texture keeps; larger crops (from very high-resolution scans) are scaled
-/// down so a scene stays light enough for real-time engines.
-pub const MAX_TEXTURE_SIDE: u32 = 2048;
+/// The longest side a texture keeps: the scan's own resolution up to this; larger crops (from
+/// very high-resolution scans) are scaled down, the most GPUs and engines take.
+pub const MAX_TEXTURE_SIDE: u32 = 4096;
 
 /// Alpha at or above this counts as ink when trimming and measuring.
 const INK_ALPHA: u8 = 8;
@@ -35,6 +37,43 @@ pub struct SourceElement {
     /// Where the element's ink lies: the centres of the small cells holding ink, normalised to
     /// the scan. Enough to measure reach and centre within a cell.
     pub ink: Vec<[f64; 2]>,
+    /// When each part of its ink arrived, if the session recorded it.
+    pub timing: Option<Timing>,
+    /// The paper around it in the scan.
+    pub paper: [u8; 3],
+}
+
+/// When an element's ink arrived, on a grid of cells over its trimmed crop (the arrival map's
+/// cell size), for the replay to reveal it as the artist laid it down.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Timing {
+    pub cols: u32,
+    pub rows: u32,
+    /// Per cell, row-major from the crop's top: the video frame its ink arrived in. Cells
+    /// without ink of this element, or whose ink the video did not time, hold the nearest
+    /// timed ink's frame, so the reveal can be interpolated smoothly.
+    pub frames: Vec<u64>,
+    /// The earliest and latest frame of the element's timed ink.
+    pub first: u64,
+    pub last: u64,
+    /// The frame by which half its ink had arrived: when a whole-element reveal (glTF) shows it.
+    pub median: u64,
+    /// The crop's share of the grid, across and up (the last column and row may overhang it).
+    pub uv_scale: [f64; 2],
+}
+
+impl Timing {
+    /// The cells as a 16-bit grey image, `first` → 0 and `last` → 65535, for the material.
+    #[must_use]
+    pub fn image(&self) -> image::ImageBuffer<image::Luma<u16>, Vec<u16>> {
+        let span = (self.last - self.first).max(1) as f64;
+        let data = self
+            .frames
+            .iter()
+            .map(|&f| ((f.saturating_sub(self.first)) as f64 / span * 65535.0).round() as u16)
+            .collect();
+        image::ImageBuffer::from_raw(self.cols, self.rows, data).expect("cols × rows cells")
+    }
 }
 
 impl SourceElement {
@@ -68,6 +107,12 @@ pub struct Source {
     pub name: String,
     pub config: ElementsFile,
     pub elements: Vec<SourceElement>,
+    /// The video's frame rate, when the session recorded it and its arrival map.
+    pub fps: Option<f64>,
+    /// Why the replay is off for this session (no arrival map, say), in words for the user.
+    pub no_replay: Option<String>,
+    /// The paper's colour in the scan (sRGB), behind the ink at rest.
+    pub paper: [u8; 3],
 }
 
 impl Source {
@@ -90,16 +135,35 @@ impl Source {
             path: path.clone(),
             why,
         })?;
+        let (arrival, no_replay) = arrival(dir, &config);
+        let crops = config
+            .elements
+            .iter()
+            .map(|entry| read_crop(dir, entry))
+            .collect::<Result<Vec<_>, _>>()?;
+        let owned = Owned::of(&config, &crops);
         let mut elements = Vec::with_capacity(config.elements.len());
-        for entry in &config.elements {
-            elements.push(load_element(dir, entry)?);
+        for (entry, rgba) in config.elements.iter().zip(crops) {
+            elements.push(load_element(dir, entry, rgba, &config, &owned, arrival.as_ref())?);
         }
+        let paper = paper(&elements);
         Ok(Self {
             dir: std::fs::canonicalize(dir).unwrap_or_else(|_| dir.to_owned()),
             name: plant_name(dir),
+            fps: arrival.as_ref().and(config.fps),
             config,
             elements,
+            no_replay,
+            paper,
         })
+    }
+
+    /// The elements that make the plant (not the inscriptions).
+    pub fn plant_elements(&self) -> impl Iterator<Item = (usize, &SourceElement)> {
+        self.elements
+            .iter()
+            .enumerate()
+            .filter(|(_, e)| e.entry.role == Role::Plant)
     }
 
     /// The plant's ink extent in scan pixels, top to bottom: what [`super::ExportOptions`]'s
@@ -118,6 +182,48 @@ impl Source {
             .fold(f64::NEG_INFINITY, f64::max);
         ((bottom - top) * f64::from(self.config.scan.height)).max(1.0)
     }
+}
+
+/// The session's arrival map, or why there is none (the export goes on without a replay).
+fn arrival(dir: &Path, config: &ElementsFile) -> (Option<ArrivalMap>, Option<String>) {
+    let path = dir.join(ARRIVAL_PNG);
+    if !path.is_file() {
+        return (
+            None,
+            Some(format!(
+                "replay off: {} is missing (a session from before sumie timed the ink; run `sumie --auto` again to replay the painting)",
+                path.display()
+            )),
+        );
+    }
+    if !config.fps.is_some_and(|f| f.is_finite() && f > 0.0) {
+        return (
+            None,
+            Some(format!(
+                "replay off: {} gives no video fps (run `sumie --auto` again to replay the painting)",
+                dir.join(ELEMENTS_JSON).display()
+            )),
+        );
+    }
+    match ArrivalMap::read(&path, config.scan.width, config.scan.height) {
+        Ok(m) if m.cells.iter().any(|&c| c > 0) => (Some(m), None),
+        Ok(_) => (
+            None,
+            Some(format!("replay off: {} times no ink", path.display())),
+        ),
+        Err(e) => (None, Some(format!("replay off: {e}"))),
+    }
+}
+
+/// The paper's colour: the median of the paper around each crop's ink.
+fn paper(elements: &[SourceElement]) -> [u8; 3] {
+    let mut by_channel: [Vec<u8>; 3] = [Vec::new(), Vec::new(), Vec::new()];
+    for e in elements {
+        for c in 0..3 {
+            by_channel[c].push(e.paper[c]);
+        }
+    }
+    median_rgb(&mut by_channel)
 }
 
 fn check_config(c: &ElementsFile) -> Result<(), String> {
@@ -176,7 +282,35 @@ fn check_config(c: &ElementsFile) -> Result<(), String> {
     Ok(())
 }
 
-fn load_element(dir: &Path, entry: &ElementEntry) -> Result<SourceElement, ExportError> {
+/// Which scan pixels some element's crop holds as ink.
+struct Owned {
+    width: u32,
+    height: u32,
+    ink: Vec<bool>,
+}
+
+impl Owned {
+    fn of(config: &ElementsFile, crops: &[RgbaImage]) -> Self {
+        let (width, height) = (config.scan.width, config.scan.height);
+        let mut ink = vec![false; width as usize * height as usize];
+        for (e, img) in config.elements.iter().zip(crops) {
+            for (x, y, p) in img.enumerate_pixels() {
+                let (sx, sy) = (e.bbox_px.x + x, e.bbox_px.y + y);
+                if p.0[3] >= 128 && sx < width && sy < height {
+                    ink[sy as usize * width as usize + sx as usize] = true;
+                }
+            }
+        }
+        Self { width, height, ink }
+    }
+
+    fn at(&self, x: u32, y: u32) -> bool {
+        x < self.width && y < self.height && self.ink[y as usize * self.width as usize + x as usize]
+    }
+}
+
+/// An element's crop, checked to be RGBA of its box's size.
+fn read_crop(dir: &Path, entry: &ElementEntry) -> Result<RgbaImage, ExportError> {
     let path = dir.join(&entry.image);
     if !path.is_file() {
         return Err(ExportError::MissingImage { path, id: entry.id });
@@ -205,17 +339,36 @@ fn load_element(dir: &Path, entry: &ElementEntry) -> Result<SourceElement, Expor
             expected: (entry.bbox_px.width, entry.bbox_px.height),
         });
     }
+    Ok(rgba)
+}
+
+fn load_element(
+    dir: &Path,
+    entry: &ElementEntry,
+    rgba: RgbaImage,
+    config: &ElementsFile,
+    owned: &Owned,
+    arrival: Option<&ArrivalMap>,
+) -> Result<SourceElement, ExportError> {
+    let path = dir.join(&entry.image);
     let (w, h) = rgba.dimensions();
     let Some(ink) = Ink::find(&rgba) else {
         return Err(ExportError::EmptyImage { path, id: entry.id });
     };
+    // The ink's bounds, and room for its soft edge.
     let (x0, y0, x1, y1) = ink.bounds;
+    let (x0, y0) = (x0.saturating_sub(EDGE), y0.saturating_sub(EDGE));
+    let (x1, y1) = ((x1 + EDGE).min(w), (y1 + EDGE).min(h));
     let mut cut = imageops::crop_imm(&rgba, x0, y0, x1 - x0, y1 - y0).to_image();
     for (x, y, p) in cut.enumerate_pixels_mut() {
         if ink.stray(x + x0, y + y0) {
             p.0[3] = 0;
         }
     }
+    let paper = paper_of(&cut);
+    let (ox, oy) = (entry.bbox_px.x + x0, entry.bbox_px.y + y0);
+    soften(&mut cut, paper, |x, y| owned.at(ox + x, oy + y));
+    bleed(&mut cut);
     let trimmed = ink.specks > 0;
     let side = cut.width().max(cut.height());
     if side > MAX_TEXTURE_SIDE {
@@ -238,13 +391,210 @@ fn load_element(dir: &Path, entry: &ElementEntry) -> Result<SourceElement, Expor
         .cells()
         .map(|(cx, cy)| [b.x + cx * fw, b.y + cy * fh])
         .collect();
+    let timing = arrival.map(|m| timing(m, &cut, bbox, config, entry));
     Ok(SourceElement {
         entry: entry.clone(),
         texture: cut,
         bbox,
         trimmed,
         ink: ink_points,
+        timing,
+        paper,
     })
+}
+
+/// Scan pixels around the ink mask that take part of its soft edge.
+const EDGE: u32 = 2;
+
+/// The paper around the ink in `img`: the median colour where alpha is 0 (merged crops leave
+/// black where no member has ink: not paper).
+fn paper_of(img: &RgbaImage) -> [u8; 3] {
+    let mut by_channel: [Vec<u8>; 3] = [Vec::new(), Vec::new(), Vec::new()];
+    for p in img.pixels().step_by(3) {
+        if p.0[3] == 0 && p.0[..3] != [0, 0, 0] {
+            for c in 0..3 {
+                by_channel[c].push(p.0[c]);
+            }
+        }
+    }
+    median_rgb(&mut by_channel)
+}
+
+fn median_rgb(by_channel: &mut [Vec<u8>; 3]) -> [u8; 3] {
+    let mut out = [235, 230, 220];
+    for (c, v) in by_channel.iter_mut().enumerate() {
+        if !v.is_empty() {
+            let mid = v.len() / 2;
+            out[c] = *v.select_nth_unstable(mid).1;
+        }
+    }
+    out
+}
+
+fn luma(p: &[u8]) -> f64 {
+    0.299 * f64::from(p[0]) + 0.587 * f64::from(p[1]) + 0.114 * f64::from(p[2])
+}
+
+/// Takes in the ink's soft edge: a scan pixel just outside the mask, darker than the paper and
+/// held by no other element, becomes the neighbouring ink's colour at the alpha that, over the
+/// paper, gives the scan's tone back (or, darker than that ink, itself, whole). Without it the
+/// render's strokes are thinner and paler than the scan's, most where strokes meet at the root.
+fn soften(img: &mut RgbaImage, paper: [u8; 3], owned: impl Fn(u32, u32) -> bool) {
+    let (w, h) = img.dimensions();
+    let p = luma(&paper);
+    let src = img.clone();
+    let r = EDGE as i64;
+    for y in 0..h {
+        for x in 0..w {
+            let px = src.get_pixel(x, y).0;
+            if px[3] != 0 || px[..3] == [0, 0, 0] || owned(x, y) {
+                continue;
+            }
+            let l = luma(&px);
+            if l >= p - 4.0 {
+                continue;
+            }
+            // The nearest ink pixel's colour.
+            let mut best: Option<(i64, [u8; 4])> = None;
+            for dy in -r..=r {
+                for dx in -r..=r {
+                    let (nx, ny) = (i64::from(x) + dx, i64::from(y) + dy);
+                    if nx < 0 || ny < 0 || nx >= i64::from(w) || ny >= i64::from(h) {
+                        continue;
+                    }
+                    let q = src.get_pixel(nx as u32, ny as u32).0;
+                    let d = dx * dx + dy * dy;
+                    if q[3] == 255 && best.is_none_or(|b| d < b.0) {
+                        best = Some((d, q));
+                    }
+                }
+            }
+            let Some((_, ink)) = best else { continue };
+            let c = luma(&ink);
+            if c >= p - 4.0 {
+                continue;
+            }
+            if l <= c {
+                img.put_pixel(x, y, image::Rgba([px[0], px[1], px[2], 255]));
+                continue;
+            }
+            let a = ((p - l) / (p - c)).clamp(0.0, 1.0);
+            if a > 0.05 {
+                img.put_pixel(x, y, image::Rgba([ink[0], ink[1], ink[2], (a * 255.0).round() as u8]));
+            }
+        }
+    }
+}
+
+/// Gives every transparent pixel the colour of the nearest ink (breadth first), so filtering
+/// and mipmaps that mix colours without weighting by alpha never pale the stroke's edge.
+fn bleed(img: &mut RgbaImage) {
+    let (w, h) = img.dimensions();
+    let mut done: Vec<bool> = img.pixels().map(|p| p.0[3] > 0).collect();
+    let mut front: Vec<(u32, u32)> = (0..h)
+        .flat_map(|y| (0..w).map(move |x| (x, y)))
+        .filter(|&(x, y)| done[(y * w + x) as usize])
+        .collect();
+    while !front.is_empty() {
+        let mut next = Vec::new();
+        for &(x, y) in &front {
+            let c = img.get_pixel(x, y).0;
+            for (dx, dy) in [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)] {
+                let (nx, ny) = (i64::from(x) + dx, i64::from(y) + dy);
+                if nx < 0 || ny < 0 || nx >= i64::from(w) || ny >= i64::from(h) {
+                    continue;
+                }
+                let (nx, ny) = (nx as u32, ny as u32);
+                let i = (ny * w + nx) as usize;
+                if !done[i] {
+                    done[i] = true;
+                    img.put_pixel(nx, ny, image::Rgba([c[0], c[1], c[2], 0]));
+                    next.push((nx, ny));
+                }
+            }
+        }
+        front = next;
+    }
+}
+
+/// When the ink of the crop `img` (at `bbox` in the scan) arrived, cell by cell.
+fn timing(
+    m: &ArrivalMap,
+    img: &RgbaImage,
+    bbox: BoxNorm,
+    config: &ElementsFile,
+    entry: &ElementEntry,
+) -> Timing {
+    let (sw, sh) = (f64::from(config.scan.width), f64::from(config.scan.height));
+    let (x0, y0, w, h) = (bbox.x * sw, bbox.y * sh, bbox.width * sw, bbox.height * sh);
+    let s = f64::from(m.scale);
+    let cols = ((w / s).ceil() as u32).max(1);
+    let rows = ((h / s).ceil() as u32).max(1);
+    let (tw, th) = img.dimensions();
+    // Texture pixels per scan pixel (below 1 when the crop was scaled down).
+    let (kx, ky) = (f64::from(tw) / w.max(1e-9), f64::from(th) / h.max(1e-9));
+    let mut frames: Vec<Option<u64>> = vec![None; (cols * rows) as usize];
+    for j in 0..rows {
+        for i in 0..cols {
+            let (sx0, sy0) = (f64::from(i) * s, f64::from(j) * s);
+            let (px0, py0) = ((sx0 * kx) as u32, (sy0 * ky) as u32);
+            let px1 = (((sx0 + s) * kx).ceil() as u32).min(tw);
+            let py1 = (((sy0 + s) * ky).ceil() as u32).min(th);
+            let inked = (py0..py1)
+                .any(|y| (px0..px1).any(|x| img.get_pixel(x, y).0[3] >= INK_ALPHA));
+            if !inked {
+                continue;
+            }
+            let (cx, cy) = (x0 + sx0 + s / 2.0, y0 + sy0 + s / 2.0);
+            if cx >= 0.0 && cy >= 0.0 {
+                frames[(j * cols + i) as usize] = m.at_scan(cx as u32, cy as u32);
+            }
+        }
+    }
+    let mut timed: Vec<u64> = frames.iter().flatten().copied().collect();
+    let fallback = entry.frames.map_or(entry.keyframe, |f| f[1]);
+    if timed.is_empty() {
+        timed.push(fallback);
+        frames[0] = Some(fallback);
+    }
+    let mid = timed.len() / 2;
+    let median = *timed.select_nth_unstable(mid).1;
+    let first = timed.iter().copied().min().unwrap_or(fallback);
+    let last = timed.iter().copied().max().unwrap_or(fallback);
+    Timing {
+        cols,
+        rows,
+        frames: fill_nearest(&frames, cols, rows),
+        first,
+        last,
+        median,
+        uv_scale: [w / (f64::from(cols) * s), h / (f64::from(rows) * s)],
+    }
+}
+
+/// Every empty cell takes the value of the nearest full one (breadth first, 8-connected).
+fn fill_nearest(cells: &[Option<u64>], cols: u32, rows: u32) -> Vec<u64> {
+    let mut out: Vec<Option<u64>> = cells.to_vec();
+    let mut front: Vec<usize> = (0..out.len()).filter(|&i| out[i].is_some()).collect();
+    while !front.is_empty() {
+        let mut next = Vec::new();
+        for &i in &front {
+            let (x, y) = ((i as u32 % cols) as i64, (i as u32 / cols) as i64);
+            for (dx, dy) in [(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (1, 1), (-1, 1), (1, -1)] {
+                let (nx, ny) = (x + dx, y + dy);
+                if nx < 0 || ny < 0 || nx >= i64::from(cols) || ny >= i64::from(rows) {
+                    continue;
+                }
+                let j = (ny as u32 * cols + nx as u32) as usize;
+                if out[j].is_none() {
+                    out[j] = out[i];
+                    next.push(j);
+                }
+            }
+        }
+        front = next;
+    }
+    out.into_iter().map(|v| v.unwrap_or(0)).collect()
 }
 
 /// The plant's name: the session folder's name without `.sumie`.

@@ -1,6 +1,7 @@
 //! The ready wind scenarios (the paper's "few ready keyframed wind scenarios", section 5): for
 //! Blender, keyframes of a wind force field's strength, turbulence and direction; for glTF, the
-//! amplitude and period of a looping sway. One table, so both outputs blow the same way.
+//! amplitude and period of a looping sway; for both, how far the whole plant leans about its
+//! anchor (its living base). One table, so both outputs blow the same way.
 
 use std::fmt;
 use std::str::FromStr;
@@ -51,6 +52,12 @@ pub struct Sway {
 
 /// Frames per second of every exported animation.
 pub const FPS: u32 = 24;
+
+/// How far the whole plant leans about its anchor per unit of wind strength, radians: a breeze
+/// (strength 0.3) leans it about a degree, a storm three.
+const BASE_GAIN: f64 = 0.06;
+/// Seconds of the base's own slow swing.
+const BASE_PERIOD: f64 = 3.3;
 
 impl Wind {
     /// Every scenario, calmest first.
@@ -132,6 +139,52 @@ impl Wind {
             .collect()
     }
 
+    /// The field's strength at `frame` (keys interpolated linearly, held past the last).
+    #[must_use]
+    pub fn strength_at(self, frame: f64) -> f64 {
+        let keys = self.keys();
+        let Some(i) = keys.iter().position(|k| f64::from(k.frame) >= frame) else {
+            return keys.last().map_or(0.0, |k| k.strength);
+        };
+        if i == 0 {
+            return keys[0].strength;
+        }
+        let (a, b) = (keys[i - 1], keys[i]);
+        let t = (frame - f64::from(a.frame)) / f64::from(b.frame - a.frame);
+        a.strength + t * (b.strength - a.strength)
+    }
+
+    /// The plant's lean about its anchor at `frame`, radians, positive with the wind (the top
+    /// towards +x): a lean that follows the wind's strength and a slow swing about it.
+    #[must_use]
+    pub fn base_angle(self, frame: f64) -> f64 {
+        let swing = (std::f64::consts::TAU * frame / (BASE_PERIOD * f64::from(FPS))).sin();
+        BASE_GAIN * self.strength_at(frame) * (0.6 + 0.4 * swing)
+    }
+
+    /// The base's lean `t` seconds into a sway that loops every `loop_s` seconds (glTF): the
+    /// scenario's mean strength, with the same slow swing about it.
+    #[must_use]
+    pub fn base_loop(self, t: f64, loop_s: f64) -> f64 {
+        let mean = (1..=self.frames())
+            .map(|f| self.strength_at(f64::from(f)))
+            .sum::<f64>()
+            / f64::from(self.frames());
+        let cycles = (loop_s / BASE_PERIOD).round().max(1.0);
+        let swing = (std::f64::consts::TAU * cycles * t / loop_s).sin();
+        BASE_GAIN * mean * (0.6 + 0.4 * swing)
+    }
+
+    /// The base's lean keyed every other frame over the scenario: `(frame, radians)`.
+    #[must_use]
+    pub fn base_keys(self) -> Vec<(u32, f64)> {
+        (1..=self.frames())
+            .step_by(2)
+            .chain(std::iter::once(self.frames()))
+            .map(|f| (f, self.base_angle(f64::from(f))))
+            .collect()
+    }
+
     /// The glTF sway standing in for this wind.
     #[must_use]
     pub fn sway(self) -> Sway {
@@ -195,6 +248,22 @@ mod tests {
                 "{pair:?}"
             );
         }
+    }
+
+    #[test]
+    fn the_base_leans_with_the_wind_and_more_in_a_storm() {
+        for w in Wind::ALL {
+            let keys = w.base_keys();
+            assert_eq!(keys[0].0, 1);
+            assert_eq!(keys.last().unwrap().0, w.frames());
+            // Still before the wind rises, never against it.
+            assert!(keys[0].1.abs() < 1e-9, "{w}");
+            assert!(keys.iter().all(|k| k.1 >= 0.0), "{w}");
+        }
+        let peak = |w: Wind| w.base_keys().iter().map(|k| k.1).fold(0.0, f64::max);
+        assert!(peak(Wind::Breeze).to_degrees() > 0.5 && peak(Wind::Breeze).to_degrees() < 2.0);
+        assert!(peak(Wind::Storm) > 2.0 * peak(Wind::Breeze));
+        assert!((Wind::Breeze.strength_at(50.0) - 0.25).abs() < 1e-9);
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! `sumie export`, `sumie scene compose` and the export step of `--auto`: progress on stderr,
 //! the library's errors given their context, and a one-line result. An export takes a second or
-//! so, so progress shows only on a terminal; logs get the result line alone.
+//! so, so progress shows only on a terminal; logs get the result line alone. `--preview` then
+//! runs Blender headless, which takes longer and always reports where it is.
 
 use std::io::IsTerminal;
 use std::path::Path;
@@ -13,14 +14,41 @@ use crate::cli::ExportArgs;
 use crate::export::{ExportOptions, ExportReport};
 
 pub fn export_command(a: &ExportArgs) -> Result<ExitCode> {
-    export_session(
+    let report = export_session(
         &a.session,
         &ExportOptions {
             wind: a.wind,
             height_m: a.height,
+            replay: a.replay,
+            droop: a.droop,
+            floor: !a.no_floor,
+            inscriptions: a.inscriptions,
         },
     )?;
+    if a.preview {
+        preview(&report.dir)?;
+    }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Renders the preview of the scene exported to `scene_dir` and says where it is.
+pub fn preview(scene_dir: &Path) -> Result<crate::export::preview::PreviewReport> {
+    let mut reporter = Reporter::new("export --preview");
+    let report = crate::export::preview::render(scene_dir, &mut |step, done, total| {
+        reporter.update(step, done, total);
+    })
+    .with_context(|| format!("previewing {}", scene_dir.display()))?;
+    reporter.finish();
+    eprintln!(
+        "sumie export --preview: {} frames ({:.1} s at {} fps) rendered by Blender in {:.1} s: {}, {}",
+        report.frames,
+        f64::from(report.frames) / f64::from(report.fps.max(1)),
+        report.fps,
+        report.seconds,
+        report.video.display(),
+        report.strip.display(),
+    );
+    Ok(report)
 }
 
 /// Exports the session `dir` and says what was written.
