@@ -62,7 +62,7 @@ scene.py's own options (blender --background --python DIR/scene/scene.py -- OPTI
   --motion sumie|paper   sumie: stiffness along each element, tips free, living base; paper:
                          the paper's straight-line stiffness, goals 0.6-1, as sumie did before
   --percent P            render at P% of the camera's resolution (default 100)
-  --samples S            Eevee render samples (default 16)
+  --samples S            Eevee render samples (default 16, 8 for a preview)
   --preview DIR          render the replay and a breeze to DIR/preview.mp4 and its frames";
 
 fn compose_help() -> String {

@@ -25,10 +25,9 @@ pub fn scene_json(scene: &Scene, texture_dir: &str, opts: &SceneOptions) -> Valu
             let src = &scene.sources[p.source];
             let name = |e: &Element| format!("{}.element_{:03}", p.name, src.elements[e.source].entry.id);
             let elements: Vec<Value> = p
-                .growth
+                .elements
                 .iter()
-                .map(|&k| {
-                    let e = &p.elements[k];
+                .map(|e| {
                     let se = &src.elements[e.source];
                     let mut v = element_json(scene, p, e, &name(e), texture_dir);
                     let pivot = e.pivot();

@@ -286,10 +286,18 @@ pub fn glb(scene: &Scene, pngs: &[Vec<u8>], timeline: &Timeline) -> Vec<u8> {
     pack(&root, &b.bin)
 }
 
-/// When (seconds) the replay shows element `se` whole: when half its ink had arrived.
+/// When (seconds) the replay shows element `se` whole: halfway through the frames its strokes
+/// were painted (or, in files without them, when half its ink had arrived — overlaps arrived
+/// with the ink beneath, so that can be earlier).
 fn appears(timeline: &Timeline, se: &super::source::SourceElement) -> f64 {
     match &se.timing {
-        Some(t) if timeline.replays() => timeline.seconds_at(t.median as f64),
+        Some(t) if timeline.replays() => {
+            let at = se
+                .entry
+                .frames
+                .map_or(t.median as f64, |[a, b]| f64::midpoint(a as f64, b as f64));
+            timeline.seconds_at(at)
+        }
         _ => 0.0,
     }
 }

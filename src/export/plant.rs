@@ -711,6 +711,71 @@ mod tests {
     }
 
     #[test]
+    fn a_petal_above_its_stalk_grows_from_it_and_leaves_from_the_anchor() {
+        // A stalk from the anchor (0.5, 0.9) up to 0.3, a leaf beside it from the anchor, and a
+        // petal a little above the stalk's top.
+        let stalk = BoxNorm {
+            x: 0.49,
+            y: 0.3,
+            width: 0.02,
+            height: 0.6,
+        };
+        let leaf = BoxNorm {
+            x: 0.5,
+            y: 0.5,
+            width: 0.2,
+            height: 0.4,
+        };
+        let petal = BoxNorm {
+            x: 0.48,
+            y: 0.2,
+            width: 0.04,
+            height: 0.08,
+        };
+        let mut scene = Scene::new("t", Wind::Breeze, Framing::Scan);
+        let s = scene.add_source(source(&[stalk, leaf, petal], Point { x: 0.5, y: 0.9 }));
+        let spec = PlantSpec::whole(&scene.sources[s], 0.5);
+        scene.add_plant(s, &spec);
+        let p = &scene.plants[0];
+        let by = |k: usize| p.elements.iter().position(|e| e.source == k).unwrap();
+        assert!(p.elements[by(0)].parent.is_none() && p.elements[by(1)].parent.is_none());
+        let (parent, _) = p.elements[by(2)].parent.expect("the petal grows from something");
+        assert_eq!(parent, by(0), "from the stalk");
+        // Parents come first in the order of growth.
+        let at = |k: usize| p.growth.iter().position(|&g| g == k).unwrap();
+        assert!(at(by(0)) < at(by(2)));
+        // The petal attaches at its lower end, and its stiffness falls to its top.
+        let e = &p.elements[by(2)];
+        // Its box runs from 0.443 m to 0.5 m up (0.7 of the scan is the plant's 0.5 m).
+        assert!(e.pivot()[1] < 0.46, "{:?}", e.pivot());
+        let top = (0..e.along.len())
+            .max_by(|&a, &b| e.shape.verts[a][1].total_cmp(&e.shape.verts[b][1]))
+            .unwrap();
+        assert!(e.stiffness(e.attach) > 0.999 && e.stiffness(top) < 0.2);
+    }
+
+    #[test]
+    fn one_plant_is_framed_orthographically_exactly_on_its_scan() {
+        let b = BoxNorm {
+            x: 0.4,
+            y: 0.2,
+            width: 0.2,
+            height: 0.7,
+        };
+        let mut scene = Scene::new("t", Wind::Breeze, Framing::Scan);
+        let s = scene.add_source(source(&[b], Point { x: 0.5, y: 0.9 }));
+        let spec = PlantSpec::whole(&scene.sources[s], 0.7);
+        scene.add_plant(s, &spec);
+        let cam = scene.camera();
+        // The scan is 1000×1000 and 0.7 of it is 0.7 m: one metre a side.
+        let [w, h] = cam.ortho.expect("orthographic");
+        assert!((w - 1.0).abs() < 1e-9 && (h - 1.0).abs() < 1e-9, "{w} {h}");
+        assert_eq!(cam.resolution[0], cam.resolution[1]);
+        // Centred on the scan's middle: 0.4 m above the anchor, on it left to right.
+        assert!(cam.target[0].abs() < 1e-9 && (cam.target[2] - 0.4).abs() < 1e-9, "{:?}", cam.target);
+    }
+
+    #[test]
     fn the_camera_sees_every_corner() {
         let b = BoxNorm {
             x: 0.2,

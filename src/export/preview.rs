@@ -27,6 +27,17 @@ pub fn blender() -> String {
     std::env::var("SUMIE_BLENDER").unwrap_or_else(|_| "blender".into())
 }
 
+/// How to preview the scene just exported to `scene_dir` (an export replaces `scene/` whole,
+/// so no earlier preview is left), for a status line.
+#[must_use]
+pub fn hint(scene_dir: &Path) -> String {
+    format!(
+        "preview: sumie export {} --preview renders {}",
+        scene_dir.parent().unwrap_or(scene_dir).display(),
+        scene_dir.join(PREVIEW_MP4).display()
+    )
+}
+
 /// What a preview wrote.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PreviewReport {

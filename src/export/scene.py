@@ -53,7 +53,7 @@ SOFT_BODY = {
     "bend": 5.0,
     # The wind's pull on these meshes, against the scenarios' strengths (tuned for the
     # paper's model, whose meshes were held by their goals to the tips).
-    "wind": 6.0,
+    "wind": 7.0,
 }
 
 # The paper's motion, as sumie exported it before: goals from 0.6 (the tips: loosely held) to 1.
@@ -80,6 +80,7 @@ REVEAL_SOFTNESS = 1.0
 PREVIEW_REPLAY_S = 4.0
 PREVIEW_WIND_FRAMES = 72
 PREVIEW_HEIGHT = 540
+PREVIEW_SAMPLES = 8
 
 
 def parse_args(argv):
@@ -100,7 +101,7 @@ def parse_args(argv):
     p.add_argument("--replay", default=default_replay, metavar="SPEED|off",
                    help="replay the painting SPEED times faster than it was painted, or off "
                         "(default: %(default)s)")
-    p.add_argument("--droop", type=float, default=SCENE.get("droop", 1.0),
+    p.add_argument("--droop", type=float, default=SCENE.get("droop", 1.0), metavar="N",
                    help="gravity on long thin leaves, 0 to 4 (default: %(default)s)")
     floor = SCENE.get("floor", {}).get("on", False)
     p.add_argument("--floor", choices=("on", "off"), default="on" if floor else "off",
@@ -108,12 +109,15 @@ def parse_args(argv):
     p.add_argument("--motion", choices=("sumie", "paper"), default="sumie",
                    help="sumie: stiffness along each element, free tips, a living base; paper: "
                         "the paper's straight-line stiffness and goals 0.6-1 (default: %(default)s)")
-    p.add_argument("--percent", type=int, default=100,
+    p.add_argument("--percent", type=int, default=100, metavar="P",
                    help="render at this percentage of the camera's resolution")
-    p.add_argument("--samples", type=int, default=16, help="Eevee render samples")
+    p.add_argument("--samples", type=int, metavar="S",
+                   help="Eevee render samples (default: 16, or %d for a preview)" % PREVIEW_SAMPLES)
     p.add_argument("--preview", metavar="DIR",
                    help="render the replay and the wind to DIR/preview.mp4 and DIR/frame_*.png")
     args = p.parse_args(argv)
+    if args.samples is None:
+        args.samples = PREVIEW_SAMPLES if args.preview else 16
     if args.replay.lower() == "off":
         args.speed = None
     else:
@@ -480,7 +484,15 @@ def add_plant(plant, images, args, tl, clock, frames, floor):
     group = floor_group() if floor is not None else None
     objects = {}
     paper = args.motion == "paper"
-    for e in plant["elements"]:
+    # Parents before the elements that grow from them.
+    ordered, placed = [], set()
+    while len(ordered) < len(plant["elements"]):
+        for e in plant["elements"]:
+            p = e["parent"]["element"] if e["parent"] else None
+            if e["name"] not in placed and (p is None or p in placed):
+                ordered.append(e)
+                placed.add(e["name"])
+    for e in ordered:
         obj = textured(e, coll, images, clock, paper)
         obj.parent = anchor
         obj.location = e["location"]
@@ -712,9 +724,9 @@ def render_preview(scene, tl, out_dir):
     if tl["replays"]:
         (a, _), (b, _) = tl["start"], tl["end"]
         picks = [a + (b - a) * k // 4 for k in (1, 2, 3)] + [min(b + (wind - b) // 2, wind - 1),
-                                                             wind + 24, wind + 60]
+                                                             wind + 24, wind + 70]
         labels = ["painting 25%", "painting 50%", "painting 75%", "painted", "wind +1 s",
-                  "wind +2.5 s"]
+                  "wind +2.9 s"]
     else:
         picks = [wind + f for f in (0, 12, 24, 36, 48, 66)]
         labels = ["wind +%.1f s" % ((p - wind) / SCENE["fps"]) for p in picks]

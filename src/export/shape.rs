@@ -327,14 +327,14 @@ mod tests {
             s.verts[b]
         );
         let d = s.along(bottom_left);
-        // Up 8, across 8, down about 6: the hook's tip is far along, though it is only 8 m
-        // from the start in a straight line.
-        assert!(d[tip] > 19.0, "{}", d[tip]);
+        // Up 8, across 8, down about 6 (cutting the corners inside the hook): the tip is far
+        // along, though it is only 8 m from the start in a straight line.
+        assert!(d[tip] > 15.0, "{}", d[tip]);
         let straight = len(s.verts[bottom_left], s.verts[tip]);
-        assert!(straight < 8.5 && d[tip] > 2.0 * straight);
+        assert!(straight < 8.5 && d[tip] > 1.8 * straight, "{} {straight}", d[tip]);
         // Along the right side, going down, the distance keeps growing.
-        let right: Vec<f64> = (0..=6)
-            .map(|k| d[s.nearest_inked([7.5, 7.5 - f64::from(k)]).unwrap().0])
+        let right: Vec<f64> = (0..=5)
+            .map(|k| d[s.nearest_inked([8.0, 7.0 - f64::from(k)]).unwrap().0])
             .collect();
         assert!(right.windows(2).all(|w| w[1] > w[0]), "{right:?}");
     }

@@ -763,6 +763,61 @@ mod tests {
     }
 
     #[test]
+    fn the_soft_edge_no_other_element_holds_is_taken_in_at_the_scans_tone() {
+        // Paper 200, ink 40 in the mask; next to it a pixel of 120 (the stroke's soft edge),
+        // one of 20 (darker ink no crop holds) and one of 120 another element holds.
+        let paper = Rgba([200, 200, 200, 0]);
+        let mut img = RgbaImage::from_pixel(6, 3, paper);
+        img.put_pixel(0, 1, Rgba([40, 40, 40, 255]));
+        img.put_pixel(1, 1, Rgba([120, 120, 120, 0]));
+        img.put_pixel(0, 0, Rgba([20, 20, 20, 0]));
+        img.put_pixel(0, 2, Rgba([120, 120, 120, 0]));
+        soften(&mut img, [200, 200, 200], |x, y| (x, y) == (0, 2));
+        let edge = img.get_pixel(1, 1).0;
+        // Over the paper, ink at half alpha gives the scan's 120 back.
+        assert_eq!(&edge[..3], &[40, 40, 40]);
+        assert!((i32::from(edge[3]) - 128).abs() <= 1, "{edge:?}");
+        assert_eq!(img.get_pixel(0, 0).0, [20, 20, 20, 255]);
+        assert_eq!(img.get_pixel(0, 2).0[3], 0, "another element's ink stays its");
+        assert_eq!(img.get_pixel(4, 1).0[3], 0, "paper stays clear");
+        bleed(&mut img);
+        assert_eq!(img.get_pixel(5, 2).0, [40, 40, 40, 0], "the ink's colour under the clear paper");
+    }
+
+    #[test]
+    fn untimed_cells_take_the_nearest_timed_frame() {
+        let cells = [None, Some(5), None, None, None, Some(9)];
+        assert_eq!(fill_nearest(&cells, 3, 2), vec![5, 5, 5, 5, 9, 9]);
+    }
+
+    #[test]
+    fn a_crop_keeps_the_scans_resolution_up_to_4096_px() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::create_dir_all(dir.path().join("elements")).unwrap();
+        let mut entries = Vec::new();
+        for (k, w) in [3000u32, 5000].into_iter().enumerate() {
+            let mut img = RgbaImage::new(w, 8);
+            blob(&mut img, 0, 0, w, 8);
+            img.save(dir.path().join(format!("elements/e{k}.png"))).unwrap();
+            entries.push(serde_json::json!({
+                "id": k, "image": format!("elements/e{k}.png"), "order": k, "keyframe": 0,
+                "strokes": 1, "bbox_px": {"x": 0, "y": 10 * k, "width": w, "height": 8},
+                "bbox": {"x": 0.0, "y": 0.0, "width": f64::from(w) / 6000.0, "height": 0.001}
+            }));
+        }
+        let file = serde_json::json!({
+            "format": "sumie-elements", "version": 1,
+            "scan": {"file": "scan.png", "width": 6000, "height": 8000},
+            "anchor": {"x": 0.5, "y": 0.5}, "elements": entries
+        });
+        std::fs::write(dir.path().join(ELEMENTS_JSON), file.to_string()).unwrap();
+        let s = Source::load(dir.path()).unwrap();
+        assert_eq!(s.elements[0].texture.width(), 3000);
+        assert_eq!(s.elements[1].texture.width(), MAX_TEXTURE_SIDE);
+        assert!(s.no_replay.as_deref().is_some_and(|n| n.contains("arrival.png")));
+    }
+
+    #[test]
     fn a_fully_transparent_crop_has_no_ink() {
         assert!(Ink::find(&RgbaImage::new(10, 10)).is_none());
     }

@@ -529,8 +529,9 @@ fn export(terminal: &mut ratatui::DefaultTerminal, review: &mut Review, assets: 
                 return;
             }
             review.status = format!(
-                "exported {report} in {:.1} s (sumie export DIR --wind … for other winds)",
-                started.elapsed().as_secs_f64()
+                "exported {report} in {:.1} s; {}",
+                started.elapsed().as_secs_f64(),
+                crate::export::preview::hint(&report.dir)
             );
             update(review, Action::Exported);
         }

@@ -118,7 +118,12 @@ def smooth(a):
 
 tone = smooth(rest_grey) - smooth(scan_small)
 overlap = inside & (block_mean((layers >= 2).astype(float), rh, rw) > 0.5)
+near_ink = ink.copy()
+for dy in range(-2, 3):
+    for dx in range(-2, 3):
+        near_ink |= np.roll(np.roll(ink, dy, 0), dx, 1)
 report["rest"] = {
+    "shown_away": int(((rest_grey < paper_grey - 30) & ~near_ink).sum()),
     "frame": scene["sumie_rest_frame"],
     "size": [rw, rh],
     "ink_pixels": int(ink.sum()),
@@ -180,7 +185,13 @@ if timing and os.path.isfile(arrival_path):
         arrived = plant_cells & (arrival > 0) & (arrival - 1 <= video)
         inter = int((shown & arrived).sum())
         union = int((shown | arrived).sum())
+        # Ink shown away from the plant's (a rejected element, say), beyond a cell of its edge.
+        near = plant_cells.copy()
+        for dy in (-1, 0, 1):
+            for dx in (-1, 0, 1):
+                near |= np.roll(np.roll(plant_cells, dy, 0), dx, 1)
         samples.append({
+            "shown_away": int((shown & ~near).sum()),
             "frame": f,
             "video_frame": video,
             "shown_cells": int(shown.sum()),

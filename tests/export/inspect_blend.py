@@ -6,8 +6,8 @@ in the plant's own frame, which leans about its anchor) binned along the element
 
     blender --background --python inspect_blend.py -- BLEND OUT.json FRAMES [POINTS.json]
 
-POINTS.json, {element name: [x, z]} in the plant's frame at rest, asks how far the inked vertex
-nearest each point moved (the same tip under another motion model).
+POINTS.json, {element name: [[x, z], ...]} in the plant's frame at rest, asks how far the inked
+vertex nearest each point moved (the same tip under another motion model).
 """
 
 import json
@@ -225,20 +225,20 @@ for p in plants:
         dp = [(moved_plant[name][i] - rest_plant[name][i]).length for i in range(len(e["verts"]))]
         for i, v in enumerate(e["verts"]):
             flat.append((v["distance"], dw[i], name))
-        if name in points:
-            x, z = points[name]
+        for x, z in points.get(name, []):
             near = min((i for i, v in enumerate(e["verts"]) if v["inked"]),
                        key=lambda i: math.hypot(rest_plant[name][i].x - x, rest_plant[name][i].z - z))
-            report.setdefault("points", {})[name] = {
+            report.setdefault("points", {}).setdefault(name, []).append({
                 "world": dw[near], "plant": dp[near],
                 "off_by": math.hypot(rest_plant[name][near].x - x, rest_plant[name][near].z - z),
-            }
+            })
         inked = [i for i, v in enumerate(e["verts"]) if v["inked"] and v["along"] is not None]
         if not inked:
             continue
         length = max(e["verts"][i]["along"] for i in inked) or 1e-9
         tip = max(inked, key=lambda i: e["verts"][i]["along"])
         start = min(inked, key=lambda i: e["verts"][i]["along"])
+        middle = min(inked, key=lambda i: abs(e["verts"][i]["along"] - length / 2))
         sums = [[0.0, 0.0, 0] for _ in range(BINS)]
         for i in inked:
             b = min(int(e["verts"][i]["along"] / length * BINS), BINS - 1)
@@ -252,6 +252,8 @@ for p in plants:
             "tip_plant": dp[tip],
             "tip_distance": e["verts"][tip]["distance"],
             "tip_rest": [rest_plant[name][tip].x, rest_plant[name][tip].z],
+            "middle_rest": [rest_plant[name][middle].x, rest_plant[name][middle].z],
+            "middle_plant": dp[middle],
             "start_plant": dp[start],
             "profile_plant": [s[0] / s[2] if s[2] else None for s in sums],
             "profile_world": [s[1] / s[2] if s[2] else None for s in sums],
