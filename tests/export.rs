@@ -181,16 +181,28 @@ fn built() -> &'static Built {
         let script = orchid().join("scene/scene.py");
         let blend = tmp.path().join("orchid.blend");
         let line = build(&script, &blend, &[]);
-        assert!(line.contains("built 1 plant(s)") && line.contains("replay 1×"), "{line}");
+        assert!(
+            line.contains("built 1 plant(s)") && line.contains("replay 1×"),
+            "{line}"
+        );
         let inspection = inspect(&blend, FRAMES, None);
         let tips: serde_json::Map<String, Value> = inspection["motion"]["elements"]
             .as_array()
             .unwrap()
             .iter()
-            .map(|e| (e["name"].as_str().unwrap().to_owned(), json!([e["tip_rest"]])))
+            .map(|e| {
+                (
+                    e["name"].as_str().unwrap().to_owned(),
+                    json!([e["tip_rest"]]),
+                )
+            })
             .collect();
         let paper_blend = tmp.path().join("paper.blend");
-        build(&script, &paper_blend, &["--motion", "paper", "--replay", "off"]);
+        build(
+            &script,
+            &paper_blend,
+            &["--motion", "paper", "--replay", "off"],
+        );
         let paper = inspect(&paper_blend, FRAMES, Some(&Value::Object(tips)));
         Built {
             blend,
@@ -292,8 +304,17 @@ fn auto_exports_the_session_it_writes_with_its_timing() {
         // Every element's timing texture is written beside its ink.
         let t = e["timing"]["texture"].as_str().unwrap();
         assert!(scene.join(t).is_file(), "{t}");
-        let (first, last) = (e["timing"]["first"].as_u64().unwrap(), e["timing"]["last"].as_u64().unwrap());
-        let window = el.elements.iter().find(|x| u64::from(x.id) == e["id"].as_u64().unwrap()).unwrap().frames.unwrap();
+        let (first, last) = (
+            e["timing"]["first"].as_u64().unwrap(),
+            e["timing"]["last"].as_u64().unwrap(),
+        );
+        let window = el
+            .elements
+            .iter()
+            .find(|x| u64::from(x.id) == e["id"].as_u64().unwrap())
+            .unwrap()
+            .frames
+            .unwrap();
         // Its ink had begun to arrive by the time its strokes began (overlaps came with the
         // ink beneath, earlier) and was all there when they ended.
         assert!(first <= window[0] + 2 && last + 2 >= window[1], "{e:#}");
@@ -304,9 +325,16 @@ fn auto_exports_the_session_it_writes_with_its_timing() {
 #[test]
 fn blender_builds_one_mesh_per_element_each_growing_from_the_anchor_or_another_element() {
     let n = orchid_elements().elements.len();
-    assert_eq!(elements().len(), n, "mesh objects in the plant's collection");
+    assert_eq!(
+        elements().len(),
+        n,
+        "mesh objects in the plant's collection"
+    );
     let anchor = plant()["anchor"].as_str().unwrap();
-    let names: Vec<&str> = elements().iter().map(|e| e["name"].as_str().unwrap()).collect();
+    let names: Vec<&str> = elements()
+        .iter()
+        .map(|e| e["name"].as_str().unwrap())
+        .collect();
     let mut hanging = 0;
     for e in elements() {
         let name = &e["name"];
@@ -315,7 +343,10 @@ fn blender_builds_one_mesh_per_element_each_growing_from_the_anchor_or_another_e
             "VERTEX_3" => {
                 hanging += 1;
                 let p = e["parent"].as_str().unwrap();
-                assert!(names.contains(&p) && e["grows_from"] == p, "{name} hangs from {p}");
+                assert!(
+                    names.contains(&p) && e["grows_from"] == p,
+                    "{name} hangs from {p}"
+                );
             }
             other => panic!("{name} is parented as {other}"),
         }
@@ -324,7 +355,10 @@ fn blender_builds_one_mesh_per_element_each_growing_from_the_anchor_or_another_e
         assert_eq!(e["modifiers"], json!(["SOFT_BODY", "NODES"]), "{name}");
     }
     println!("{hanging} of {n} orchid elements grow from another element");
-    assert!(hanging >= 1, "the petals grow from the stalk, not from the anchor");
+    assert!(
+        hanging >= 1,
+        "the petals grow from the stalk, not from the anchor"
+    );
     let i = &built().inspection;
     assert_eq!(i["camera"], "Camera");
     assert_eq!(i["lights"].as_array().unwrap().len(), 1);
@@ -346,7 +380,10 @@ fn every_mesh_shows_its_packed_ink_unlit_with_the_replay_in_its_material() {
         assert_eq!(e["blend_method"], "BLEND", "{name}");
         assert_eq!(e["backface_culling"], false, "{name}");
         let size = e["image_size"].as_array().unwrap();
-        assert!(size.iter().all(|s| s.as_u64().unwrap() <= 4096), "{name} {size:?}");
+        assert!(
+            size.iter().all(|s| s.as_u64().unwrap() <= 4096),
+            "{name} {size:?}"
+        );
     }
 }
 
@@ -356,7 +393,14 @@ fn layers_follow_painting_order_without_touching() {
     let mut by_order: Vec<(u32, f64)> = elements()
         .iter()
         .map(|e| {
-            let id: u32 = e["name"].as_str().unwrap().rsplit('_').next().unwrap().parse().unwrap();
+            let id: u32 = e["name"]
+                .as_str()
+                .unwrap()
+                .rsplit('_')
+                .next()
+                .unwrap()
+                .parse()
+                .unwrap();
             let order = el.elements.iter().find(|x| x.id == id).unwrap().order;
             (order, f(&e["depth"]))
         })
@@ -377,7 +421,10 @@ fn goals_are_a_cosine_along_each_element_from_its_attachment_over_the_full_range
         assert_eq!(e["soft_body"], true, "{name}");
         assert_eq!(e["use_goal"], true, "{name}");
         assert_eq!(e["goal_group"], "goal", "{name}");
-        assert!(f(&e["goal_min"]) == 0.0 && f(&e["goal_max"]) == 1.0, "{name}: the full range");
+        assert!(
+            f(&e["goal_min"]).abs() < 1e-9 && (f(&e["goal_max"]) - 1.0).abs() < 1e-9,
+            "{name}: the full range"
+        );
         let length = f(&e["length_m"]);
         let verts = e["verts"].as_array().unwrap();
         let mut at_start = false;
@@ -389,7 +436,7 @@ fn goals_are_a_cosine_along_each_element_from_its_attachment_over_the_full_range
             let goal = w.powi(4);
             let want = (FRAC_PI_2 * (along / length).min(1.0)).cos();
             worst = worst.max((goal - want).abs());
-            at_start |= along == 0.0 && w == 1.0;
+            at_start |= along.abs() < 1e-9 && (w - 1.0).abs() < 1e-6;
             at_tip |= (along - length).abs() < 1e-5 && goal < 1e-3;
             if (0.3..0.7).contains(&goal) {
                 middling += 1;
@@ -399,7 +446,10 @@ fn goals_are_a_cosine_along_each_element_from_its_attachment_over_the_full_range
         assert!(at_tip, "{name}'s tip is free");
     }
     assert!(worst <= 0.02, "goals leave the cosine by {worst}");
-    assert!(middling > 100, "the cosine falls along each element, not in a step");
+    assert!(
+        middling > 100,
+        "the cosine falls along each element, not in a step"
+    );
 }
 
 #[test]
@@ -407,7 +457,10 @@ fn the_wind_field_carries_the_scenarios_keyframes_after_the_replay() {
     let i = &built().inspection;
     let wind = &i["wind"];
     let start = f(&i["wind_start"]);
-    assert!(start > 100.0, "the replay comes first: the wind starts at frame {start}");
+    assert!(
+        start > 100.0,
+        "the replay comes first: the wind starts at frame {start}"
+    );
     assert_eq!(wind["action"], "wind.breeze");
     let actions: Vec<&str> = wind["actions"]
         .as_array()
@@ -416,13 +469,19 @@ fn the_wind_field_carries_the_scenarios_keyframes_after_the_replay() {
         .map(|a| a.as_str().unwrap())
         .collect();
     for w in Wind::ALL {
-        assert!(actions.contains(&format!("wind.{w}").as_str()), "{actions:?}");
+        assert!(
+            actions.contains(&format!("wind.{w}").as_str()),
+            "{actions:?}"
+        );
     }
     let keys = wind["keys"]["field.strength[0]"].as_array().unwrap();
     let want = Wind::Breeze.keys();
     assert_eq!(keys.len(), want.len());
     for (k, w) in keys.iter().zip(&want) {
-        assert!((f(&k[0]) - (start - 1.0 + f64::from(w.frame))).abs() < 1e-6, "{k:?} {w:?}");
+        assert!(
+            (f(&k[0]) - (start - 1.0 + f64::from(w.frame))).abs() < 1e-6,
+            "{k:?} {w:?}"
+        );
         assert!((f(&k[1]) - w.strength).abs() < 1e-6, "{k:?} {w:?}");
     }
     // The wind turns within the painting's plane, where the camera sees the plant sway.
@@ -432,17 +491,26 @@ fn the_wind_field_carries_the_scenarios_keyframes_after_the_replay() {
     }
     assert!(wind["keys"]["field.noise[0]"].is_array());
     assert_eq!(i["frame_start"], 1);
-    assert_eq!(f(&i["frame_end"]), start - 1.0 + f64::from(Wind::Breeze.frames()));
+    assert!((f(&i["frame_end"]) - (start - 1.0 + f64::from(Wind::Breeze.frames()))).abs() < 1e-9);
 }
 
 #[test]
 fn the_whole_plant_sways_about_its_anchor_with_the_wind() {
     let i = &built().inspection;
     let start = f(&i["wind_start"]);
-    let keys = plant()["base_keys"].as_array().expect("the anchor is keyed");
-    assert!(keys.iter().all(|k| f(&k[0]) >= start), "still during the replay");
+    let keys = plant()["base_keys"]
+        .as_array()
+        .expect("the anchor is keyed");
+    assert!(
+        keys.iter().all(|k| f(&k[0]) >= start),
+        "still during the replay"
+    );
     assert!(f(&keys[0][1]).abs() < 1e-9);
-    let peak = keys.iter().map(|k| f(&k[1])).fold(0.0, f64::max).to_degrees();
+    let peak = keys
+        .iter()
+        .map(|k| f(&k[1]))
+        .fold(0.0, f64::max)
+        .to_degrees();
     println!("the breeze leans the orchid up to {peak:.2}° about its anchor");
     assert!((0.5..3.0).contains(&peak), "{peak}°");
     // The anchor's own vertex stays at the anchor: the base sways, the root does not slide.
@@ -463,7 +531,10 @@ fn a_long_leaf_bends_progressively_and_its_tip_moves_twice_as_far_as_before() {
         rounded(&ours),
         rounded(&want)
     );
-    assert!(ours.windows(2).all(|w| w[1] >= w[0]), "rises from attachment to tip: {ours:?}");
+    assert!(
+        ours.windows(2).all(|w| w[1] >= w[0]),
+        "rises from attachment to tip: {ours:?}"
+    );
     assert!(worst <= 0.1, "follows the cosine within 10 %: {worst}");
     let tip = f(&leaf["tip_world"]);
     let before = f(&built().paper["points"][name][0]["world"]);
@@ -475,8 +546,14 @@ fn a_long_leaf_bends_progressively_and_its_tip_moves_twice_as_far_as_before() {
     );
     assert!(tip >= 2.0 * before, "{tip} vs {before}");
     let clearance = f(&m["floor_clearance"]);
-    println!("lowest any vertex came to the floor: {:.2} mm", clearance * 1000.0);
-    assert!(clearance >= -1e-6, "a vertex went {clearance} m through the floor");
+    println!(
+        "lowest any vertex came to the floor: {:.2} mm",
+        clearance * 1000.0
+    );
+    assert!(
+        clearance >= -1e-6,
+        "a vertex went {clearance} m through the floor"
+    );
     let height = f(&plant()["height_m"]);
     assert!(f(&m["max_moved"]) < 0.5 * height, "nothing flies off: {m}");
     assert_eq!(m["finite"], true);
@@ -487,7 +564,10 @@ fn every_wind_scenario_stays_stable_and_above_the_floor() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("winds.json");
     let script = orchid().join("scene/scene.py");
-    measure("winds.py", &[script.as_os_str(), out.as_os_str(), "72".as_ref()]);
+    measure(
+        "winds.py",
+        &[script.as_os_str(), out.as_os_str(), "72".as_ref()],
+    );
     let r = read_json(&out);
     let height = f(&built().inspection["plants"][0]["height_m"]);
     for w in Wind::ALL {
@@ -500,10 +580,16 @@ fn every_wind_scenario_stays_stable_and_above_the_floor() {
         );
         assert_eq!(s["finite"], true, "{w}");
         assert!(f(&s["max_moved"]) < 0.6 * height, "{w}: {s}");
-        assert!(f(&s["tip_max"]) < 0.5 * f(&s["longest_length_m"]), "{w}: {s}");
+        assert!(
+            f(&s["tip_max"]) < 0.5 * f(&s["longest_length_m"]),
+            "{w}: {s}"
+        );
         assert!(f(&s["floor_clearance"]) >= -1e-6, "{w}: {s}");
     }
-    assert!(f(&r["storm"]["tip_max"]) > 2.0 * f(&r["calm"]["tip_max"]), "{r}");
+    assert!(
+        f(&r["storm"]["tip_max"]) > 2.0 * f(&r["calm"]["tip_max"]),
+        "{r}"
+    );
 }
 
 #[test]
@@ -529,7 +615,10 @@ fn at_rest_the_render_is_the_scan_over_the_plants_ink() {
     // Overlaps neither darkened twice nor paled.
     assert!(f(&r["overlap_mean_diff"]).abs() <= 6.0, "{r:#}");
     assert!(r["overlap_pixels"].as_u64().unwrap() > 100, "{r:#}");
-    assert!(r["shown_away"].as_u64().unwrap() < 50, "ink away from the plant: {r:#}");
+    assert!(
+        r["shown_away"].as_u64().unwrap() < 50,
+        "ink away from the plant: {r:#}"
+    );
 }
 
 #[test]
@@ -549,7 +638,10 @@ fn the_replay_shows_the_ink_that_had_arrived_by_each_moment() {
         assert!(f(&s["iou"]) >= 0.9, "{s}");
     }
     // The painting grows: each moment shows more than the last.
-    let shown: Vec<u64> = samples.iter().map(|s| s["shown_cells"].as_u64().unwrap()).collect();
+    let shown: Vec<u64> = samples
+        .iter()
+        .map(|s| s["shown_cells"].as_u64().unwrap())
+        .collect();
     assert!(shown.windows(2).all(|w| w[1] > w[0]), "{shown:?}");
 }
 
@@ -630,7 +722,10 @@ fn the_glb_is_a_hierarchy_from_the_anchor_with_each_element_where_it_grows() {
     let root_node = &nodes[scene_nodes[0].as_u64().unwrap() as usize];
     assert_eq!(root_node["extras"]["anchor"]["x"], json!(el.anchor.x));
     let base = &nodes[root_node["children"][0].as_u64().unwrap() as usize];
-    assert!(base["name"].as_str().unwrap().ends_with(".base"));
+    assert_eq!(
+        base["name"].as_str().unwrap().rsplit('.').next(),
+        Some("base")
+    );
     // Every element's ink node, with the config's fields, under its pivot; pivots under the
     // base or under the pivot of the element they grow from.
     let mut seen = 0;
@@ -660,7 +755,11 @@ fn the_glb_is_a_hierarchy_from_the_anchor_with_each_element_where_it_grows() {
             nested += 1;
             assert!(ink["extras"]["grows_from"].is_string(), "{ink}");
         }
-        stack.extend(kids[1..].iter().map(|c| (c.as_u64().unwrap() as usize, depth + 1)));
+        stack.extend(
+            kids[1..]
+                .iter()
+                .map(|c| (c.as_u64().unwrap() as usize, depth + 1)),
+        );
     }
     assert_eq!(seen, el.elements.len());
     assert!(nested >= 1, "the petals ride the stalk");
@@ -688,7 +787,11 @@ fn in_the_glb_each_element_appears_when_painted_and_the_sway_follows() {
         match ch["target"]["path"].as_str().unwrap() {
             "scale" if node["extras"]["decal"].is_null() => {
                 assert_eq!(s["interpolation"], "STEP");
-                assert_eq!(&values[..3], &[0.0, 0.0, 0.0], "hidden before it is painted");
+                assert_eq!(
+                    &values[..3],
+                    &[0.0, 0.0, 0.0],
+                    "hidden before it is painted"
+                );
                 assert_eq!(&values[3..], &[1.0, 1.0, 1.0]);
                 assert!(f64::from(times[1]) < wind_s);
                 appear.push((node["extras"]["id"].as_u64().unwrap(), f64::from(times[1])));
@@ -709,18 +812,35 @@ fn in_the_glb_each_element_appears_when_painted_and_the_sway_follows() {
     assert_eq!(appear.len(), orchid_elements().elements.len());
     assert_eq!(bends, appear.len());
     appear.sort_by(|a, b| a.1.total_cmp(&b.1));
-    println!("glTF: elements appear at {:?} s; the sway starts at {wind_s:.2} s", appear.iter().map(|a| (a.0, (a.1 * 100.0).round() / 100.0)).collect::<Vec<_>>());
+    println!(
+        "glTF: elements appear at {:?} s; the sway starts at {wind_s:.2} s",
+        appear
+            .iter()
+            .map(|a| (a.0, (a.1 * 100.0).round() / 100.0))
+            .collect::<Vec<_>>()
+    );
     // In the order they were painted.
-    assert!(appear.windows(2).all(|w| painted[&w[0].0] <= painted[&w[1].0]), "{appear:?}");
+    assert!(
+        appear
+            .windows(2)
+            .all(|w| painted[&w[0].0] <= painted[&w[1].0]),
+        "{appear:?}"
+    );
     let sway = &json["animations"][1];
     assert_eq!(sway["name"], "sway.breeze");
     for ch in sway["channels"].as_array().unwrap() {
-        assert_ne!(ch["target"]["path"], "scale", "the looping sway shows every element");
+        assert_ne!(
+            ch["target"]["path"], "scale",
+            "the looping sway shows every element"
+        );
         let s = &sway["samplers"][ch["sampler"].as_u64().unwrap() as usize];
         let v = floats(&json, &bin, s["output"].as_u64().unwrap() as usize);
         let width = v.len() / floats(&json, &bin, s["input"].as_u64().unwrap() as usize).len();
         for c in 0..width {
-            assert!((v[c] - v[v.len() - width + c]).abs() < 1e-5, "the sway loops");
+            assert!(
+                (v[c] - v[v.len() - width + c]).abs() < 1e-5,
+                "the sway loops"
+            );
         }
     }
 }
@@ -742,7 +862,9 @@ fn the_glb_reimports_into_blender_with_the_same_node_count() {
         .lines()
         .find_map(|l| l.strip_prefix("SUMIE "))
         .unwrap_or_else(|| panic!("no counts in {out}"));
-    println!("plant.glb re-imported into Blender: objects, meshes, actions, meshes with a bend shape key = {line}");
+    println!(
+        "plant.glb re-imported into Blender: objects, meshes, actions, meshes with a bend shape key = {line}"
+    );
     let counts: Vec<usize> = line.split(' ').map(|v| v.parse().unwrap()).collect();
     assert_eq!(counts[0], nodes, "objects after import: {line}");
     let n = orchid_elements().elements.len();
@@ -771,7 +893,10 @@ fn export_takes_the_wind_height_replay_droop_and_floor_it_is_given() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let line = stderr(&o);
-    assert!(line.contains("wind storm, replay 4×") && line.contains("plant.glb"), "{line}");
+    assert!(
+        line.contains("wind storm, replay 4×") && line.contains("plant.glb"),
+        "{line}"
+    );
     let data = scene_json(&dir);
     assert_eq!(data["wind"], "storm");
     assert_eq!(data["replay"]["speed"], 4.0);
@@ -780,8 +905,17 @@ fn export_takes_the_wind_height_replay_droop_and_floor_it_is_given() {
     assert!((f(&data["plants"][0]["height_m"]) - 0.8).abs() < 1e-12);
     // Exporting again replaces scene/ whole and leaves nothing behind.
     assert_eq!(leftovers(&dir, ".scene."), Vec::<String>::new());
-    let o = sumie(&["export".as_ref(), dir.as_os_str(), "--replay".as_ref(), "fast".as_ref()]);
-    assert!(!o.status.success() && stderr(&o).contains("off"), "{}", stderr(&o));
+    let o = sumie(&[
+        "export".as_ref(),
+        dir.as_os_str(),
+        "--replay".as_ref(),
+        "fast".as_ref(),
+    ]);
+    assert!(
+        !o.status.success() && stderr(&o).contains("off"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]
@@ -797,7 +931,10 @@ fn the_reviews_decisions_carry_into_the_replay_merged_reveal_as_painted_rejected
     let (a, b, rejected) = (by_order(0), by_order(1), by_order(2));
     let decisions = vec![
         Decision::AcceptAll,
-        Decision::Merge { element: a, with: b },
+        Decision::Merge {
+            element: a,
+            with: b,
+        },
         Decision::Reject { element: rejected },
     ];
     let derived = sumie::review::derive::derive(&session, &decisions);
@@ -808,14 +945,30 @@ fn the_reviews_decisions_carry_into_the_replay_merged_reveal_as_painted_rejected
     let data = scene_json(&dir);
     let exported = data["plants"][0]["elements"].as_array().unwrap();
     assert_eq!(exported.len(), n);
-    let frames = |id: u32| proposed.elements.iter().find(|e| e.id == id).unwrap().frames.unwrap();
+    let frames = |id: u32| {
+        proposed
+            .elements
+            .iter()
+            .find(|e| e.id == id)
+            .unwrap()
+            .frames
+            .unwrap()
+    };
     let centre = |id: u32| {
-        let b = proposed.elements.iter().find(|e| e.id == id).unwrap().bbox_px;
+        let b = proposed
+            .elements
+            .iter()
+            .find(|e| e.id == id)
+            .unwrap()
+            .bbox_px;
         (b.x + b.width / 2, b.y + b.height / 2)
     };
     let holds = |e: &&Value, (x, y): (u32, u32)| {
         let b = &e["bbox_px"];
-        let (bx, by) = (b["x"].as_u64().unwrap() as u32, b["y"].as_u64().unwrap() as u32);
+        let (bx, by) = (
+            b["x"].as_u64().unwrap() as u32,
+            b["y"].as_u64().unwrap() as u32,
+        );
         (bx..bx + b["width"].as_u64().unwrap() as u32).contains(&x)
             && (by..by + b["height"].as_u64().unwrap() as u32).contains(&y)
     };
@@ -823,15 +976,28 @@ fn the_reviews_decisions_carry_into_the_replay_merged_reveal_as_painted_rejected
         .iter()
         .find(|e| holds(e, centre(a)) && holds(e, centre(b)) && e["strokes"].as_u64().unwrap() >= 2)
         .expect("the merged leaves");
-    assert!(merged["timing"]["first"].as_u64().unwrap() <= frames(a)[1], "{merged:#}");
+    assert!(
+        merged["timing"]["first"].as_u64().unwrap() <= frames(a)[1],
+        "{merged:#}"
+    );
     // One element, timed by both strokes.
-    assert!(merged["timing"]["last"].as_u64().unwrap() >= frames(b)[0], "{merged:#}");
+    assert!(
+        merged["timing"]["last"].as_u64().unwrap() >= frames(b)[0],
+        "{merged:#}"
+    );
     let blend = tmp.path().join("decided.blend");
     build(&dir.join("scene/scene.py"), &blend, &[]);
     let out = tmp.path().join("fidelity.json");
     measure(
         "fidelity.py",
-        &[blend.as_os_str(), dir.as_os_str(), out.as_os_str(), tmp.path().join("png").as_os_str(), "25".as_ref(), "52".as_ref()],
+        &[
+            blend.as_os_str(),
+            dir.as_os_str(),
+            out.as_os_str(),
+            tmp.path().join("png").as_os_str(),
+            "25".as_ref(),
+            "52".as_ref(),
+        ],
     );
     let r = read_json(&out);
     for s in r["replay"]["samples"].as_array().unwrap() {
@@ -842,9 +1008,16 @@ fn the_reviews_decisions_carry_into_the_replay_merged_reveal_as_painted_rejected
             s["shown_away"]
         );
         assert!(f(&s["iou"]) >= 0.9, "{s}");
-        assert!(s["shown_away"].as_u64().unwrap() <= 3, "the rejected leaf shows: {s}");
+        assert!(
+            s["shown_away"].as_u64().unwrap() <= 3,
+            "the rejected leaf shows: {s}"
+        );
     }
-    assert!(r["rest"]["shown_away"].as_u64().unwrap() < 50, "{:#}", r["rest"]);
+    assert!(
+        r["rest"]["shown_away"].as_u64().unwrap() < 50,
+        "{:#}",
+        r["rest"]
+    );
 }
 
 // ---- small hand-made sessions: a hooked leaf, inscriptions, old sessions, bad input ----
@@ -892,7 +1065,11 @@ fn write_session(dir: &Path, scan: (u32, u32), anchor: (f64, f64), elements: &[M
         fps: None,
         elements: entries,
     };
-    std::fs::write(dir.join("elements.json"), serde_json::to_string_pretty(&file).unwrap()).unwrap();
+    std::fs::write(
+        dir.join("elements.json"),
+        serde_json::to_string_pretty(&file).unwrap(),
+    )
+    .unwrap();
 }
 
 /// An ellipse filling `b` in `grey`.
@@ -906,13 +1083,22 @@ fn ellipse(b: BoxPx, grey: u8, role: Role) -> Made {
             Rgba([0, 0, 0, 0])
         }
     });
-    Made { bbox: b, crop, role }
+    Made {
+        bbox: b,
+        crop,
+        role,
+    }
 }
 
 /// A small session: a stalk from the anchor, a leaf and a petal (ids 0, 1, 2); `petal` is the
 /// third element's role.
 fn tiny_session_with(dir: &Path, petal: Role) {
-    let b = |x, y, width, height| BoxPx { x, y, width, height };
+    let b = |x, y, width, height| BoxPx {
+        x,
+        y,
+        width,
+        height,
+    };
     write_session(
         dir,
         (400, 600),
@@ -958,8 +1144,22 @@ fn hooked_session(dir: &Path) {
             Rgba([0, 0, 0, 0])
         }
     });
-    let bbox = BoxPx { x: 0, y: 0, width: w, height: h };
-    write_session(dir, (w, h), anchor, &[Made { bbox, crop, role: Role::Plant }]);
+    let bbox = BoxPx {
+        x: 0,
+        y: 0,
+        width: w,
+        height: h,
+    };
+    write_session(
+        dir,
+        (w, h),
+        anchor,
+        &[Made {
+            bbox,
+            crop,
+            role: Role::Plant,
+        }],
+    );
 }
 
 #[test]
@@ -975,8 +1175,16 @@ fn a_hooked_leaf_bends_along_its_own_length() {
     let ours = inspect(&blend, FRAMES, None);
     let leaf = &ours["motion"]["elements"][0];
     let name = leaf["name"].as_str().unwrap().to_owned();
-    let bins: Vec<f64> = leaf["profile_plant"].as_array().unwrap().iter().map(f).collect();
-    println!("hooked leaf at frame {FRAMES} of a breeze, displacement along it (mm): {:?}", rounded(&bins.iter().map(|b| b * 1000.0).collect::<Vec<_>>()));
+    let bins: Vec<f64> = leaf["profile_plant"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(f)
+        .collect();
+    println!(
+        "hooked leaf at frame {FRAMES} of a breeze, displacement along it (mm): {:?}",
+        rounded(&bins.iter().map(|b| b * 1000.0).collect::<Vec<_>>())
+    );
     // All the way round the hook and down to the tip, each part moves more than the last.
     assert!(bins.windows(2).all(|w| w[1] >= w[0]), "{bins:?}");
     let points = json!({ name.clone(): [leaf["tip_rest"], leaf["middle_rest"]] });
@@ -984,7 +1192,10 @@ fn a_hooked_leaf_bends_along_its_own_length() {
     build(&script, &paper_blend, &["--motion", "paper"]);
     let paper = inspect(&paper_blend, FRAMES, Some(&points));
     let (tip, middle) = (f(&leaf["tip_plant"]), f(&leaf["middle_plant"]));
-    let (paper_tip, paper_middle) = (f(&paper["points"][&name][0]["plant"]), f(&paper["points"][&name][1]["plant"]));
+    let (paper_tip, paper_middle) = (
+        f(&paper["points"][&name][0]["plant"]),
+        f(&paper["points"][&name][1]["plant"]),
+    );
     println!(
         "hooked leaf: tip {:.1} mm, middle {:.1} mm; under the paper's straight-line stiffness tip {:.1} mm, middle {:.1} mm",
         tip * 1000.0,
@@ -993,7 +1204,10 @@ fn a_hooked_leaf_bends_along_its_own_length() {
         paper_middle * 1000.0
     );
     assert!(tip > 1.5 * middle, "the hook's tip is its freest part");
-    assert!(paper_tip < paper_middle, "the paper's stiffness held the hook's tip, near the anchor");
+    assert!(
+        paper_tip < paper_middle,
+        "the paper's stiffness held the hook's tip, near the anchor"
+    );
 }
 
 #[test]
@@ -1003,21 +1217,47 @@ fn inscriptions_stay_out_of_the_plant_and_can_be_flat_decals() {
     tiny_session_with(&dir, Role::Seal);
     let o = sumie(&["export".as_ref(), dir.as_os_str()]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stderr(&o).contains("1 inscription") && stderr(&o).contains("--inscriptions decal"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("1 inscription") && stderr(&o).contains("--inscriptions decal"),
+        "{}",
+        stderr(&o)
+    );
     let data = scene_json(&dir);
     assert_eq!(data["plants"][0]["elements"].as_array().unwrap().len(), 2);
     assert_eq!(data["plants"][0]["decals"].as_array().unwrap().len(), 0);
-    let o = sumie(&["export".as_ref(), dir.as_os_str(), "--inscriptions".as_ref(), "decal".as_ref()]);
-    assert!(o.status.success() && stderr(&o).contains("1 inscription decal"), "{}", stderr(&o));
+    let o = sumie(&[
+        "export".as_ref(),
+        dir.as_os_str(),
+        "--inscriptions".as_ref(),
+        "decal".as_ref(),
+    ]);
+    assert!(
+        o.status.success() && stderr(&o).contains("1 inscription decal"),
+        "{}",
+        stderr(&o)
+    );
     let data = scene_json(&dir);
     let ids = |k: &str| -> Vec<u64> {
-        data["plants"][0][k].as_array().unwrap().iter().map(|e| e["id"].as_u64().unwrap()).collect()
+        data["plants"][0][k]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|e| e["id"].as_u64().unwrap())
+            .collect()
     };
     assert_eq!((ids("elements"), ids("decals")), (vec![0, 1], vec![2]));
     let (json, _) = read_glb(&dir.join("scene/plant.glb"));
-    let decal = json["nodes"].as_array().unwrap().iter().find(|n| n["extras"]["decal"] == true).expect("a decal node");
+    let decal = json["nodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|n| n["extras"]["decal"] == true)
+        .expect("a decal node");
     assert!(decal["name"].as_str().unwrap().contains("seal"));
-    assert_eq!(validate(&dir.join("scene/plant.glb"))["issues"]["numErrors"], 0);
+    assert_eq!(
+        validate(&dir.join("scene/plant.glb"))["issues"]["numErrors"],
+        0
+    );
     let blend = tmp.path().join("sealed.blend");
     build(&dir.join("scene/scene.py"), &blend, &[]);
     let i = inspect(&blend, 2, None);
@@ -1032,16 +1272,32 @@ fn inscriptions_stay_out_of_the_plant_and_can_be_flat_decals() {
 fn a_session_from_before_the_timing_exports_with_the_replay_off_and_says_why() {
     let tmp = tempfile::tempdir().unwrap();
     tiny_session(tmp.path());
-    let o = sumie(&["export".as_ref(), tmp.path().as_os_str(), "--replay".as_ref(), "2".as_ref()]);
+    let o = sumie(&[
+        "export".as_ref(),
+        tmp.path().as_os_str(),
+        "--replay".as_ref(),
+        "2".as_ref(),
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let err = stderr(&o);
-    assert!(err.contains("replay off") && err.contains("arrival.png") && err.contains("sumie --auto"), "{err}");
+    assert!(
+        err.contains("replay off") && err.contains("arrival.png") && err.contains("sumie --auto"),
+        "{err}"
+    );
     let data = scene_json(tmp.path());
     assert!(data["replay"].is_null());
-    let line = build(&tmp.path().join("scene/scene.py"), &tmp.path().join("old.blend"), &[]);
+    let line = build(
+        &tmp.path().join("scene/scene.py"),
+        &tmp.path().join("old.blend"),
+        &[],
+    );
     assert!(line.contains("replay off"), "{line}");
     let (json, _) = read_glb(&tmp.path().join("scene/plant.glb"));
-    assert_eq!(json["animations"].as_array().unwrap().len(), 1, "the sway alone");
+    assert_eq!(
+        json["animations"].as_array().unwrap().len(),
+        1,
+        "the sway alone"
+    );
 }
 
 #[test]
@@ -1060,8 +1316,14 @@ fn the_preview_renders_the_replay_then_the_breeze_without_blenders_ui() {
         .unwrap_or_else(|| panic!("{err}"));
     println!("{line} (the whole command: {took:.1} s)");
     let video = std::fs::read(dir.join("scene/preview.mp4")).unwrap();
-    assert!(video.len() > 10_000 && &video[4..8] == b"ftyp", "an MP4 of {} bytes", video.len());
-    let strip = image::open(dir.join("scene/preview.png")).unwrap().to_rgb8();
+    assert!(
+        video.len() > 10_000 && &video[4..8] == b"ftyp",
+        "an MP4 of {} bytes",
+        video.len()
+    );
+    let strip = image::open(dir.join("scene/preview.png"))
+        .unwrap()
+        .to_rgb8();
     assert_eq!(strip.height(), 240);
     let tile = (strip.width() - 5 * 6) / 6;
     let ink = |k: u32| -> usize {
@@ -1072,19 +1334,31 @@ fn the_preview_renders_the_replay_then_the_breeze_without_blenders_ui() {
             .count()
     };
     let amounts: Vec<usize> = (0..6).map(ink).collect();
-    println!("preview strip {}×{}: dark pixels per frame {amounts:?}", strip.width(), strip.height());
+    println!(
+        "preview strip {}×{}: dark pixels per frame {amounts:?}",
+        strip.width(),
+        strip.height()
+    );
     // The painting grows over the first four frames, then the wind moves it.
-    assert!(amounts[0] < amounts[1] && amounts[1] < amounts[2] && amounts[2] < amounts[3], "{amounts:?}");
+    assert!(
+        amounts[0] < amounts[1] && amounts[1] < amounts[2] && amounts[2] < amounts[3],
+        "{amounts:?}"
+    );
     let differs = |a: u32, b: u32| {
         let x = |k: u32| k * (tile + 6);
         (0..strip.height())
             .flat_map(|y| (0..tile).map(move |i| (i, y)))
-            .filter(|&(i, y)| strip.get_pixel(x(a) + i, y).0[1].abs_diff(strip.get_pixel(x(b) + i, y).0[1]) > 40)
+            .filter(|&(i, y)| {
+                strip.get_pixel(x(a) + i, y).0[1].abs_diff(strip.get_pixel(x(b) + i, y).0[1]) > 40
+            })
             .count()
     };
     let moved = [differs(3, 4), differs(3, 5)];
     println!("pixels the breeze changed against the painted frame: {moved:?}");
-    assert!(moved.iter().all(|&m| m > 50), "the breeze moved the plant: {moved:?}");
+    assert!(
+        moved.iter().all(|&m| m > 50),
+        "the breeze moved the plant: {moved:?}"
+    );
 }
 
 #[test]
@@ -1092,18 +1366,33 @@ fn export_help_shows_scene_py_options_and_what_happens_to_inscriptions() {
     let o = sumie(&["export".as_ref(), "--help".as_ref()]);
     let help = String::from_utf8_lossy(&o.stdout).into_owned();
     let script = orchid().join("scene/scene.py");
-    let o = blender(&["--python".as_ref(), script.as_os_str(), "--".as_ref(), "--help".as_ref()]);
+    let o = blender(&[
+        "--python".as_ref(),
+        script.as_os_str(),
+        "--".as_ref(),
+        "--help".as_ref(),
+    ]);
     let own = String::from_utf8_lossy(&o.stdout);
     let options: Vec<&str> = own
         .lines()
-        .filter_map(|l| l.trim_start().strip_prefix("--").map(|r| r.split([' ', ','].as_ref()).next().unwrap()))
+        .filter_map(|l| {
+            l.trim_start()
+                .strip_prefix("--")
+                .map(|r| r.split([' ', ','].as_ref()).next().unwrap())
+        })
         .filter(|o| *o != "help")
         .collect();
     assert!(options.len() >= 10, "{own}");
     for opt in &options {
-        assert!(help.contains(&format!("--{opt} ")), "sumie export --help does not show scene.py's --{opt}:\n{help}");
+        assert!(
+            help.contains(&format!("--{opt} ")),
+            "sumie export --help does not show scene.py's --{opt}:\n{help}"
+        );
     }
-    assert!(help.contains("[default: omit]") && help.contains("decal"), "{help}");
+    assert!(
+        help.contains("[default: omit]") && help.contains("decal"),
+        "{help}"
+    );
 }
 
 fn export_fails(dir: &Path, needles: &[&str]) {
@@ -1118,7 +1407,6 @@ fn export_fails(dir: &Path, needles: &[&str]) {
         assert_eq!(leftovers(dir, ".scene."), Vec::<String>::new());
     }
 }
-
 
 #[test]
 fn a_missing_elements_json_is_named() {

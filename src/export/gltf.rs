@@ -94,7 +94,9 @@ pub fn glb(scene: &Scene, pngs: &[Vec<u8>], timeline: &Timeline) -> Vec<u8> {
         .collect();
     let sway = scene.wind.sway();
     let n = (LOOP_SECONDS * KEYS_PER_SECOND).round() as usize;
-    let sway_times: Vec<f32> = (0..=n).map(|i| (i as f64 / KEYS_PER_SECOND) as f32).collect();
+    let sway_times: Vec<f32> = (0..=n)
+        .map(|i| (i as f64 / KEYS_PER_SECOND) as f32)
+        .collect();
     let sway_accessor = b.floats(&sway_times, "SCALAR", None, true);
     let wind_s = Timeline::seconds(timeline.wind_start);
     let paint = timeline.replays().then(|| {
@@ -120,7 +122,8 @@ pub fn glb(scene: &Scene, pngs: &[Vec<u8>], timeline: &Timeline) -> Vec<u8> {
     let mut painting = Animation::default();
     for p in &scene.plants {
         let src = &scene.sources[p.source];
-        let name = |e: &Element| format!("{}.element_{:03}", p.name, src.elements[e.source].entry.id);
+        let name =
+            |e: &Element| format!("{}.element_{:03}", p.name, src.elements[e.source].entry.id);
         // Pivot nodes first (their indices are needed by children), filled in below.
         let pivot_of: Vec<usize> = (0..p.elements.len()).map(|k| nodes.len() + k).collect();
         nodes.extend((0..p.elements.len()).map(|_| Value::Null));
@@ -143,7 +146,15 @@ pub fn glb(scene: &Scene, pngs: &[Vec<u8>], timeline: &Timeline) -> Vec<u8> {
                 })),
             }));
             children[k].insert(0, ink);
-            animate(&mut b, &clock, &mut looping, &mut painting, ink, "weights", &weights);
+            animate(
+                &mut b,
+                &clock,
+                &mut looping,
+                &mut painting,
+                ink,
+                "weights",
+                &weights,
+            );
             appear(&mut b, timeline, &mut painting, ink, se);
             let pivot = e.pivot();
             let here = [pivot[0], pivot[1], e.depth];
@@ -161,7 +172,15 @@ pub fn glb(scene: &Scene, pngs: &[Vec<u8>], timeline: &Timeline) -> Vec<u8> {
                         .iter()
                         .map(|w| [t[0] + w * lift, t[1], t[2]])
                         .collect();
-                    animate_vec3(&mut b, &clock, &mut looping, &mut painting, pivot_of[k], &moved, t);
+                    animate_vec3(
+                        &mut b,
+                        &clock,
+                        &mut looping,
+                        &mut painting,
+                        pivot_of[k],
+                        &moved,
+                        t,
+                    );
                     children[q].push(pivot_of[k]);
                     t
                 }
@@ -459,7 +478,11 @@ fn ink_mesh(b: &mut Builder, e: &Element, name: &str) -> Value {
         .collect();
     let bend: Vec<f32> = (0..count)
         .flat_map(|v| {
-            let free = if e.along.is_empty() { 0.0 } else { 1.0 - e.stiffness(v) };
+            let free = if e.along.is_empty() {
+                0.0
+            } else {
+                1.0 - e.stiffness(v)
+            };
             [(free * bend_reach(e)) as f32, 0.0, 0.0]
         })
         .collect();
@@ -473,13 +496,18 @@ fn ink_mesh(b: &mut Builder, e: &Element, name: &str) -> Value {
         .iter()
         .flat_map(|f| [f[0], f[1], f[2], f[0], f[2], f[3]])
         .collect();
-    let (bytes, kind): (Vec<u8>, u32) = if count <= usize::from(u16::MAX) {
+    let (bytes, kind): (Vec<u8>, u32) = if u16::try_from(count).is_ok() {
         (
-            tris.iter().flat_map(|&i| (i as u16).to_le_bytes()).collect(),
+            tris.iter()
+                .flat_map(|&i| u16::try_from(i).unwrap_or(u16::MAX).to_le_bytes())
+                .collect(),
             UNSIGNED_SHORT,
         )
     } else {
-        (tris.iter().flat_map(|i| i.to_le_bytes()).collect(), UNSIGNED_INT)
+        (
+            tris.iter().flat_map(|i| i.to_le_bytes()).collect(),
+            UNSIGNED_INT,
+        )
     };
     let view = b.view(&bytes, Some(ELEMENT_ARRAY_BUFFER));
     let idx = b.accessor(json!({
@@ -668,7 +696,10 @@ mod tests {
             decals: Vec::new(),
         };
         let sway = super::super::Wind::Breeze.sway();
-        let (near, far) = (bend(&p, &element(0.0), sway), bend(&p, &element(0.25), sway));
+        let (near, far) = (
+            bend(&p, &element(0.0), sway),
+            bend(&p, &element(0.25), sway),
+        );
         for w in [&near, &far] {
             assert!((w[0] - w[w.len() - 1]).abs() < 1e-9, "loops");
             // Leaning with the wind on the whole, and swinging.

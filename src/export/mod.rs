@@ -124,7 +124,11 @@ impl fmt::Display for ExportReport {
             if self.decals == 0 {
                 String::new()
             } else {
-                format!(", {} inscription decal{}", self.decals, if self.decals == 1 { "" } else { "s" })
+                format!(
+                    ", {} inscription decal{}",
+                    self.decals,
+                    if self.decals == 1 { "" } else { "s" }
+                )
             },
             if self.trimmed.is_empty() {
                 String::new()
@@ -255,7 +259,13 @@ pub fn export(
         droop: opts.droop,
         notes,
     };
-    write_scene(&dir.join(SCENE_DIR), &scene, PLANT_GLB, &scene_opts, progress)
+    write_scene(
+        &dir.join(SCENE_DIR),
+        &scene,
+        PLANT_GLB,
+        &scene_opts,
+        progress,
+    )
 }
 
 /// The painting's clock for `scene`'s first plant: the video frames its ink (and its decals')

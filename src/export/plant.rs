@@ -739,7 +739,9 @@ mod tests {
         let p = &scene.plants[0];
         let by = |k: usize| p.elements.iter().position(|e| e.source == k).unwrap();
         assert!(p.elements[by(0)].parent.is_none() && p.elements[by(1)].parent.is_none());
-        let (parent, _) = p.elements[by(2)].parent.expect("the petal grows from something");
+        let (parent, _) = p.elements[by(2)]
+            .parent
+            .expect("the petal grows from something");
         assert_eq!(parent, by(0), "from the stalk");
         // Parents come first in the order of growth.
         let at = |k: usize| p.growth.iter().position(|&g| g == k).unwrap();
@@ -772,7 +774,11 @@ mod tests {
         assert!((w - 1.0).abs() < 1e-9 && (h - 1.0).abs() < 1e-9, "{w} {h}");
         assert_eq!(cam.resolution[0], cam.resolution[1]);
         // Centred on the scan's middle: 0.4 m above the anchor, on it left to right.
-        assert!(cam.target[0].abs() < 1e-9 && (cam.target[2] - 0.4).abs() < 1e-9, "{:?}", cam.target);
+        assert!(
+            cam.target[0].abs() < 1e-9 && (cam.target[2] - 0.4).abs() < 1e-9,
+            "{:?}",
+            cam.target
+        );
     }
 
     #[test]

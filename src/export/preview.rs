@@ -86,9 +86,8 @@ pub fn render(scene_dir: &Path, progress: Progress) -> Result<PreviewReport, Pre
     }
     let tmp = scene_dir.join(format!(".preview-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&tmp);
-    let result = run(&script, &tmp, progress).and_then(|(seconds, frames)| {
-        finish(scene_dir, &tmp, seconds, frames)
-    });
+    let result = run(&script, &tmp, progress)
+        .and_then(|(seconds, frames)| finish(scene_dir, &tmp, seconds, frames));
     let _ = std::fs::remove_dir_all(&tmp);
     result
 }
@@ -99,7 +98,13 @@ fn run(script: &Path, tmp: &Path, progress: Progress) -> Result<(f64, u32), Prev
     let program = blender();
     let started = Instant::now();
     let mut child = Command::new(&program)
-        .args(["--background", "--factory-startup", "--python-exit-code", "1", "--python"])
+        .args([
+            "--background",
+            "--factory-startup",
+            "--python-exit-code",
+            "1",
+            "--python",
+        ])
         .arg(script)
         .arg("--")
         .arg("--preview")
@@ -142,7 +147,15 @@ fn run(script: &Path, tmp: &Path, progress: Progress) -> Result<(f64, u32), Prev
     })?;
     let err = errors.join().unwrap_or_default();
     if !status.success() {
-        tail.extend(err.lines().rev().take(15).collect::<Vec<_>>().into_iter().rev().map(String::from));
+        tail.extend(
+            err.lines()
+                .rev()
+                .take(15)
+                .collect::<Vec<_>>()
+                .into_iter()
+                .rev()
+                .map(String::from),
+        );
         return Err(PreviewError::Failed {
             script: script.to_owned(),
             tail: tail.join("\n"),
@@ -187,26 +200,36 @@ fn finish(
         let path = path.to_owned();
         move |source| PreviewError::Write { path, source }
     };
-    strip
-        .save(&partial)
-        .map_err(|e| PreviewError::Write {
-            path: partial.clone(),
-            source: std::io::Error::other(e),
-        })?;
+    strip.save(&partial).map_err(|e| PreviewError::Write {
+        path: partial.clone(),
+        source: std::io::Error::other(e),
+    })?;
     std::fs::rename(&partial, &strip_path).map_err(write(&strip_path))?;
     let video = scene_dir.join(PREVIEW_MP4);
     let made = tmp.join(PREVIEW_MP4);
     if !made.is_file() {
-        return Err(missing(&made, "Blender wrote no video (is it built with FFmpeg?)".into()));
+        return Err(missing(
+            &made,
+            "Blender wrote no video (is it built with FFmpeg?)".into(),
+        ));
     }
     std::fs::rename(&made, &video).map_err(write(&video))?;
     let labels: Vec<String> = info["labels"]
         .as_array()
-        .map(|a| a.iter().map(|v| v.as_str().unwrap_or("").to_owned()).collect())
+        .map(|a| {
+            a.iter()
+                .map(|v| v.as_str().unwrap_or("").to_owned())
+                .collect()
+        })
         .unwrap_or_default();
     let picked: Vec<u32> = info["strip_frames"]
         .as_array()
-        .map(|a| a.iter().filter_map(|v| v.as_u64()).map(|v| v as u32).collect())
+        .map(|a| {
+            a.iter()
+                .filter_map(serde_json::Value::as_u64)
+                .map(|v| v as u32)
+                .collect()
+        })
         .unwrap_or_default();
     Ok(PreviewReport {
         video,
@@ -260,7 +283,9 @@ mod tests {
     #[test]
     fn a_scene_folder_without_a_script_says_to_export_first() {
         let dir = tempfile::tempdir().unwrap();
-        let e = render(dir.path(), &mut |_, _, _| {}).unwrap_err().to_string();
+        let e = render(dir.path(), &mut |_, _, _| {})
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("scene.py") && e.contains("sumie export"), "{e}");
     }
 }

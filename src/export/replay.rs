@@ -149,7 +149,7 @@ mod tests {
         // Half the painting's frames have played halfway through.
         let mid = t1.seconds_at(250.0);
         let (a, b) = (Timeline::seconds(t1.start.0), Timeline::seconds(t1.end.0));
-        assert!((mid - (a + b) / 2.0).abs() < 0.01, "{mid} {a} {b}");
+        assert!((mid - f64::midpoint(a, b)).abs() < 0.01, "{mid} {a} {b}");
         assert!(!Timeline::new(Replay::Off, 30.0, 100, 400).replays());
     }
 }

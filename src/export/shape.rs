@@ -82,7 +82,9 @@ impl Shape {
     pub fn over(img: &RgbaImage, min: [f64; 2], max: [f64; 2], cell: f64, flip_u: bool) -> Self {
         let (w, h) = (max[0] - min[0], max[1] - min[1]);
         let long = w.max(h).max(1e-9);
-        let cell = cell.min(long / f64::from(MIN_ALONG)).max(long / f64::from(MAX_CELLS));
+        let cell = cell
+            .min(long / f64::from(MIN_ALONG))
+            .max(long / f64::from(MAX_CELLS));
         let n = |len: f64| ((len / cell).round() as u32).clamp(1, MAX_CELLS);
         let (nx, ny) = (n(w), n(h));
         let grid = Grid::over(img, nx, ny);
@@ -122,7 +124,11 @@ impl Shape {
                     if *slot == u32::MAX {
                         *slot = shape.verts.len() as u32;
                         let (u, v) = (f64::from(vi) / f64::from(nx), f64::from(vj) / f64::from(ny));
-                        let x = if flip_u { max[0] - u * w } else { min[0] + u * w };
+                        let x = if flip_u {
+                            max[0] - u * w
+                        } else {
+                            min[0] + u * w
+                        };
                         shape.verts.push([x, min[1] + v * h]);
                         shape.uvs.push([u, v]);
                         shape.inked.push(false);
@@ -288,13 +294,7 @@ mod tests {
     /// A hooked leaf: up the left side from the bottom, over the top, and down the right side
     /// to a tip near the bottom again.
     const HOOK: [&str; 8] = [
-        "########",
-        "#......#",
-        "#......#",
-        "#......#",
-        "#......#",
-        "#......#",
-        "#.......",
+        "########", "#......#", "#......#", "#......#", "#......#", "#......#", "#.......",
         "#.......",
     ];
 
@@ -306,9 +306,13 @@ mod tests {
         assert_eq!(s.cells, [8, 8]);
         assert_eq!(s.faces.len(), 9);
         assert_eq!(s.inked.iter().filter(|i| **i).count(), 9);
-        let top_left = s.verts.iter().position(|v| *v == [0.0, 4.0]).unwrap();
+        let top_left = s
+            .verts
+            .iter()
+            .position(|v| len(*v, [0.0, 4.0]) < 1e-12)
+            .unwrap();
         assert!(s.inked[top_left]);
-        assert_eq!(s.uvs[top_left], [0.0, 1.0]);
+        assert!(len(s.uvs[top_left], [0.0, 1.0]) < 1e-12);
     }
 
     #[test]
@@ -331,9 +335,14 @@ mod tests {
         // along, though it is only 8 m from the start in a straight line.
         assert!(d[tip] > 15.0, "{}", d[tip]);
         let straight = len(s.verts[bottom_left], s.verts[tip]);
-        assert!(straight < 8.5 && d[tip] > 1.8 * straight, "{} {straight}", d[tip]);
-        // Along the right side, going down, the distance keeps growing.
-        let right: Vec<f64> = (0..=5)
+        assert!(
+            straight < 8.5 && d[tip] > 1.8 * straight,
+            "{} {straight}",
+            d[tip]
+        );
+        // Along the right side below the top bar (whose outer corner the midline cuts inside),
+        // going down, the distance keeps growing.
+        let right: Vec<f64> = (1..=5)
             .map(|k| d[s.nearest_inked([8.0, 7.0 - f64::from(k)]).unwrap().0])
             .collect();
         assert!(right.windows(2).all(|w| w[1] > w[0]), "{right:?}");
@@ -363,7 +372,11 @@ mod tests {
         let mirrored = Shape::over(&img, [-1.0, 0.0], [0.0, 1.0], 0.5, true);
         assert!(signed_area(&plain) > 0.0 && signed_area(&mirrored) > 0.0);
         // u still runs across the image: the mirrored mesh's left edge shows its right side.
-        let left = mirrored.verts.iter().position(|v| v[0] == -1.0).unwrap();
+        let left = mirrored
+            .verts
+            .iter()
+            .position(|v| (v[0] + 1.0).abs() < 1e-12)
+            .unwrap();
         assert!((mirrored.uvs[left][0] - 1.0).abs() < 1e-12);
     }
 

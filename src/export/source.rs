@@ -144,7 +144,14 @@ impl Source {
         let owned = Owned::of(&config, &crops);
         let mut elements = Vec::with_capacity(config.elements.len());
         for (entry, rgba) in config.elements.iter().zip(crops) {
-            elements.push(load_element(dir, entry, rgba, &config, &owned, arrival.as_ref())?);
+            elements.push(load_element(
+                dir,
+                entry,
+                rgba,
+                &config,
+                &owned,
+                arrival.as_ref(),
+            )?);
         }
         let paper = paper(&elements);
         Ok(Self {
@@ -219,8 +226,8 @@ fn arrival(dir: &Path, config: &ElementsFile) -> (Option<ArrivalMap>, Option<Str
 fn paper(elements: &[SourceElement]) -> [u8; 3] {
     let mut by_channel: [Vec<u8>; 3] = [Vec::new(), Vec::new(), Vec::new()];
     for e in elements {
-        for c in 0..3 {
-            by_channel[c].push(e.paper[c]);
+        for (channel, v) in by_channel.iter_mut().zip(e.paper) {
+            channel.push(v);
         }
     }
     median_rgb(&mut by_channel)
@@ -412,8 +419,8 @@ fn paper_of(img: &RgbaImage) -> [u8; 3] {
     let mut by_channel: [Vec<u8>; 3] = [Vec::new(), Vec::new(), Vec::new()];
     for p in img.pixels().step_by(3) {
         if p.0[3] == 0 && p.0[..3] != [0, 0, 0] {
-            for c in 0..3 {
-                by_channel[c].push(p.0[c]);
+            for (channel, &v) in by_channel.iter_mut().zip(&p.0[..3]) {
+                channel.push(v);
             }
         }
     }
@@ -443,7 +450,7 @@ fn soften(img: &mut RgbaImage, paper: [u8; 3], owned: impl Fn(u32, u32) -> bool)
     let (w, h) = img.dimensions();
     let p = luma(&paper);
     let src = img.clone();
-    let r = EDGE as i64;
+    let r = i64::from(EDGE);
     for y in 0..h {
         for x in 0..w {
             let px = src.get_pixel(x, y).0;
@@ -480,7 +487,11 @@ fn soften(img: &mut RgbaImage, paper: [u8; 3], owned: impl Fn(u32, u32) -> bool)
             }
             let a = ((p - l) / (p - c)).clamp(0.0, 1.0);
             if a > 0.05 {
-                img.put_pixel(x, y, image::Rgba([ink[0], ink[1], ink[2], (a * 255.0).round() as u8]));
+                img.put_pixel(
+                    x,
+                    y,
+                    image::Rgba([ink[0], ink[1], ink[2], (a * 255.0).round() as u8]),
+                );
             }
         }
     }
@@ -540,8 +551,8 @@ fn timing(
             let (px0, py0) = ((sx0 * kx) as u32, (sy0 * ky) as u32);
             let px1 = (((sx0 + s) * kx).ceil() as u32).min(tw);
             let py1 = (((sy0 + s) * ky).ceil() as u32).min(th);
-            let inked = (py0..py1)
-                .any(|y| (px0..px1).any(|x| img.get_pixel(x, y).0[3] >= INK_ALPHA));
+            let inked =
+                (py0..py1).any(|y| (px0..px1).any(|x| img.get_pixel(x, y).0[3] >= INK_ALPHA));
             if !inked {
                 continue;
             }
@@ -579,8 +590,17 @@ fn fill_nearest(cells: &[Option<u64>], cols: u32, rows: u32) -> Vec<u64> {
     while !front.is_empty() {
         let mut next = Vec::new();
         for &i in &front {
-            let (x, y) = ((i as u32 % cols) as i64, (i as u32 / cols) as i64);
-            for (dx, dy) in [(-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (1, 1), (-1, 1), (1, -1)] {
+            let (x, y) = (i64::from(i as u32 % cols), i64::from(i as u32 / cols));
+            for (dx, dy) in [
+                (-1, 0),
+                (1, 0),
+                (0, -1),
+                (0, 1),
+                (-1, -1),
+                (1, 1),
+                (-1, 1),
+                (1, -1),
+            ] {
                 let (nx, ny) = (x + dx, y + dy);
                 if nx < 0 || ny < 0 || nx >= i64::from(cols) || ny >= i64::from(rows) {
                     continue;
@@ -778,16 +798,27 @@ mod tests {
         assert_eq!(&edge[..3], &[40, 40, 40]);
         assert!((i32::from(edge[3]) - 128).abs() <= 1, "{edge:?}");
         assert_eq!(img.get_pixel(0, 0).0, [20, 20, 20, 255]);
-        assert_eq!(img.get_pixel(0, 2).0[3], 0, "another element's ink stays its");
+        assert_eq!(
+            img.get_pixel(0, 2).0[3],
+            0,
+            "another element's ink stays its"
+        );
         assert_eq!(img.get_pixel(4, 1).0[3], 0, "paper stays clear");
         bleed(&mut img);
-        assert_eq!(img.get_pixel(5, 2).0, [40, 40, 40, 0], "the ink's colour under the clear paper");
+        assert_eq!(
+            img.get_pixel(5, 2).0,
+            [40, 40, 40, 0],
+            "the ink's colour under the clear paper"
+        );
     }
 
     #[test]
     fn untimed_cells_take_the_nearest_timed_frame() {
-        let cells = [None, Some(5), None, None, None, Some(9)];
-        assert_eq!(fill_nearest(&cells, 3, 2), vec![5, 5, 5, 5, 9, 9]);
+        // 5 in the top-left corner, 9 in the bottom-right of a 4×2 grid: no cell is as near
+        // to both.
+        let mut cells = [None; 8];
+        (cells[0], cells[7]) = (Some(5), Some(9));
+        assert_eq!(fill_nearest(&cells, 4, 2), vec![5, 5, 9, 9, 5, 5, 9, 9]);
     }
 
     #[test]
@@ -798,7 +829,8 @@ mod tests {
         for (k, w) in [3000u32, 5000].into_iter().enumerate() {
             let mut img = RgbaImage::new(w, 8);
             blob(&mut img, 0, 0, w, 8);
-            img.save(dir.path().join(format!("elements/e{k}.png"))).unwrap();
+            img.save(dir.path().join(format!("elements/e{k}.png")))
+                .unwrap();
             entries.push(serde_json::json!({
                 "id": k, "image": format!("elements/e{k}.png"), "order": k, "keyframe": 0,
                 "strokes": 1, "bbox_px": {"x": 0, "y": 10 * k, "width": w, "height": 8},
@@ -814,7 +846,11 @@ mod tests {
         let s = Source::load(dir.path()).unwrap();
         assert_eq!(s.elements[0].texture.width(), 3000);
         assert_eq!(s.elements[1].texture.width(), MAX_TEXTURE_SIDE);
-        assert!(s.no_replay.as_deref().is_some_and(|n| n.contains("arrival.png")));
+        assert!(
+            s.no_replay
+                .as_deref()
+                .is_some_and(|n| n.contains("arrival.png"))
+        );
     }
 
     #[test]
