@@ -238,7 +238,7 @@ fn fidelity() -> &'static Value {
                     orchid().as_os_str(),
                     out.as_os_str(),
                     pngs.as_os_str(),
-                    "50".as_ref(),
+                    "100".as_ref(),
                     "52".as_ref(),
                 ],
             );
@@ -264,11 +264,10 @@ fn cosine_profile(share: f64) -> f64 {
     1.0 - (FRAC_PI_2 * share).cos()
 }
 
-/// A binned displacement profile against the tip's (the last bin), and its largest departure
-/// from the cosine profile at the bins' middles.
-fn against_cosine(profile: &[Value]) -> (Vec<f64>, Vec<f64>, f64) {
+/// A binned displacement profile against the tip's displacement, and its largest departure from
+/// the cosine profile at the bins' middles.
+fn against_cosine(profile: &[Value], tip: f64) -> (Vec<f64>, Vec<f64>, f64) {
     let bins: Vec<f64> = profile.iter().map(f).collect();
-    let tip = *bins.last().unwrap();
     let n = bins.len() as f64;
     let ours: Vec<f64> = bins.iter().map(|b| b / tip).collect();
     let want: Vec<f64> = (0..bins.len())
@@ -523,7 +522,7 @@ fn the_whole_plant_sways_about_its_anchor_with_the_wind() {
 fn a_long_leaf_bends_progressively_and_its_tip_moves_twice_as_far_as_before() {
     let m = &built().inspection["motion"];
     let leaf = longest(m);
-    let (ours, want, worst) = against_cosine(leaf["profile_plant"].as_array().unwrap());
+    let (ours, want, worst) = against_cosine(leaf["profile_plant"].as_array().unwrap(), f(&leaf["tip_plant"]));
     let name = leaf["name"].as_str().unwrap();
     println!(
         "{name} ({:.3} m, the longest) at frame {FRAMES} of a breeze, displacement along it against its tip's (in the plant's frame):\n  measured {:?}\n  cosine   {:?}\n  largest difference {worst:.3}",
@@ -596,7 +595,7 @@ fn every_wind_scenario_stays_stable_and_above_the_floor() {
 fn at_rest_the_render_is_the_scan_over_the_plants_ink() {
     let r = &fidelity()["rest"];
     println!(
-        "rest frame ({}×{}) against the scan over the plant's {} ink pixels: mean absolute difference {:.2} grey levels (inside the edge {:.2}); overlaps ({} px) {:+.2} on average; the root's solid ink at most {:.1} levels paler (3×3 tone; single pixels {:.1}, edge pixels {:.1}), on average {:+.2}",
+        "rest frame ({}×{}) against the scan over the plant's {} ink pixels: mean absolute difference {:.2} grey levels (inside the edge {:.2}); overlaps ({} px) {:+.2} on average; the root ({} px) at most {:.1} levels paler in its core ({} px, 2 px inside every edge), {:.1} as a 3×3 tone, {:.1} at its palest single pixel ({} px over 20), on average {:+.2}",
         r["size"][0],
         r["size"][1],
         r["ink_pixels"],
@@ -604,13 +603,23 @@ fn at_rest_the_render_is_the_scan_over_the_plants_ink() {
         f(&r["inside_mean_abs_diff"]),
         r["overlap_pixels"],
         f(&r["overlap_mean_diff"]),
+        r["root_pixels"],
+        f(&r["root_core_palest_pixel"]),
+        r["root_core_pixels"],
         f(&r["root_palest"]),
         f(&r["root_palest_pixel"]),
-        f(&r["root_edge_palest"]),
+        r["root_pale_pixels"],
         f(&r["root_mean_diff"]),
     );
     assert!(f(&r["mean_abs_diff"]) <= 6.0, "{r:#}");
+    assert!(f(&r["root_core_palest_pixel"]) <= 20.0, "{r:#}");
     assert!(f(&r["root_palest"]) <= 20.0, "{r:#}");
+    // Only where a sliver of paper between two strokes falls within a pixel.
+    assert!(
+        r["root_pale_pixels"].as_u64().unwrap() * 100 <= r["root_pixels"].as_u64().unwrap(),
+        "{r:#}"
+    );
+    assert!(r["root_core_pixels"].as_u64().unwrap() > 1000, "{r:#}");
     assert!(r["root_pixels"].as_u64().unwrap() > 100, "{r:#}");
     // Overlaps neither darkened twice nor paled.
     assert!(f(&r["overlap_mean_diff"]).abs() <= 6.0, "{r:#}");
@@ -1359,6 +1368,35 @@ fn the_preview_renders_the_replay_then_the_breeze_without_blenders_ui() {
         moved.iter().all(|&m| m > 50),
         "the breeze moved the plant: {moved:?}"
     );
+    // The strip kept in fixtures (and shown in the README) is this one.
+    let kept_path = root().join("fixtures/orchid-preview.png");
+    let kept = image::open(&kept_path).unwrap().to_rgb8();
+    assert_eq!(
+        kept.dimensions(),
+        strip.dimensions(),
+        "{}",
+        kept_path.display()
+    );
+    let off: u64 = kept
+        .as_raw()
+        .iter()
+        .zip(strip.as_raw())
+        .map(|(a, b)| u64::from(a.abs_diff(*b)))
+        .sum();
+    let mean = off as f64 / kept.as_raw().len() as f64;
+    println!(
+        "against {}: mean absolute difference {mean:.2} levels",
+        kept_path.display()
+    );
+    if mean > 3.0 {
+        let seen = std::env::temp_dir().join("sumie-orchid-preview.png");
+        strip.save(&seen).unwrap();
+        panic!(
+            "the preview no longer matches {} (by {mean:.2} levels): look at {} and keep it there if it is right",
+            kept_path.display(),
+            seen.display()
+        );
+    }
 }
 
 #[test]

@@ -51,6 +51,13 @@ impl Animation {
     }
 }
 
+/// The two animations: the looping sway, and the painting followed by the sway.
+#[derive(Default)]
+struct Animations {
+    looping: Animation,
+    painting: Animation,
+}
+
 /// The sway's clock: its keys' times in each animation, and the sway's own time at each.
 struct Clock {
     /// The looping sway: `0..=LOOP_SECONDS`.
@@ -118,8 +125,7 @@ pub fn glb(scene: &Scene, pngs: &[Vec<u8>], timeline: &Timeline) -> Vec<u8> {
     let mut nodes: Vec<Value> = Vec::new();
     let mut roots: Vec<usize> = Vec::new();
     let mut meshes: Vec<Value> = Vec::new();
-    let mut looping = Animation::default();
-    let mut painting = Animation::default();
+    let mut anims = Animations::default();
     for p in &scene.plants {
         let src = &scene.sources[p.source];
         let name =
@@ -149,13 +155,13 @@ pub fn glb(scene: &Scene, pngs: &[Vec<u8>], timeline: &Timeline) -> Vec<u8> {
             animate(
                 &mut b,
                 &clock,
-                &mut looping,
-                &mut painting,
+                &mut anims,
                 ink,
                 "weights",
-                &weights,
+                "SCALAR",
+                |i, k| vec![i.map_or(0.0, |i| k * weights[i]) as f32],
             );
-            appear(&mut b, timeline, &mut painting, ink, se);
+            appear(&mut b, timeline, &mut anims.painting, ink, se);
             let pivot = e.pivot();
             let here = [pivot[0], pivot[1], e.depth];
             let translation = match e.parent {
@@ -172,14 +178,17 @@ pub fn glb(scene: &Scene, pngs: &[Vec<u8>], timeline: &Timeline) -> Vec<u8> {
                         .iter()
                         .map(|w| [t[0] + w * lift, t[1], t[2]])
                         .collect();
-                    animate_vec3(
+                    animate(
                         &mut b,
                         &clock,
-                        &mut looping,
-                        &mut painting,
+                        &mut anims,
                         pivot_of[k],
-                        &moved,
-                        t,
+                        "translation",
+                        "VEC3",
+                        |i, k| {
+                            let v = i.map_or(t, |i| moved[i]);
+                            (0..3).map(|c| (t[c] + k * (v[c] - t[c])) as f32).collect()
+                        },
                     );
                     children[q].push(pivot_of[k]);
                     t
@@ -200,7 +209,15 @@ pub fn glb(scene: &Scene, pngs: &[Vec<u8>], timeline: &Timeline) -> Vec<u8> {
             .iter()
             .map(|&t| -scene.wind.base_loop(f64::from(t), LOOP_SECONDS))
             .collect();
-        animate_rotation(&mut b, &clock, &mut looping, &mut painting, base, &lean);
+        animate(
+            &mut b,
+            &clock,
+            &mut anims,
+            base,
+            "rotation",
+            "VEC4",
+            |i, k| quat_z(i.map_or(0.0, |i| k * lean[i])).to_vec(),
+        );
         let mut plant_children = vec![base];
         for d in &p.decals {
             let se = &src.elements[d.source];
@@ -215,7 +232,7 @@ pub fn glb(scene: &Scene, pngs: &[Vec<u8>], timeline: &Timeline) -> Vec<u8> {
                 "translation": [pv[0], pv[1], d.depth],
                 "extras": se.with_config(json!({ "decal": true })),
             }));
-            appear(&mut b, timeline, &mut painting, node, se);
+            appear(&mut b, timeline, &mut anims.painting, node, se);
             plant_children.push(node);
         }
         roots.push(nodes.len());
@@ -258,9 +275,9 @@ pub fn glb(scene: &Scene, pngs: &[Vec<u8>], timeline: &Timeline) -> Vec<u8> {
     };
     let mut animations = Vec::new();
     if timeline.replays() {
-        animations.push(painting.json(format!("paint.{}", scene.wind.name())));
+        animations.push(anims.painting.json(format!("paint.{}", scene.wind.name())));
     }
-    animations.push(looping.json(format!("sway.{}", scene.wind.name())));
+    animations.push(anims.looping.json(format!("sway.{}", scene.wind.name())));
     let mut root = json!({
         "asset": {
             "version": "2.0",
@@ -379,79 +396,34 @@ fn ramp(own: f64) -> f64 {
     (own / RAMP_SECONDS).clamp(0.0, 1.0)
 }
 
-/// Keys `values` (one per looping key) on `node`'s `path` (scalar per key: morph weights) in
-/// the looping animation, and after the replay in the paint animation.
+/// Keys `node`'s `path` (glTF type `kind`) in the looping animation and, after the replay, in
+/// the paint animation: `at(Some(i), k)` is its value at looping key `i` with the sway raised
+/// by `k` (0 still, 1 in full, see [`ramp`]), `at(None, _)` its value before the wind.
 fn animate(
     b: &mut Builder,
     clock: &Clock,
-    looping: &mut Animation,
-    painting: &mut Animation,
+    anims: &mut Animations,
     node: usize,
     path: &str,
-    values: &[f64],
+    kind: &str,
+    at: impl Fn(Option<usize>, f64) -> Vec<f32>,
 ) {
-    let out: Vec<f32> = values.iter().map(|&v| v as f32).collect();
-    let output = b.floats(&out, "SCALAR", None, false);
-    looping.add(node, path, clock.sway_accessor, output, false);
+    let out: Vec<f32> = (0..clock.sway.len())
+        .flat_map(|i| at(Some(i), 1.0))
+        .collect();
+    let output = b.floats(&out, kind, None, false);
+    anims
+        .looping
+        .add(node, path, clock.sway_accessor, output, false);
     if let Some((own, input)) = &clock.paint {
+        // The paint animation's first key is the still painting; key i is looping key i − 1.
         let out: Vec<f32> = own
             .iter()
             .enumerate()
-            .map(|(i, t)| t.map_or(0.0, |t| (ramp(t) * values[i - 1]) as f32))
+            .flat_map(|(i, t)| t.map_or_else(|| at(None, 0.0), |t| at(Some(i - 1), ramp(t))))
             .collect();
-        let output = b.floats(&out, "SCALAR", None, false);
-        painting.add(node, path, *input, output, false);
-    }
-}
-
-/// Keys translations (one per looping key), resting at `rest` before the sway.
-fn animate_vec3(
-    b: &mut Builder,
-    clock: &Clock,
-    looping: &mut Animation,
-    painting: &mut Animation,
-    node: usize,
-    values: &[[f64; 3]],
-    rest: [f64; 3],
-) {
-    let flat: Vec<f32> = values.iter().flatten().map(|&v| v as f32).collect();
-    let output = b.floats(&flat, "VEC3", None, false);
-    looping.add(node, "translation", clock.sway_accessor, output, false);
-    if let Some((own, input)) = &clock.paint {
-        let out: Vec<f32> = own
-            .iter()
-            .enumerate()
-            .flat_map(|(i, t)| {
-                let k = t.map_or(0.0, ramp);
-                let v = t.map_or(rest, |_| values[i - 1]);
-                (0..3).map(move |c| (rest[c] + k * (v[c] - rest[c])) as f32)
-            })
-            .collect();
-        let output = b.floats(&out, "VEC3", None, false);
-        painting.add(node, "translation", *input, output, false);
-    }
-}
-
-/// Keys rotations about +z (radians, one per looping key).
-fn animate_rotation(
-    b: &mut Builder,
-    clock: &Clock,
-    looping: &mut Animation,
-    painting: &mut Animation,
-    node: usize,
-    angles: &[f64],
-) {
-    let flat: Vec<f32> = angles.iter().flat_map(|&a| quat_z(a)).collect();
-    let output = b.floats(&flat, "VEC4", None, false);
-    looping.add(node, "rotation", clock.sway_accessor, output, false);
-    if let Some((own, input)) = &clock.paint {
-        let out: Vec<f32> = own
-            .iter()
-            .enumerate()
-            .flat_map(|(i, t)| quat_z(t.map_or(0.0, |t| ramp(t) * angles[i - 1])))
-            .collect();
-        let output = b.floats(&out, "VEC4", None, false);
-        painting.add(node, "rotation", *input, output, false);
+        let output = b.floats(&out, kind, None, false);
+        anims.painting.add(node, path, *input, output, false);
     }
 }
 

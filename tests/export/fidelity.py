@@ -1,11 +1,14 @@
 """Renders a saved sumie scene against its session, in a Blender process of its own, and writes
 the figures as JSON for tests/export.rs to judge (this script only measures; it asserts nothing):
 
-- the rest frame (the painting finished, before the wind) against the scan, over the plant's
+- the rest frame (the painting finished, before the wind) against the scan resampled to the
+  render's pixels (each pixel the exact mean of the scan's area it covers), over the plant's
   ink (the plant elements' crops laid back on the scan): the mean absolute difference in grey
-  levels, and how much paler than the scan any pixel of the root is (its solid ink: within a
-  tenth of the ink's height of the anchor, a pixel inside the ink's edge, darker in the scan
-  than halfway to the paper; the edge and the slivers between strokes are reported apart);
+  levels, and how much paler than the scan the root is (its solid ink: within a tenth of the
+  ink's height of the anchor, a pixel inside the ink's edge, darker in the scan than halfway to
+  the paper) — per pixel in its core (two pixels inside every edge), as a 3×3 tone over all of
+  it, and per pixel over all of it, where a notch of paper between two strokes moves by a
+  fraction of a pixel;
 - the replay at five times, against timing/arrival.png: the IoU, cell by cell, of the ink the
   render shows and the plant's ink that had arrived by the matching video frame.
 
@@ -50,16 +53,21 @@ def grey(rgb):
     return (rgb[..., 0] * 0.299 + rgb[..., 1] * 0.587 + rgb[..., 2] * 0.114) * 255.0
 
 
+def area_weights(n, out_n):
+    """The share of each of `n` input pixels in each of `out_n` output pixels covering the same
+    span: exact fractional overlaps, rows summing to 1."""
+    edges = np.arange(out_n + 1) * n / out_n
+    lo = np.maximum(edges[:-1, None], np.arange(n)[None, :])
+    hi = np.minimum(edges[1:, None], np.arange(n)[None, :] + 1)
+    w = np.clip(hi - lo, 0, None)
+    return w / w.sum(axis=1, keepdims=True)
+
+
 def block_mean(a, out_h, out_w):
-    """The mean of `a` (2-D) over the blocks that cover each of `out_h`×`out_w` pixels."""
+    """The mean of `a` (2-D) over the area each of `out_h`×`out_w` pixels covers (fractions of a
+    pixel counted as fractions), as a camera framing `a` exactly sees it."""
     h, w = a.shape
-    ys = np.round(np.arange(out_h + 1) * h / out_h).astype(int)
-    xs = np.round(np.arange(out_w + 1) * w / out_w).astype(int)
-    s = np.zeros((h + 1, w + 1))
-    s[1:, 1:] = np.cumsum(np.cumsum(a, 0), 1)
-    tot = s[ys[1:]][:, xs[1:]] - s[ys[:-1]][:, xs[1:]] - s[ys[1:]][:, xs[:-1]] + s[ys[:-1]][:, xs[:-1]]
-    area = np.outer(ys[1:] - ys[:-1], xs[1:] - xs[:-1])
-    return tot / np.maximum(area, 1)
+    return area_weights(h, out_h) @ a @ area_weights(w, out_w).T
 
 
 def render(frame, pct, path):
@@ -107,6 +115,12 @@ for dy in (-1, 0, 1):
 paper_grey = float(np.median(scan_small[~block_mean(plant.astype(float), rh, rw).astype(bool)]))
 solid = scan_small < paper_grey / 2
 root = inside & near_root & solid
+# The root's core: two pixels inside the ink's edge and inside the scan's solid ink, where no
+# edge falls within a pixel's reach and each pixel can be judged alone.
+core = root.copy()
+for dy in range(-2, 3):
+    for dx in range(-2, 3):
+        core &= np.roll(np.roll(ink & solid, dy, 0), dx, 1)
 def smooth(a):
     """A 3×3 box: the tone around each pixel, not where within it an edge or a grain falls."""
     out = np.zeros_like(a)
@@ -139,6 +153,10 @@ report["rest"] = {
     "root_inside_palest": float(diff[inside & near_root].max()) if (inside & near_root).any() else None,
     "paper_grey": paper_grey,
     "root_palest_pixel": float(diff[root].max()) if root.any() else None,
+    "root_palest_pixel_at": [int(v) for v in np.unravel_index(np.argmax(np.where(root, diff, -1e9)), diff.shape)[::-1]],
+    "root_pale_pixels": int((root & (diff > 20)).sum()),
+    "root_core_pixels": int(core.sum()),
+    "root_core_palest_pixel": float(diff[core].max()) if core.any() else None,
     "root_palest": float(tone[root].max()) if root.any() else None,
     "root_mean_diff": float(diff[root].mean()) if root.any() else None,
 }
