@@ -452,6 +452,41 @@ fn goals_are_a_cosine_along_each_element_from_its_attachment_over_the_full_range
 }
 
 #[test]
+fn long_thin_leaves_droop_under_gravity_and_short_petals_do_not() {
+    let data = scene_json(orchid());
+    let knob = f(&data["droop"]);
+    let mut drooping = Vec::new();
+    for e in elements() {
+        let name = e["name"].as_str().unwrap();
+        let exported = data["plants"][0]["elements"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|x| x["name"] == name)
+            .unwrap();
+        let (droop, length, width) = (
+            f(&exported["droop"]),
+            f(&exported["length_m"]),
+            f(&exported["width_m"]),
+        );
+        // The soft body feels 1 % of gravity per unit of droop, scaled by the knob.
+        assert!(
+            (f(&e["gravity"]) - 0.01 * knob * droop).abs() < 1e-6,
+            "{name}"
+        );
+        if droop > 0.0 {
+            drooping.push(name);
+            assert!(length > 5.0 * width, "{name} is not long and thin");
+        }
+        if length < 0.1 {
+            assert!(droop.abs() < 1e-12, "{name}, a petal, droops");
+        }
+    }
+    println!("drooping at --droop {knob}: {drooping:?}");
+    assert!(drooping.len() >= 4, "the long leaves droop: {drooping:?}");
+}
+
+#[test]
 fn the_wind_field_carries_the_scenarios_keyframes_after_the_replay() {
     let i = &built().inspection;
     let wind = &i["wind"];
@@ -522,7 +557,10 @@ fn the_whole_plant_sways_about_its_anchor_with_the_wind() {
 fn a_long_leaf_bends_progressively_and_its_tip_moves_twice_as_far_as_before() {
     let m = &built().inspection["motion"];
     let leaf = longest(m);
-    let (ours, want, worst) = against_cosine(leaf["profile_plant"].as_array().unwrap(), f(&leaf["tip_plant"]));
+    let (ours, want, worst) = against_cosine(
+        leaf["profile_plant"].as_array().unwrap(),
+        f(&leaf["tip_plant"]),
+    );
     let name = leaf["name"].as_str().unwrap();
     println!(
         "{name} ({:.3} m, the longest) at frame {FRAMES} of a breeze, displacement along it against its tip's (in the plant's frame):\n  measured {:?}\n  cosine   {:?}\n  largest difference {worst:.3}",
