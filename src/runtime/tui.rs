@@ -763,14 +763,21 @@ pub fn export_and_answer(
         )?;
         Ok(scene)
     });
-    let answer = match result {
-        Ok(report) => Action::Exported {
-            report: report.to_string(),
-            millis: started.elapsed().as_millis() as u64,
-        },
-        Err(e) => Action::ExportFailed(format!("{e:#}")),
+    let (answer, hint) = match result {
+        Ok(report) => (
+            Action::Exported {
+                report: report.to_string(),
+                millis: started.elapsed().as_millis() as u64,
+            },
+            Some(crate::export::preview::hint(&report.dir)),
+        ),
+        Err(e) => (Action::ExportFailed(format!("{e:#}")), None),
     };
-    update(review, answer)
+    let effects = update(review, answer);
+    if let Some(h) = hint {
+        review.status = format!("{}; {h}", review.status);
+    }
+    effects
 }
 
 fn export(
