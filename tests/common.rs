@@ -55,3 +55,18 @@ pub fn decode_frame_gray(video: &Path, frame: u64) -> image::GrayImage {
     )
     .unwrap()
 }
+
+/// Presets the pipeline is known to fall short on, and why: their runs are printed with the
+/// others but not held to the floors, and `known_short_presets_are_still_short` fails once one
+/// clears them, so it is moved back under the floors instead of staying excused.
+pub const KNOWN_SHORT: &[(&str, &str)] = &[(
+    "drift",
+    "issue 11: auto exposure clips the paper white, and a leaf painted over an older one is \
+     timed as the older one",
+)];
+
+/// Whether `preset` is one of [`KNOWN_SHORT`].
+#[must_use]
+pub fn known_short(preset: &str) -> bool {
+    KNOWN_SHORT.iter().any(|(p, _)| *p == preset)
+}

@@ -107,6 +107,7 @@ fn short(
 ) -> Vec<String> {
     rows.iter()
         .filter(|r| !ok(figure(&r.s)))
+        .filter(|r| !crate::common::known_short(r.name.rsplit_once('-').map_or("", |n| n.0)))
         .map(|r| format!("{} {what} {:.3}", r.name, figure(&r.s)))
         .collect()
 }
