@@ -84,7 +84,7 @@ struct Blocks {
 
 impl Blocks {
     fn mat(&self) -> opencv::Result<Mat> {
-        Ok(Mat::new_rows_cols_with_data(self.h as i32, self.w as i32, &self.v)?.try_clone()?)
+        Mat::new_rows_cols_with_data(self.h as i32, self.w as i32, &self.v)?.try_clone()
     }
 
     fn from_mat(m: &Mat) -> opencv::Result<Self> {
@@ -431,7 +431,7 @@ mod tests {
         ys: std::ops::Range<usize>,
         at_least: u8,
     ) -> f64 {
-        let (mut n, mut hit) = (0, 0);
+        let (mut n, mut hit) = (0usize, 0usize);
         for y in ys.start * 2..ys.end * 2 {
             for x in xs.start * 2..xs.end * 2 {
                 n += 1;

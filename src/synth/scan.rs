@@ -199,12 +199,11 @@ pub fn write(
         turned = t;
     }
     let (img, params): (Mat, Vec<i32>) = match plan.file {
-        ScanFile::Png => (turned, Vec::new()),
+        ScanFile::Png | ScanFile::Tiff8 => (turned, Vec::new()),
         ScanFile::Jpeg(q) => (
             turned,
             vec![opencv::imgcodecs::IMWRITE_JPEG_QUALITY, i32::from(q)],
         ),
-        ScanFile::Tiff8 => (turned, Vec::new()),
         ScanFile::Tiff16 => {
             // 16 bits a channel, as a scanner's "48-bit colour" writes them.
             let mut wide = Mat::default();
