@@ -177,20 +177,42 @@ fn sync_dir(dir: &Path) {
 /// `path`. On failure the sibling is removed, `path` holds what it held before, and the error
 /// names `path`.
 pub fn write_file(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
-    let tmp = layout::temp_sibling(path, Temp::File, next_call());
-    file_starts();
-    let written = (|| {
-        let mut f = Budgeted(fs::File::create(&tmp)?);
-        f.write_all(bytes)?;
-        f.0.sync_all()?;
-        drop(f);
-        fs::rename(&tmp, path)
-    })();
-    if let Err(e) = written {
-        let _ = fs::remove_file(&tmp);
-        return Err(WriteError::new(path, e));
+    write_files(&[(path, bytes)])
+}
+
+/// Writes several files that belong together ([`write_file`] for each): every one is written
+/// and synced under its hidden name before any is renamed into place, so a full disk leaves
+/// all of them as they were, never some old and some new.
+pub fn write_files(files: &[(&Path, &[u8])]) -> Result<(), WriteError> {
+    let mut staged: Vec<(PathBuf, &Path)> = Vec::with_capacity(files.len());
+    let remove = |staged: &[(PathBuf, &Path)]| {
+        for (tmp, _) in staged {
+            let _ = fs::remove_file(tmp);
+        }
+    };
+    for &(path, bytes) in files {
+        let tmp = layout::temp_sibling(path, Temp::File, next_call());
+        file_starts();
+        let written = (|| {
+            let mut f = Budgeted(fs::File::create(&tmp)?);
+            f.write_all(bytes)?;
+            f.0.sync_all()
+        })();
+        staged.push((tmp, path));
+        if let Err(e) = written {
+            remove(&staged);
+            return Err(WriteError::new(path, e));
+        }
     }
-    sync_dir(layout::parent_of(path));
+    for (k, (tmp, path)) in staged.iter().enumerate() {
+        if let Err(e) = fs::rename(tmp, path) {
+            remove(&staged[k..]);
+            return Err(WriteError::new(path, e));
+        }
+    }
+    for (_, path) in &staged {
+        sync_dir(layout::parent_of(path));
+    }
     Ok(())
 }
 

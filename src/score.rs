@@ -121,10 +121,12 @@ enum Problem {
         id: u32,
         source: image::ImageError,
     },
-    #[error("{}: not a decodable image ({source}); the element counts as empty", path.display())]
-    TruthImage {
+    #[error("{}: element {id}'s mask {} cannot be read ({why}); the element counts as empty", truth.display(), path.display())]
+    TruthMask {
+        truth: PathBuf,
+        id: u32,
         path: PathBuf,
-        source: image::ImageError,
+        why: String,
     },
     #[error("{}: image is {found_w}x{found_h} but bbox_px is {want_w}x{want_h}; element {id} counts as empty", path.display())]
     CropSize {
@@ -585,7 +587,7 @@ fn truth_masks(truth: &Truth, truth_dir: &Path, problems: &mut Vec<String>) -> V
         .iter()
         .map(|e| {
             let path = truth_dir.join(&e.mask);
-            let Some(mask) = read_truth_mask(&path, truth, problems) else {
+            let Some(mask) = read_truth_mask(&path, e.id, truth, &truth_json, problems) else {
                 return Mask::default();
             };
             if mask.bbox() != Some(e.bbox_px) {
@@ -604,15 +606,28 @@ fn truth_masks(truth: &Truth, truth_dir: &Path, problems: &mut Vec<String>) -> V
         .collect()
 }
 
-fn read_truth_mask(path: &Path, truth: &Truth, problems: &mut Vec<String>) -> Option<Mask> {
+/// Element `id`'s mask at `path`; a problem naming `truth_json` too when it cannot be read
+/// (the mask's path is what truth.json says, so that is where to fix it).
+fn read_truth_mask(
+    path: &Path,
+    id: u32,
+    truth: &Truth,
+    truth_json: &Path,
+    problems: &mut Vec<String>,
+) -> Option<Mask> {
     let image = match decode(path) {
         Ok(image) => image,
         Err(e) => {
-            let path = path.to_path_buf();
+            let why = match e {
+                DecodeError::Io(e) => e.to_string(),
+                DecodeError::Image(e) => format!("not a decodable image: {e}"),
+            };
             problems.push(
-                match e {
-                    DecodeError::Io(source) => Problem::Io { path, source },
-                    DecodeError::Image(source) => Problem::TruthImage { path, source },
+                Problem::TruthMask {
+                    truth: truth_json.to_owned(),
+                    id,
+                    path: path.to_path_buf(),
+                    why,
                 }
                 .to_string(),
             );

@@ -8,8 +8,6 @@ use std::path::{Path, PathBuf};
 /// Why an arrival map could not be read or written.
 #[derive(Debug, thiserror::Error)]
 pub enum TimingError {
-    #[error("cannot read {path}: {why}")]
-    Read { path: PathBuf, why: String },
     #[error(
         "{path} is {got_w}×{got_h}, which is not the scan's {scan_w}×{scan_h} divided by a whole number; write it again with `sumie --auto`"
     )]
@@ -22,6 +20,9 @@ pub enum TimingError {
     },
     #[error("cannot write {path}: {why}")]
     Write { path: PathBuf, why: String },
+    /// Too large to decode within the memory budget, or no image at all.
+    #[error(transparent)]
+    Budget(#[from] crate::budget::BudgetError),
 }
 
 /// Per-cell arrival frames over the scan, at `scale` scan pixels per cell.
@@ -84,12 +85,8 @@ impl ArrivalMap {
 
     /// Reads the map at `path` for a `scan_w`×`scan_h` scan, finding its scale from its size.
     pub fn read(path: &Path, scan_w: u32, scan_h: u32) -> Result<Self, TimingError> {
-        let img = image::open(path)
-            .map_err(|e| TimingError::Read {
-                path: path.to_owned(),
-                why: e.to_string(),
-            })?
-            .into_luma16();
+        // A session folder may come from anyone: its size is checked before it is decoded.
+        let img = crate::budget::open_image(path, crate::budget::Kind::Crop)?.into_luma16();
         let (w, h) = img.dimensions();
         let misaligned = || TimingError::Misaligned {
             path: path.to_owned(),

@@ -184,6 +184,38 @@ fn a_scan_over_the_pixel_budget_is_refused_from_its_header_before_any_work() {
     );
 }
 
+/// A BMP header claiming `w`×`h` 24-bit pixels, with none of them: 54 bytes that OpenCV would
+/// try to decode into `3·w·h` bytes.
+fn lying_bmp(path: &Path, w: u32, h: u32) {
+    let mut b = b"BM".to_vec();
+    b.extend_from_slice(&(54 + 3 * w * h).to_le_bytes());
+    b.extend_from_slice(&[0; 4]);
+    b.extend_from_slice(&54u32.to_le_bytes());
+    b.extend_from_slice(&40u32.to_le_bytes());
+    b.extend_from_slice(&w.to_le_bytes());
+    b.extend_from_slice(&h.to_le_bytes());
+    b.extend_from_slice(&1u16.to_le_bytes());
+    b.extend_from_slice(&24u16.to_le_bytes());
+    b.extend_from_slice(&[0; 24]);
+    std::fs::write(path, b).unwrap();
+}
+
+#[test]
+fn a_scan_sumie_cannot_size_from_its_header_is_never_decoded() {
+    // The image crate here reads PNG, JPEG and TIFF headers; OpenCV would decode more (BMP,
+    // WebP, PPM…) with no budget. 20000×20000 px would be 1.2 GB.
+    let tmp = tempfile::tempdir().unwrap();
+    let bmp = tmp.path().join("scan.bmp");
+    lying_bmp(&bmp, 20_000, 20_000);
+    let out = tmp.path().join("o.sumie");
+    let e = fails(&auto(&fixture("capture.mp4"), &bmp, &out));
+    assert!(
+        e.contains("scan.bmp is not an image sumie can read (PNG, JPEG or TIFF)"),
+        "{e}"
+    );
+    assert!(!out.exists());
+}
+
 #[test]
 fn an_element_image_over_the_pixel_budget_is_refused_by_export() {
     let tmp = tempfile::tempdir().unwrap();
@@ -455,8 +487,10 @@ fn the_reviews_export_of_its_decisions_on_a_full_disk_leaves_elements_whole() {
             "{:#}",
             sumie::runtime::decided::write(&out, &s, &derived, None).unwrap_err()
         );
+        // It names the file that did not fit: a crop, elements.json or registration.json.
         assert!(
-            e.contains("o.sumie/elements") && e.contains("disk is full"),
+            (e.contains("o.sumie/elements") || e.contains("o.sumie/registration.json"))
+                && e.contains("disk is full"),
             "{n}: {e}"
         );
         assert!(tree(&out) == before, "elements changed after {n} bytes");
@@ -539,6 +573,42 @@ fn on_a_real_full_file_system_export_and_auto_fail_cleanly() {
         read("root").split_whitespace().collect::<Vec<_>>(),
         ["filler", "s.sumie"]
     );
+}
+
+// ---------------------------------------------------------------------------------------------
+// 5. Two curators on one session (the lock itself: `lock` unit tests; in a terminal:
+// tests/tui.rs).
+
+#[test]
+fn a_review_told_it_is_read_only_refuses_every_edit_and_still_quits() {
+    use sumie::review::{Action, Effect, update};
+    let mut r = crate::review::review();
+    let who =
+        "a sumie review (pid 4242 on capture-1, since 2026-01-01T10:00:00Z) has this session open";
+    assert!(update(&mut r, Action::ReadOnly(who.into())).is_empty());
+    assert!(
+        r.status.starts_with("READ-ONLY: a sumie review (pid 4242"),
+        "{}",
+        r.status
+    );
+    let before = r.session.decisions.clone();
+    for edit in Action::BINDABLE.iter().filter(|a| a.edits()) {
+        let fx = update(&mut r, edit.clone());
+        assert!(
+            !fx.contains(&Effect::Save) && !fx.contains(&Effect::Export),
+            "{edit:?}: {fx:?}"
+        );
+        assert!(
+            r.status.contains("read-only: a sumie review"),
+            "{edit:?}: {}",
+            r.status
+        );
+    }
+    assert_eq!(r.session.decisions, before, "nothing was decided");
+    // Browsing still works, and quitting saves nothing.
+    update(&mut r, Action::NextFrame);
+    assert_eq!(r.frame, 1);
+    assert_eq!(update(&mut r, Action::Quit), [Effect::Quit]);
 }
 
 // ---------------------------------------------------------------------------------------------

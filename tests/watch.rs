@@ -299,8 +299,8 @@ fn two_captures_arriving_together_are_each_processed_once() {
     assert_eq!(
         states,
         [
-            ("folder".to_owned(), SessionState::New),
-            ("pair".to_owned(), SessionState::New)
+            ("folder".to_owned(), SessionState::Auto),
+            ("pair".to_owned(), SessionState::Auto)
         ]
     );
 }
@@ -614,6 +614,17 @@ fn the_binary_stops_at_the_jobs_next_step_on_the_first_sigterm_and_resumes_it_la
     assert!(log.contains("resumed term"), "{log}");
     assert_eq!(runs(&l, "term"), 2, "{log}");
     whole_session(&place.root(), "term");
+    // The watcher accepted and exported it: a session of the "auto" state.
+    let status = Command::new(env!("CARGO_BIN_EXE_sumie"))
+        .args(["watch", "--status"])
+        .arg(place.root())
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&status.stdout);
+    assert!(
+        text.contains("sessions: 0 new, 1 auto, 0 reviewed, 0 exported, 0 failed"),
+        "{text}"
+    );
 }
 
 #[test]

@@ -63,6 +63,9 @@ pub enum PipelineError {
     },
     #[error(transparent)]
     Params(#[from] ParamsError),
+    /// A scan too large to decode within the memory budget, or one sumie cannot size.
+    #[error(transparent)]
+    Budget(#[from] crate::budget::BudgetError),
     #[error("OpenCV failed while {what}: {source}")]
     Cv {
         what: &'static str,

@@ -84,6 +84,8 @@ pub fn load(
     if !path.is_file() {
         return Err(PipelineError::Missing(path.to_owned()));
     }
+    // Sized from its header before OpenCV decodes it: a small file may claim 900 megapixels.
+    crate::budget::check_image(path, crate::budget::Kind::Scan)?;
     let bgr = opencv::imgcodecs::imread(path, opencv::imgcodecs::IMREAD_COLOR)
         .map_err(|e| PipelineError::cv("reading the scan", e))?;
     if bgr.empty() {

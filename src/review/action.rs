@@ -214,6 +214,9 @@ actions! {
         Saved => "saved",
         /// session.json changed on disk, not by us.
         ChangedOnDisk => "session.json changed on disk",
+        /// Another review holds the session (why, and who), from the start or since its lock
+        /// was taken over: nothing is saved from here on.
+        ReadOnly(String) => "read-only",
         /// Saving was refused: the file on disk is not the one this review last read or wrote.
         SaveRefused => "save refused",
         /// Writing session.json failed (a full disk, say).

@@ -109,8 +109,8 @@ impl fmt::Display for Summary {
 /// Refuses a scan or a video too large for the memory budget, from their headers alone,
 /// before minutes of work ([`crate::budget`]).
 pub fn check_inputs(video: &Path, scan: &Path) -> Result<()> {
-    // Only a scan too large stops here: a missing one, or one the image crate cannot size
-    // (not PNG, JPEG or TIFF), is left to the pipeline, which says what it is.
+    // Only a scan too large stops here, early: a missing one, or one that is no PNG, JPEG or
+    // TIFF, is left to the pipeline's own check, which says what it is.
     if let Err(e @ crate::budget::BudgetError::TooLarge { .. }) =
         crate::budget::check_image(scan, crate::budget::Kind::Scan)
     {

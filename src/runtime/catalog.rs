@@ -30,6 +30,15 @@ pub enum SessionState {
 }
 
 impl SessionState {
+    /// Every state, in the order a session goes through them.
+    pub const ALL: [Self; 5] = [
+        Self::New,
+        Self::Auto,
+        Self::Reviewed,
+        Self::Exported,
+        Self::Failed,
+    ];
+
     #[must_use]
     pub fn label(self) -> &'static str {
         match self {

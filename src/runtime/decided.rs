@@ -154,8 +154,10 @@ pub fn write(
         lens: session.proposal.lens,
     };
     staged.publish_then(|| {
-        publish::write_file(&dir.join(ELEMENTS_JSON), &json(&elements))?;
-        publish::write_file(&dir.join(REGISTRATION_JSON), &json(&registration))
+        publish::write_files(&[
+            (&dir.join(ELEMENTS_JSON), &json(&elements)),
+            (&dir.join(REGISTRATION_JSON), &json(&registration)),
+        ])
     })?;
     Ok(written)
 }

@@ -451,8 +451,7 @@ pub fn run(dir: &Path, opts: &Options) -> Result<()> {
     match hold {
         super::lock::ReviewHold::Held(l) => assets.hold = Some(l),
         super::lock::ReviewHold::ReadOnly(why) => {
-            review.status = format!("READ-ONLY: {why}");
-            review.read_only = Some(why);
+            update(&mut review, Action::ReadOnly(why));
         }
     }
     let stop = stop_on_signals()?;
@@ -554,8 +553,7 @@ fn event_loop(
             if assets.hold.as_mut().is_some_and(|l| !l.refresh()) {
                 assets.hold = None;
                 let why = "this session's lock is gone (another review took it over, or the folder was replaced)";
-                review.status = format!("READ-ONLY: {why}");
-                review.read_only = Some(why.into());
+                update(review, Action::ReadOnly(why.into()));
             }
         }
         // A save a full disk refused is tried again every few seconds.

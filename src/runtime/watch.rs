@@ -1108,15 +1108,14 @@ pub fn status(root: &Path) -> Result<String> {
         let _ = writeln!(s, "queued: {} ({})", l.queue.len(), list(&l.queue));
     }
     let sessions = catalog::catalog_with(root, ledger.as_ref())?;
-    let count = |st: SessionState| sessions.iter().filter(|x| x.state == st).count();
-    let _ = writeln!(
-        s,
-        "sessions: {} new, {} reviewed, {} exported, {} failed",
-        count(SessionState::New),
-        count(SessionState::Reviewed),
-        count(SessionState::Exported),
-        count(SessionState::Failed)
-    );
+    let counts: Vec<String> = SessionState::ALL
+        .iter()
+        .map(|&st| {
+            let n = sessions.iter().filter(|x| x.state == st).count();
+            format!("{n} {}", st.label())
+        })
+        .collect();
+    let _ = writeln!(s, "sessions: {}", counts.join(", "));
     for f in sessions.iter().filter(|x| x.state == SessionState::Failed) {
         let _ = writeln!(
             s,

@@ -246,6 +246,10 @@ fn outcome(r: &mut Review, a: &Action) -> Option<Vec<Effect>> {
                 reload(r)
             )
         }
+        Action::ReadOnly(why) => {
+            r.read_only = Some(why.clone());
+            format!("READ-ONLY: {why}")
+        }
         Action::KeymapReloaded => "keymap file changed: reloaded".into(),
         Action::KeymapFailed(e) => format!("keymap not reloaded: {e}"),
         Action::FramesMissing(e) => format!("no frames: {e}; the rest of the review works"),
