@@ -390,6 +390,38 @@ mod tests {
     }
 
     #[test]
+    fn files_written_together_all_stay_old_when_any_of_them_fails() {
+        let tmp = tempfile::tempdir().unwrap();
+        let (a, b) = (
+            tmp.path().join("elements.json"),
+            tmp.path().join("reg.json"),
+        );
+        write_files(&[(&a, b"old a"), (&b, b"old b")]).unwrap();
+        let (new_a, new_b) = ([b'a'; 400], [b'b'; 600]);
+        for n in 0..1_000 {
+            let _fault = fault::fail_after(n);
+            let e = write_files(&[(&a, &new_a), (&b, &new_b)]).unwrap_err();
+            let named = if n < 400 { &a } else { &b };
+            assert!(
+                e.to_string().contains(&named.display().to_string()),
+                "{n}: {e}"
+            );
+            assert_eq!(
+                (read(&a), read(&b)),
+                (b"old a".to_vec(), b"old b".to_vec()),
+                "{n}"
+            );
+            assert_eq!(
+                names(tmp.path()),
+                ["elements.json", "reg.json"],
+                "after {n} bytes"
+            );
+        }
+        write_files(&[(&a, &new_a), (&b, &new_b)]).unwrap();
+        assert_eq!((read(&a), read(&b)), (new_a.to_vec(), new_b.to_vec()));
+    }
+
+    #[test]
     fn a_folder_that_fails_while_filling_leaves_the_old_one_whole() {
         let tmp = tempfile::tempdir().unwrap();
         let out = tmp.path().join("scene");

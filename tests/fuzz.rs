@@ -520,7 +520,10 @@ fn inputs(short: u64) -> u64 {
 
 fn run_all(n: u64, seed: u64) {
     let mut bad = Vec::new();
-    for mut t in targets() {
+    // `SUMIE_FUZZ_ONLY=truth.json,ledger`: just those parsers.
+    let only = std::env::var("SUMIE_FUZZ_ONLY").unwrap_or_default();
+    let chosen = |name: &str| only.is_empty() || only.split(',').any(|o| o.trim() == name);
+    for mut t in targets().into_iter().filter(|t| chosen(t.name)) {
         let started = std::time::Instant::now();
         let f = fuzz(&mut t, n, seed);
         eprintln!(

@@ -68,7 +68,8 @@ impl Holder {
     }
 }
 
-fn unix_now() -> u64 {
+/// Now, in Unix seconds (0 for a clock before 1970).
+pub(super) fn unix_now() -> u64 {
     SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .map_or(0, |d| d.as_secs())

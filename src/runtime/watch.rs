@@ -26,7 +26,7 @@ use crate::layout;
 use crate::pipeline::Params;
 use crate::runtime::auto::{self, Summary};
 use crate::runtime::catalog::{self, SessionState};
-use crate::runtime::lock::{self, Attempt, Lock};
+use crate::runtime::lock::{self, Attempt, Lock, unix_now};
 use crate::runtime::session;
 use crate::watch::inbox::{Capture, Change, Inbox, Observed, Role, Seen, Stat, Unusable, classify};
 use crate::watch::ledger::{
@@ -191,12 +191,6 @@ fn worker(jobs: &Mutex<Receiver<Work>>, tx: &Sender<Msg>, params: &Params, abort
             return;
         }
     }
-}
-
-fn unix_now() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_secs())
 }
 
 fn nanos(t: SystemTime) -> u64 {
