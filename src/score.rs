@@ -121,7 +121,7 @@ enum Problem {
         id: u32,
         source: image::ImageError,
     },
-    #[error("{}: element {id}'s mask {} cannot be read ({why}); the element counts as empty", truth.display(), path.display())]
+    #[error("{}: cannot read element {id}'s mask {} ({why}); the element counts as empty", truth.display(), path.display())]
     TruthMask {
         truth: PathBuf,
         id: u32,

@@ -755,11 +755,8 @@ fn a_save_the_disk_refuses_keeps_the_decision_and_a_retry_saves_it() {
     crate::review::session_folder(dir.path());
     let opts = sumie::runtime::tui::Options::default();
     let (mut r, mut assets) = sumie::runtime::tui::load(dir.path(), &opts, Colours::True).unwrap();
-    // The save's temporary file cannot be made: a folder sits where it would go.
-    let blocker = dir
-        .path()
-        .join(format!(".session.json.tmp-{}", std::process::id()));
-    std::fs::create_dir(&blocker).unwrap();
+    // The disk is full: this thread's writes fail at their first byte.
+    let full = sumie::publish::fault::fail_after(0);
     keys(&mut r, "nx");
     let fx = sumie::runtime::tui::save_and_answer(&mut r, &mut assets);
     assert!(fx.is_empty());
@@ -775,7 +772,7 @@ fn a_save_the_disk_refuses_keeps_the_decision_and_a_retry_saves_it() {
         on_disk.decisions.is_empty(),
         "the file on disk is the old one, whole"
     );
-    std::fs::remove_dir(&blocker).unwrap();
+    drop(full);
     let retry = update(&mut r, Action::RetrySave);
     crate::review::carry_out(&mut r, &mut assets, retry);
     assert!(!r.unsaved, "{}", r.status);

@@ -537,6 +537,17 @@ fn signal(child: &std::process::Child, sig: &str) {
     assert!(sent.success());
 }
 
+/// What `sumie watch --status ROOT` prints (it must succeed).
+fn status_of(root: &Path) -> String {
+    let o = Command::new(env!("CARGO_BIN_EXE_sumie"))
+        .args(["watch", "--status"])
+        .arg(root)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
 /// Waits for `child` to exit (at most `within`); its status and stderr.
 fn exited(mut child: std::process::Child, within: Duration) -> (std::process::ExitStatus, String) {
     let t = Instant::now();
@@ -592,13 +603,7 @@ fn the_binary_stops_at_the_jobs_next_step_on_the_first_sigterm_and_resumes_it_la
         "nothing half-written"
     );
 
-    let status = Command::new(env!("CARGO_BIN_EXE_sumie"))
-        .args(["watch", "--status"])
-        .arg(place.root())
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&status.stdout);
-    assert!(status.status.success());
+    let text = status_of(&place.root());
     for needle in [
         "watcher: not running",
         "captures: 0 done, 0 failed, 1 abandoned (1 run)",
@@ -615,12 +620,7 @@ fn the_binary_stops_at_the_jobs_next_step_on_the_first_sigterm_and_resumes_it_la
     assert_eq!(runs(&l, "term"), 2, "{log}");
     whole_session(&place.root(), "term");
     // The watcher accepted and exported it: a session of the "auto" state.
-    let status = Command::new(env!("CARGO_BIN_EXE_sumie"))
-        .args(["watch", "--status"])
-        .arg(place.root())
-        .output()
-        .unwrap();
-    let text = String::from_utf8_lossy(&status.stdout);
+    let text = status_of(&place.root());
     assert!(
         text.contains("sessions: 0 new, 1 auto, 0 reviewed, 0 exported, 0 failed"),
         "{text}"
