@@ -177,20 +177,42 @@ fn sync_dir(dir: &Path) {
 /// `path`. On failure the sibling is removed, `path` holds what it held before, and the error
 /// names `path`.
 pub fn write_file(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
-    let tmp = layout::temp_sibling(path, Temp::File, next_call());
-    file_starts();
-    let written = (|| {
-        let mut f = Budgeted(fs::File::create(&tmp)?);
-        f.write_all(bytes)?;
-        f.0.sync_all()?;
-        drop(f);
-        fs::rename(&tmp, path)
-    })();
-    if let Err(e) = written {
-        let _ = fs::remove_file(&tmp);
-        return Err(WriteError::new(path, e));
+    write_files(&[(path, bytes)])
+}
+
+/// Writes several files that belong together ([`write_file`] for each): every one is written
+/// and synced under its hidden name before any is renamed into place, so a full disk leaves
+/// all of them as they were, never some old and some new.
+pub fn write_files(files: &[(&Path, &[u8])]) -> Result<(), WriteError> {
+    let mut staged: Vec<(PathBuf, &Path)> = Vec::with_capacity(files.len());
+    let remove = |staged: &[(PathBuf, &Path)]| {
+        for (tmp, _) in staged {
+            let _ = fs::remove_file(tmp);
+        }
+    };
+    for &(path, bytes) in files {
+        let tmp = layout::temp_sibling(path, Temp::File, next_call());
+        file_starts();
+        let written = (|| {
+            let mut f = Budgeted(fs::File::create(&tmp)?);
+            f.write_all(bytes)?;
+            f.0.sync_all()
+        })();
+        staged.push((tmp, path));
+        if let Err(e) = written {
+            remove(&staged);
+            return Err(WriteError::new(path, e));
+        }
     }
-    sync_dir(layout::parent_of(path));
+    for (k, (tmp, path)) in staged.iter().enumerate() {
+        if let Err(e) = fs::rename(tmp, path) {
+            remove(&staged[k..]);
+            return Err(WriteError::new(path, e));
+        }
+    }
+    for (_, path) in &staged {
+        sync_dir(layout::parent_of(path));
+    }
     Ok(())
 }
 
@@ -365,6 +387,38 @@ mod tests {
         write_file(&path, &new).unwrap();
         assert_eq!(counted.written(), new.len() as u64);
         assert_eq!(read(&path), new);
+    }
+
+    #[test]
+    fn files_written_together_all_stay_old_when_any_of_them_fails() {
+        let tmp = tempfile::tempdir().unwrap();
+        let (a, b) = (
+            tmp.path().join("elements.json"),
+            tmp.path().join("reg.json"),
+        );
+        write_files(&[(&a, b"old a"), (&b, b"old b")]).unwrap();
+        let (new_a, new_b) = ([b'a'; 400], [b'b'; 600]);
+        for n in 0..1_000 {
+            let _fault = fault::fail_after(n);
+            let e = write_files(&[(&a, &new_a), (&b, &new_b)]).unwrap_err();
+            let named = if n < 400 { &a } else { &b };
+            assert!(
+                e.to_string().contains(&named.display().to_string()),
+                "{n}: {e}"
+            );
+            assert_eq!(
+                (read(&a), read(&b)),
+                (b"old a".to_vec(), b"old b".to_vec()),
+                "{n}"
+            );
+            assert_eq!(
+                names(tmp.path()),
+                ["elements.json", "reg.json"],
+                "after {n} bytes"
+            );
+        }
+        write_files(&[(&a, &new_a), (&b, &new_b)]).unwrap();
+        assert_eq!((read(&a), read(&b)), (new_a.to_vec(), new_b.to_vec()));
     }
 
     #[test]

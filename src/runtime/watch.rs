@@ -26,7 +26,7 @@ use crate::layout;
 use crate::pipeline::Params;
 use crate::runtime::auto::{self, Summary};
 use crate::runtime::catalog::{self, SessionState};
-use crate::runtime::lock::{self, Attempt, Lock};
+use crate::runtime::lock::{self, Attempt, Lock, unix_now};
 use crate::runtime::session;
 use crate::watch::inbox::{Capture, Change, Inbox, Observed, Role, Seen, Stat, Unusable, classify};
 use crate::watch::ledger::{
@@ -191,12 +191,6 @@ fn worker(jobs: &Mutex<Receiver<Work>>, tx: &Sender<Msg>, params: &Params, abort
             return;
         }
     }
-}
-
-fn unix_now() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_secs())
 }
 
 fn nanos(t: SystemTime) -> u64 {
@@ -1109,15 +1103,14 @@ pub fn status(root: &Path) -> Result<String> {
         let _ = writeln!(s, "queued: {} ({})", l.queue.len(), list(&l.queue));
     }
     let sessions = catalog::catalog_with(root, ledger.as_ref())?;
-    let count = |st: SessionState| sessions.iter().filter(|x| x.state == st).count();
-    let _ = writeln!(
-        s,
-        "sessions: {} new, {} reviewed, {} exported, {} failed",
-        count(SessionState::New),
-        count(SessionState::Reviewed),
-        count(SessionState::Exported),
-        count(SessionState::Failed)
-    );
+    let counts: Vec<String> = SessionState::ALL
+        .iter()
+        .map(|&st| {
+            let n = sessions.iter().filter(|x| x.state == st).count();
+            format!("{n} {}", st.label())
+        })
+        .collect();
+    let _ = writeln!(s, "sessions: {}", counts.join(", "));
     for f in sessions.iter().filter(|x| x.state == SessionState::Failed) {
         let _ = writeln!(
             s,
