@@ -755,11 +755,8 @@ fn a_save_the_disk_refuses_keeps_the_decision_and_a_retry_saves_it() {
     crate::review::session_folder(dir.path());
     let opts = sumie::runtime::tui::Options::default();
     let (mut r, mut assets) = sumie::runtime::tui::load(dir.path(), &opts, Colours::True).unwrap();
-    // The save's temporary file cannot be made: a folder sits where it would go.
-    let blocker = dir
-        .path()
-        .join(format!(".session.json.tmp-{}", std::process::id()));
-    std::fs::create_dir(&blocker).unwrap();
+    // The disk is full: the save's first byte fails.
+    let full = sumie::publish::fault::fail_after(0);
     keys(&mut r, "nx");
     let fx = sumie::runtime::tui::save_and_answer(&mut r, &mut assets);
     assert!(fx.is_empty());
@@ -775,7 +772,7 @@ fn a_save_the_disk_refuses_keeps_the_decision_and_a_retry_saves_it() {
         on_disk.decisions.is_empty(),
         "the file on disk is the old one, whole"
     );
-    std::fs::remove_dir(&blocker).unwrap();
+    drop(full);
     let retry = update(&mut r, Action::RetrySave);
     crate::review::carry_out(&mut r, &mut assets, retry);
     assert!(!r.unsaved, "{}", r.status);
@@ -919,4 +916,59 @@ fn copying_ink_to_a_new_element_leaves_it_with_its_owner_too() {
     );
     assert!(!element(&r, 1).edited(), "element 1 is untouched");
     assert!(r.status.starts_with("copied the ink"), "{}", r.status);
+}
+
+#[test]
+fn a_read_only_review_refuses_every_action_that_would_change_the_session() {
+    // Every bindable action, then a nudge and a confirm (which would keep a mode's change):
+    // none may leave a decision or ask for a save or an export.
+    for a in Action::BINDABLE {
+        let mut r = inked();
+        r.display.images = true;
+        pictures(&mut r);
+        r.read_only = Some("another review holds it".into());
+        let mut fx = Vec::new();
+        for step in [
+            a.clone(),
+            Action::NudgeLeft,
+            Action::Confirm,
+            Action::GiveToNew,
+        ] {
+            fx.extend(update(&mut r, step));
+        }
+        assert!(
+            r.session.decisions.is_empty(),
+            "{a:?}: {:?}",
+            r.session.decisions
+        );
+        assert!(
+            !fx.iter()
+                .any(|e| matches!(e, Effect::Save | Effect::Export)),
+            "{a:?}: {fx:?}"
+        );
+    }
+    // A review that becomes read-only while a region is drawn may leave it but not keep it.
+    let mut r = inked();
+    keys(&mut r, "b");
+    assert!(matches!(r.mode, Mode::Region(_)));
+    r.read_only = Some("this session's lock is gone".into());
+    keys(&mut r, "<ret>n");
+    assert!(r.session.decisions.is_empty());
+    assert!(
+        r.status
+            .starts_with("read-only: this session's lock is gone"),
+        "{}",
+        r.status
+    );
+    keys(&mut r, "<esc>");
+    assert_eq!(r.mode, Mode::Normal);
+    // A click on the picture would start a lasso.
+    let mut r = inked();
+    r.display.images = true;
+    pictures(&mut r);
+    keys(&mut r, "vv");
+    r.read_only = Some("another review holds it".into());
+    let at = cell_at(&r, Point { x: 120.0, y: 120.0 });
+    mouse(&mut r, MouseKind::Down, at);
+    assert_eq!(r.mode, Mode::Normal, "{}", r.status);
 }

@@ -437,10 +437,10 @@ fn the_reviews_export_of_its_decisions_on_a_full_disk_leaves_elements_whole() {
     write_small(&out).unwrap();
     let mut s: SessionFile = session::read(&out).unwrap();
     s.decisions.push(Decision::Reject { element: 0 });
-    let derived = sumie::review::derive::derive(&s, &s.decisions);
+    let derived = sumie::review::derive::derive(&s, &s.decisions, None);
     let before = tree(&out);
     let counted = fault::count();
-    sumie::runtime::decided::write(&out, &s, &derived).unwrap();
+    sumie::runtime::decided::write(&out, &s, &derived, None).unwrap();
     let (total, starts) = (counted.written(), counted.file_starts());
     drop(counted);
     let after = tree(&out);
@@ -453,7 +453,7 @@ fn the_reviews_export_of_its_decisions_on_a_full_disk_leaves_elements_whole() {
         let _fault = fault::fail_after(n);
         let e = format!(
             "{:#}",
-            sumie::runtime::decided::write(&out, &s, &derived).unwrap_err()
+            sumie::runtime::decided::write(&out, &s, &derived, None).unwrap_err()
         );
         assert!(
             e.contains("o.sumie/elements") && e.contains("disk is full"),

@@ -611,7 +611,7 @@ fn a_second_review_of_one_session_is_read_only_and_names_who_holds_it() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = copy_session(tmp.path());
     let first = Tmux::start("held", &dir, 200, 48);
-    first.wait_for("camera bump");
+    first.wait_for("for help");
     let second = Tmux::start("readonly", &dir, 200, 48);
     let s = second.wait_for("READ-ONLY");
     assert!(
@@ -631,6 +631,9 @@ fn a_second_review_of_one_session_is_read_only_and_names_who_holds_it() {
     first.keys(&["x"]);
     let d = wait_decisions(&dir, 2);
     assert_eq!(d.last(), Some(&Decision::Reject { element: 0 }));
+    // Not exported: the quit prompt asks, and q again quits anyway.
+    first.keys(&["q"]);
+    first.wait_for("quits anyway");
     first.keys(&["q"]);
     assert_eq!(first.wait_exit(), "0");
 }

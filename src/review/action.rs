@@ -291,6 +291,8 @@ impl Action {
                 | Self::Split
                 | Self::SplitAtFrame
                 | Self::SelectRegion
+                | Self::GiveToNew
+                | Self::CopyToNew
                 | Self::CycleRole
                 | Self::Promote
                 | Self::PromoteSpeck

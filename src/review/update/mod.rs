@@ -7,9 +7,10 @@ mod registration;
 
 use std::fmt::Write as _;
 
-use super::action::{Action, Effect};
+use super::action::{Action, Effect, MouseKind};
 use super::derive::{self, CandidateState, ElementState};
 use super::keymap::{Code, Key, KeymapError, Table, keys};
+use super::view::{Hit, hit};
 use super::{BigView, Help, Mode, Review};
 use crate::scene::{Decision, Point, Role};
 
@@ -169,7 +170,16 @@ pub fn update(r: &mut Review, a: Action) -> Vec<Effect> {
             r.quit = true;
             return vec![Effect::Quit];
         }
-        if a.edits() {
+        // A review that became read-only inside a mode may still leave it, not keep it; and
+        // a click on the picture would start a region.
+        let keeps = a == Action::Confirm
+            && matches!(
+                r.mode,
+                Mode::Region(_) | Mode::Registration(_) | Mode::Anchor(_)
+            );
+        let draws = matches!(&a, Action::Pointer(m) if m.kind == MouseKind::Down
+            && matches!(hit(r, m.col, m.row), Hit::Picture(_)));
+        if a.edits() || keeps || draws {
             r.status = format!("read-only: {why}");
             return Vec::new();
         }
