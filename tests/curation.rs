@@ -320,8 +320,21 @@ fn dragging_the_mouse_across_the_scan_lassos_its_ink() {
     assert_eq!(r.element().map(sumie::review::derive::Element::id), Some(3));
 }
 
-/// A session folder with timing/arrival.png and a scan on disk, for what the runtime does.
+/// A session folder with timing/arrival.png and a scan on disk, for what the runtime does: the
+/// elements' boxes and the free square are solid ink on smooth paper.
 fn timing_folder(dir: &Path) -> SessionFile {
+    folder_with_scan(dir, |_, _, ink| {
+        if ink {
+            image::Rgba([30, 30, 30, 255])
+        } else {
+            image::Rgba([250, 250, 248, 255])
+        }
+    })
+}
+
+/// As [`timing_folder`], with the scan painted by `paint(x, y, in an element's box or the free
+/// square)`.
+fn folder_with_scan(dir: &Path, paint: impl Fn(u32, u32, bool) -> image::Rgba<u8>) -> SessionFile {
     crate::review::session_folder(dir);
     let mut s = sumie::runtime::session::read(dir).unwrap();
     let scan = image::RgbaImage::from_fn(s.inputs.scan_width, s.inputs.scan_height, |x, y| {
@@ -331,11 +344,7 @@ fn timing_folder(dir: &Path) -> SessionFile {
         });
         let (fx, fy, side) = FREE;
         let free = (fx..fx + side).contains(&x) && (fy..fy + side).contains(&y);
-        if inside || free {
-            image::Rgba([30, 30, 30, 255])
-        } else {
-            image::Rgba([250, 250, 248, 255])
-        }
+        paint(x, y, inside || free)
     });
     let path = dir.join("scan.png");
     scan.save(&path).unwrap();
@@ -388,6 +397,71 @@ fn cut_elements_are_exported_from_the_scan_under_the_reviews_ids() {
         sumie::runtime::tui::load(dir.path(), &opts, Colours::True).unwrap();
     sumie::runtime::tui::poll_background(&mut again, &mut assets, true);
     assert_eq!(again.derived, r.derived);
+}
+
+/// Rice paper's grain: a level about `mean` with a spread of about 7 grey levels, drawn by a
+/// fixed hash of the pixel (so the scan is the same every run).
+fn grain(x: u32, y: u32, mean: f64) -> u8 {
+    let mut h = (u64::from(x) * 0x9E37_79B9_7F4A_7C15) ^ (u64::from(y) * 0xC2B2_AE3D_27D4_EB4F);
+    let mut sum = 0.0;
+    for _ in 0..4 {
+        h ^= h >> 29;
+        h = h.wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        h ^= h >> 32;
+        sum += (h & 0xFFFF) as f64 / 65536.0;
+    }
+    // Four uniforms: mean 2, spread 1/√3; scaled to a spread of 7.
+    (mean + (sum - 2.0) * 7.0 * 3f64.sqrt())
+        .round()
+        .clamp(0.0, 255.0) as u8
+}
+
+#[test]
+fn cut_elements_on_grainy_paper_take_the_strokes_and_leave_the_grain() {
+    // Inside each element's box, strokes 15 px wide with grainy paper between them: a cut
+    // must take the strokes whole and none of the paper between them.
+    let stroke = |x: u32| (x / 15).is_multiple_of(2);
+    let dir = tempfile::tempdir().unwrap();
+    folder_with_scan(dir.path(), |x, y, ink| {
+        let g = if ink && stroke(x) {
+            40
+        } else {
+            grain(x, y, 222.0)
+        };
+        image::Rgba([g, g, g.saturating_sub(3), 255])
+    });
+    let opts = sumie::runtime::tui::Options::default();
+    let (mut r, mut assets) = sumie::runtime::tui::load(dir.path(), &opts, Colours::True).unwrap();
+    sumie::runtime::tui::poll_background(&mut r, &mut assets, true);
+    let fx = keys(&mut r, "nng75<ret>S");
+    crate::review::carry_out(&mut r, &mut assets, fx);
+    sumie::runtime::decided::write(dir.path(), &r.session, &r.derived, r.ink.as_deref()).unwrap();
+    let el = elements_json(dir.path());
+    for id in [1, 6] {
+        let e = el.elements.iter().find(|e| e.id == id).unwrap();
+        let img = image::open(dir.path().join(&e.image)).unwrap().to_rgba8();
+        let (mut grain_cut, mut strokes, mut strokes_cut, mut first) = (0, 0u32, 0u32, None);
+        for (x, y, p) in img.enumerate_pixels() {
+            let sx = e.bbox_px.x + x;
+            let on = p[3] > 0;
+            // The scan's blur makes a stroke's edge pixel doubtful, and the video says it is
+            // ink: two pixels from a stroke are its edge, not bare paper.
+            let edge = (sx.saturating_sub(2)..=sx + 2).any(stroke);
+            if stroke(sx) {
+                strokes += 1;
+                strokes_cut += u32::from(on);
+            } else if !edge && on {
+                grain_cut += 1;
+                first.get_or_insert((sx, e.bbox_px.y + y, *p));
+            }
+        }
+        let share = f64::from(strokes_cut) / f64::from(strokes.max(1));
+        assert!(
+            grain_cut == 0,
+            "element {id}: {grain_cut} grain pixels cut, first {first:?}"
+        );
+        assert!(share > 0.99, "element {id}: {share:.3} of its strokes");
+    }
 }
 
 #[test]

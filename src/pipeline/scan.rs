@@ -146,6 +146,26 @@ pub fn load(
     })
 }
 
+/// The scan's ink per pixel, judged as the pipeline judges it, for what cuts elements from the
+/// scan outside the pipeline (the review's export): the levels of [`Scan::ink`], no `Mat`.
+pub struct PixelInk {
+    pub width: usize,
+    pub height: usize,
+    /// Per pixel, row-major: [`scan_ink::PAPER`], [`scan_ink::PALE`] or [`scan_ink::SURE`].
+    /// Pale pixels are ink where the video saw ink arrive.
+    pub level: Vec<u8>,
+}
+
+/// Reads the scan at `path` and judges its ink with `params` (the run's, from session.json).
+pub fn pixel_ink(path: &Path, params: &super::Params) -> Result<PixelInk, PipelineError> {
+    let scan = load(path, &params.scan, &params.scan_ink, &params.register)?;
+    Ok(PixelInk {
+        width: scan.width,
+        height: scan.height,
+        level: scan.ink,
+    })
+}
+
 /// `m` averaged down to the grid's size.
 fn area_resize(m: &impl opencv::core::ToInputArray, grid: Grid) -> opencv::Result<Mat> {
     let mut small = Mat::default();

@@ -8,11 +8,13 @@
 
 use std::path::Path;
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use image::RgbaImage;
 
 use super::session::{ELEMENTS_DIR, ELEMENTS_JSON, REGISTRATION_JSON};
 use crate::budget::Kind;
+use crate::pipeline::Params;
+use crate::pipeline::scan_ink::PALE;
 use crate::publish::{self, Staged};
 use crate::review::Ink;
 use crate::review::derive::{Derived, Element, ElementState};
@@ -28,50 +30,27 @@ struct ScanInk {
 }
 
 impl ScanInk {
-    /// The pipeline's rule for the scan's ink: this many grey levels darker than bare paper,
-    /// whose level is the upper quartile inside the sheet (`params.scan.ink_delta` of the run
-    /// when session.json records it).
-    const INK_DELTA: f64 = 12.0;
-
+    /// The pipeline's own judgement of the scan's ink, with the parameters of the run
+    /// session.json records (grain on rice paper is paper, not ink). A pixel it calls pale is
+    /// ink here: only cells where the video saw ink arrive are ever cut, which is the
+    /// evidence the pipeline asks of pale wash too.
     fn load(session: &SessionFile) -> Result<Self> {
         let path = &session.inputs.scan;
         let rgba = crate::budget::open_image(Path::new(path), Kind::Scan)
             .with_context(|| format!("reading the scan {path} to cut elements from it"))?
             .to_rgba8();
-        let delta = session
+        let params: Params = session
             .proposal
             .params
             .as_ref()
-            .and_then(|p| p.pointer("/scan/ink_delta"))
-            .and_then(serde_json::Value::as_f64)
-            .unwrap_or(Self::INK_DELTA);
-        let sheet = session.proposal.scan_sheet;
-        let grey: Vec<f64> = rgba
-            .pixels()
-            .map(|p| {
-                (0.299 * f64::from(p[0]) + 0.587 * f64::from(p[1]) + 0.114 * f64::from(p[2]))
-                    .round()
-            })
-            .collect();
-        let w = rgba.width() as usize;
-        let on_sheet = |i: usize| {
-            crate::review::ink::contains(
-                &sheet,
-                Point {
-                    x: (i % w) as f64,
-                    y: (i / w) as f64,
-                },
-            )
-        };
-        // Sampled: the quartile of a few hundred thousand pixels is the quartile.
-        let step = (grey.len() / 300_000).max(1);
-        let levels: Vec<f64> = (0..grey.len())
-            .step_by(step)
-            .filter(|&i| on_sheet(i))
-            .map(|i| grey[i])
-            .collect();
-        let paper = crate::review::measure::paper_level(levels).unwrap_or(255.0);
-        let ink = grey.iter().map(|g| *g < paper - delta).collect();
+            .and_then(|p| serde_json::from_value(p.clone()).ok())
+            .unwrap_or_default();
+        let found = crate::pipeline::scan::pixel_ink(Path::new(path), &params)
+            .with_context(|| format!("finding the ink of the scan {path} to cut elements"))?;
+        if (found.width, found.height) != (rgba.width() as usize, rgba.height() as usize) {
+            bail!("the scan {path} changed while it was read; export again");
+        }
+        let ink = found.level.iter().map(|l| *l >= PALE).collect();
         Ok(Self { rgba, ink })
     }
 }
