@@ -1046,3 +1046,98 @@ fn a_read_only_review_refuses_every_action_that_would_change_the_session() {
     mouse(&mut r, MouseKind::Down, at);
     assert_eq!(r.mode, Mode::Normal, "{}", r.status);
 }
+
+/// The bump capture (seed 1) through `--auto` with a pipeline that takes a shorter trip to the
+/// ink dish than the default (0.9 s): two pairs of consecutive leaves come out as one stroke
+/// each, with no strokes to split them by — what the pipeline missed, for the review to make.
+fn bump_with_joined_leaves(out: &Path) -> sumie::synth::truth::Truth {
+    let capture = crate::common::capture("bump", 1);
+    let mut params = sumie::pipeline::Params::default();
+    params.arrival.stroke_gap_s = 0.9;
+    sumie::runtime::auto::process(
+        &capture.join("capture.mp4"),
+        &capture.join("scan.png"),
+        out,
+        &params,
+        &mut |_, _, _| {},
+    )
+    .expect("the bump capture makes a session");
+    crate::common::read_truth(&capture)
+}
+
+/// Session elements that hold the painting of two or more truth leaves (the middle of each
+/// leaf's painting within the element's frames): `(session id, each later leaf's first frame)`.
+fn joined(dir: &Path, truth: &sumie::synth::truth::Truth) -> Vec<(u32, u64)> {
+    let el = elements_json(dir);
+    let mut cuts = Vec::new();
+    for e in &el.elements {
+        let Some([first, last]) = e.frames else {
+            continue;
+        };
+        let inside: Vec<u64> = truth
+            .elements
+            .iter()
+            .filter(|t| (first..=last).contains(&t.painted.first.midpoint(t.painted.last)))
+            .map(|t| t.painted.first)
+            .collect();
+        cuts.extend(inside.iter().skip(1).map(|f| (e.id, *f)));
+    }
+    cuts
+}
+
+#[test]
+fn two_leaves_painted_as_one_are_split_at_the_frame_the_second_began_and_the_score_rises() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("bump.sumie");
+    let truth = bump_with_joined_leaves(&dir);
+    let capture = crate::common::capture("bump", 1);
+    let before = sumie::score::score(&dir, &capture);
+    let cuts = joined(&dir, &truth);
+    eprintln!(
+        "bump seed 1, leaves joined: recall {:.3}, precision {:.3}, mean IoU {:.3}; joined {cuts:?}",
+        before.recall, before.precision, before.mean_iou
+    );
+    assert!(
+        !cuts.is_empty(),
+        "the pipeline joined no leaves: the test shows nothing"
+    );
+    assert!(before.recall < 0.9, "{}", before.recall);
+    // The curator selects each joined element, goes to the frame the second leaf began, and
+    // presses S; then exports.
+    let opts = sumie::runtime::tui::Options::default();
+    let (mut r, mut assets) = sumie::runtime::tui::load(&dir, &opts, Colours::True).unwrap();
+    sumie::runtime::tui::poll_background(&mut r, &mut assets, true);
+    assert!(r.ink.is_some(), "{}", r.status);
+    for (id, frame) in &cuts {
+        keys(&mut r, &times("<up>", 20));
+        for _ in 0..20 {
+            if r.element().map(sumie::review::derive::Element::id) == Some(*id) {
+                break;
+            }
+            keys(&mut r, "<down>");
+        }
+        let fx = keys(&mut r, &format!("g{frame}<ret>S"));
+        crate::review::carry_out(&mut r, &mut assets, fx);
+        assert!(r.status.contains("split"), "{}", r.status);
+    }
+    // Export as E does (elements, registration, the scene), then score what it wrote.
+    let fx = sumie::runtime::tui::export_and_answer(&mut r, &assets, &mut |_| {});
+    crate::review::carry_out(&mut r, &mut assets, fx);
+    assert!(r.status.starts_with("exported"), "{}", r.status);
+    let after = sumie::score::score(&dir, &capture);
+    eprintln!(
+        "after {} split(s) at a frame: recall {:.3}, precision {:.3}, mean IoU {:.3}",
+        cuts.len(),
+        after.recall,
+        after.precision,
+        after.mean_iou
+    );
+    assert!(after.problems.is_empty(), "{:?}", after.problems);
+    assert!(after.recall >= 0.99, "recall {}", after.recall);
+    assert!(after.precision >= 0.99, "precision {}", after.precision);
+    // Measured 0.811 (from 0.460). Not the pipeline's 0.89 on this capture: leaf 5 is painted
+    // almost wholly over leaf 0, and timing/arrival.png keeps only the first arrival, so the
+    // older ink under it stays with the part painted first and the stem loses its crossings.
+    assert!(after.mean_iou >= 0.78, "mean IoU {}", after.mean_iou);
+    assert!(after.recall > before.recall && after.precision > before.precision);
+}
