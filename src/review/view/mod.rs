@@ -595,9 +595,10 @@ impl Review {
         let r = Rect::new(area.x + 2, area.y + 2, w, h);
         Clear.render(r, buf);
         let key = self.key_name(Table::Normal, Action::ToggleWarnings);
-        let block = Block::new()
-            .borders(Borders::ALL)
-            .title(format!(" the pipeline's warnings ({key} or esc closes) "));
+        let cancel = self.key_name(Table::Normal, Action::Cancel);
+        let block = Block::new().borders(Borders::ALL).title(format!(
+            " the pipeline's warnings ({key} or {cancel} closes) "
+        ));
         let inner = block.inner(r);
         block.render(r, buf);
         Paragraph::new(lines)
