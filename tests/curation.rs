@@ -1036,6 +1036,8 @@ fn a_read_only_review_refuses_every_action_that_would_change_the_session() {
     );
     keys(&mut r, "<esc>");
     assert_eq!(r.mode, Mode::Normal);
+    // Quitting, or a signal, leaves without trying to save.
+    assert_eq!(update(&mut r, Action::Stop), [Effect::Quit]);
     // A click on the picture would start a lasso.
     let mut r = inked();
     r.display.images = true;

@@ -455,10 +455,12 @@ fn the_reviews_export_of_its_decisions_on_a_full_disk_leaves_elements_whole() {
             "{:#}",
             sumie::runtime::decided::write(&out, &s, &derived, None).unwrap_err()
         );
-        assert!(
-            e.contains("o.sumie/elements") && e.contains("disk is full"),
-            "{n}: {e}"
-        );
+        // The export writes elements/, elements.json and the corrected registration.json
+        // together: the message names whichever the disk refused.
+        let named = ["o.sumie/elements", "o.sumie/registration.json"]
+            .iter()
+            .any(|f| e.contains(f));
+        assert!(named && e.contains("disk is full"), "{n}: {e}");
         assert!(tree(&out) == before, "elements changed after {n} bytes");
         assert!(hidden(&out).is_empty(), "after {n}: {:?}", hidden(&out));
     }

@@ -299,8 +299,9 @@ fn two_captures_arriving_together_are_each_processed_once() {
     assert_eq!(
         states,
         [
-            ("folder".to_owned(), SessionState::New),
-            ("pair".to_owned(), SessionState::New)
+            // Accepted as proposed and exported by the watcher: no curator's decision yet.
+            ("folder".to_owned(), SessionState::Auto),
+            ("pair".to_owned(), SessionState::Auto)
         ]
     );
 }

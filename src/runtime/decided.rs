@@ -6,13 +6,14 @@
 //! registration.json ([`crate::publish::Staged`]), so a reader never sees half of it, and a
 //! failed write leaves them as they were.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use image::RgbaImage;
 
 use super::session::{ELEMENTS_DIR, ELEMENTS_JSON, REGISTRATION_JSON};
 use crate::budget::Kind;
+use crate::layout::{self, Temp};
 use crate::pipeline::Params;
 use crate::pipeline::scan_ink::PALE;
 use crate::publish::{self, Staged};
@@ -132,11 +133,63 @@ pub fn write(
         segments: derived.registration.clone(),
         lens: session.proposal.lens,
     };
+    // Both files are written whole inside the staged folder first, so that once it is in
+    // place only renames are left, which a full disk does not refuse.
+    let files = [
+        (ELEMENTS_JSON, json(&elements)),
+        (REGISTRATION_JSON, json(&registration)),
+    ];
+    let mut hidden = Vec::with_capacity(files.len());
+    for (k, (name, bytes)) in files.iter().enumerate() {
+        let at = layout::temp_sibling(&tmp.join(name), Temp::File, k as u64);
+        publish::write_file(&at, bytes)?;
+        hidden.push((*name, at.file_name().expect("a file name").to_owned()));
+    }
     staged.publish_then(|| {
-        publish::write_file(&dir.join(ELEMENTS_JSON), &json(&elements))?;
-        publish::write_file(&dir.join(REGISTRATION_JSON), &json(&registration))
+        let moves: Vec<(PathBuf, PathBuf)> = hidden
+            .iter()
+            .map(|(name, file)| (dir.join(ELEMENTS_DIR).join(file), dir.join(name)))
+            .collect();
+        swap_in(&moves)
     })?;
     Ok(written)
+}
+
+/// Renames each `(from, to)` over `to`, all or none: when one fails, the files moved so far go
+/// back where they were and what they replaced comes back.
+fn swap_in(moves: &[(PathBuf, PathBuf)]) -> Result<()> {
+    let mut done: Vec<(&Path, &Path, Option<PathBuf>)> = Vec::new();
+    for (k, (from, to)) in moves.iter().enumerate() {
+        let old = to
+            .exists()
+            .then(|| layout::temp_sibling(to, Temp::Old, k as u64));
+        let step = (|| {
+            if let Some(o) = &old {
+                std::fs::rename(to, o)?;
+            }
+            std::fs::rename(from, to).inspect_err(|_| {
+                if let Some(o) = &old {
+                    let _ = std::fs::rename(o, to);
+                }
+            })
+        })();
+        if let Err(e) = step {
+            for (from, to, old) in done.into_iter().rev() {
+                let _ = std::fs::rename(to, from);
+                if let Some(o) = old {
+                    let _ = std::fs::rename(o, to);
+                }
+            }
+            return Err(e).with_context(|| format!("cannot write {}", to.display()));
+        }
+        done.push((from, to, old));
+    }
+    for (_, _, old) in done {
+        if let Some(o) = old {
+            let _ = std::fs::remove_file(o);
+        }
+    }
+    Ok(())
 }
 
 /// A file's JSON, pretty, with a final newline.

@@ -166,7 +166,8 @@ pub fn update(r: &mut Review, a: Action) -> Vec<Effect> {
         return fx;
     }
     if let Some(why) = &r.read_only {
-        if a == Action::Quit {
+        // Nothing to save: quitting (or a signal) just leaves.
+        if matches!(a, Action::Quit | Action::Stop) {
             r.quit = true;
             return vec![Effect::Quit];
         }
