@@ -320,8 +320,21 @@ fn dragging_the_mouse_across_the_scan_lassos_its_ink() {
     assert_eq!(r.element().map(sumie::review::derive::Element::id), Some(3));
 }
 
-/// A session folder with timing/arrival.png and a scan on disk, for what the runtime does.
+/// A session folder with timing/arrival.png and a scan on disk, for what the runtime does: the
+/// elements' boxes and the free square are solid ink on smooth paper.
 fn timing_folder(dir: &Path) -> SessionFile {
+    folder_with_scan(dir, |_, _, ink| {
+        if ink {
+            image::Rgba([30, 30, 30, 255])
+        } else {
+            image::Rgba([250, 250, 248, 255])
+        }
+    })
+}
+
+/// As [`timing_folder`], with the scan painted by `paint(x, y, in an element's box or the free
+/// square)`.
+fn folder_with_scan(dir: &Path, paint: impl Fn(u32, u32, bool) -> image::Rgba<u8>) -> SessionFile {
     crate::review::session_folder(dir);
     let mut s = sumie::runtime::session::read(dir).unwrap();
     let scan = image::RgbaImage::from_fn(s.inputs.scan_width, s.inputs.scan_height, |x, y| {
@@ -331,11 +344,7 @@ fn timing_folder(dir: &Path) -> SessionFile {
         });
         let (fx, fy, side) = FREE;
         let free = (fx..fx + side).contains(&x) && (fy..fy + side).contains(&y);
-        if inside || free {
-            image::Rgba([30, 30, 30, 255])
-        } else {
-            image::Rgba([250, 250, 248, 255])
-        }
+        paint(x, y, inside || free)
     });
     let path = dir.join("scan.png");
     scan.save(&path).unwrap();
@@ -388,6 +397,71 @@ fn cut_elements_are_exported_from_the_scan_under_the_reviews_ids() {
         sumie::runtime::tui::load(dir.path(), &opts, Colours::True).unwrap();
     sumie::runtime::tui::poll_background(&mut again, &mut assets, true);
     assert_eq!(again.derived, r.derived);
+}
+
+/// Rice paper's grain: a level about `mean` with a spread of about 7 grey levels, drawn by a
+/// fixed hash of the pixel (so the scan is the same every run).
+fn grain(x: u32, y: u32, mean: f64) -> u8 {
+    let mut h = (u64::from(x) * 0x9E37_79B9_7F4A_7C15) ^ (u64::from(y) * 0xC2B2_AE3D_27D4_EB4F);
+    let mut sum = 0.0;
+    for _ in 0..4 {
+        h ^= h >> 29;
+        h = h.wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        h ^= h >> 32;
+        sum += (h & 0xFFFF) as f64 / 65536.0;
+    }
+    // Four uniforms: mean 2, spread 1/√3; scaled to a spread of 7.
+    (mean + (sum - 2.0) * 7.0 * 3f64.sqrt())
+        .round()
+        .clamp(0.0, 255.0) as u8
+}
+
+#[test]
+fn cut_elements_on_grainy_paper_take_the_strokes_and_leave_the_grain() {
+    // Inside each element's box, strokes 15 px wide with grainy paper between them: a cut
+    // must take the strokes whole and none of the paper between them.
+    let stroke = |x: u32| (x / 15).is_multiple_of(2);
+    let dir = tempfile::tempdir().unwrap();
+    folder_with_scan(dir.path(), |x, y, ink| {
+        let g = if ink && stroke(x) {
+            40
+        } else {
+            grain(x, y, 222.0)
+        };
+        image::Rgba([g, g, g.saturating_sub(3), 255])
+    });
+    let opts = sumie::runtime::tui::Options::default();
+    let (mut r, mut assets) = sumie::runtime::tui::load(dir.path(), &opts, Colours::True).unwrap();
+    sumie::runtime::tui::poll_background(&mut r, &mut assets, true);
+    let fx = keys(&mut r, "nng75<ret>S");
+    crate::review::carry_out(&mut r, &mut assets, fx);
+    sumie::runtime::decided::write(dir.path(), &r.session, &r.derived, r.ink.as_deref()).unwrap();
+    let el = elements_json(dir.path());
+    for id in [1, 6] {
+        let e = el.elements.iter().find(|e| e.id == id).unwrap();
+        let img = image::open(dir.path().join(&e.image)).unwrap().to_rgba8();
+        let (mut grain_cut, mut strokes, mut strokes_cut, mut first) = (0, 0u32, 0u32, None);
+        for (x, y, p) in img.enumerate_pixels() {
+            let sx = e.bbox_px.x + x;
+            let on = p[3] > 0;
+            // The scan's blur makes a stroke's edge pixel doubtful, and the video says it is
+            // ink: two pixels from a stroke are its edge, not bare paper.
+            let edge = (sx.saturating_sub(2)..=sx + 2).any(stroke);
+            if stroke(sx) {
+                strokes += 1;
+                strokes_cut += u32::from(on);
+            } else if !edge && on {
+                grain_cut += 1;
+                first.get_or_insert((sx, e.bbox_px.y + y, *p));
+            }
+        }
+        let share = f64::from(strokes_cut) / f64::from(strokes.max(1));
+        assert!(
+            grain_cut == 0,
+            "element {id}: {grain_cut} grain pixels cut, first {first:?}"
+        );
+        assert!(share > 0.99, "element {id}: {share:.3} of its strokes");
+    }
 }
 
 #[test]
@@ -755,7 +829,7 @@ fn a_save_the_disk_refuses_keeps_the_decision_and_a_retry_saves_it() {
     crate::review::session_folder(dir.path());
     let opts = sumie::runtime::tui::Options::default();
     let (mut r, mut assets) = sumie::runtime::tui::load(dir.path(), &opts, Colours::True).unwrap();
-    // The disk is full: this thread's writes fail at their first byte.
+    // The disk is full: the save's first byte fails.
     let full = sumie::publish::fault::fail_after(0);
     keys(&mut r, "nx");
     let fx = sumie::runtime::tui::save_and_answer(&mut r, &mut assets);
@@ -916,4 +990,156 @@ fn copying_ink_to_a_new_element_leaves_it_with_its_owner_too() {
     );
     assert!(!element(&r, 1).edited(), "element 1 is untouched");
     assert!(r.status.starts_with("copied the ink"), "{}", r.status);
+}
+
+#[test]
+fn a_read_only_review_refuses_every_action_that_would_change_the_session() {
+    // Every bindable action, then a nudge and a confirm (which would keep a mode's change):
+    // none may leave a decision or ask for a save or an export.
+    for a in Action::BINDABLE {
+        let mut r = inked();
+        r.display.images = true;
+        pictures(&mut r);
+        r.read_only = Some("another review holds it".into());
+        let mut fx = Vec::new();
+        for step in [
+            a.clone(),
+            Action::NudgeLeft,
+            Action::Confirm,
+            Action::GiveToNew,
+        ] {
+            fx.extend(update(&mut r, step));
+        }
+        assert!(
+            r.session.decisions.is_empty(),
+            "{a:?}: {:?}",
+            r.session.decisions
+        );
+        assert!(
+            !fx.iter()
+                .any(|e| matches!(e, Effect::Save | Effect::Export)),
+            "{a:?}: {fx:?}"
+        );
+    }
+    // A review that becomes read-only while a region is drawn may leave it but not keep it.
+    let mut r = inked();
+    keys(&mut r, "b");
+    assert!(matches!(r.mode, Mode::Region(_)));
+    r.read_only = Some("this session's lock is gone".into());
+    keys(&mut r, "<ret>n");
+    assert!(r.session.decisions.is_empty());
+    assert!(
+        r.status
+            .starts_with("read-only: this session's lock is gone"),
+        "{}",
+        r.status
+    );
+    keys(&mut r, "<esc>");
+    assert_eq!(r.mode, Mode::Normal);
+    // Quitting, or a signal, leaves without trying to save.
+    assert_eq!(update(&mut r, Action::Stop), [Effect::Quit]);
+    // A click on the picture would start a lasso.
+    let mut r = inked();
+    r.display.images = true;
+    pictures(&mut r);
+    keys(&mut r, "vv");
+    r.read_only = Some("another review holds it".into());
+    let at = cell_at(&r, Point { x: 120.0, y: 120.0 });
+    mouse(&mut r, MouseKind::Down, at);
+    assert_eq!(r.mode, Mode::Normal, "{}", r.status);
+}
+
+/// The bump capture (seed 1) through `--auto` with a pipeline that takes a shorter trip to the
+/// ink dish than the default (0.9 s): two pairs of consecutive leaves come out as one stroke
+/// each, with no strokes to split them by — what the pipeline missed, for the review to make.
+fn bump_with_joined_leaves(out: &Path) -> sumie::synth::truth::Truth {
+    let capture = crate::common::capture("bump", 1);
+    let mut params = sumie::pipeline::Params::default();
+    params.arrival.stroke_gap_s = 0.9;
+    sumie::runtime::auto::process(
+        &capture.join("capture.mp4"),
+        &capture.join("scan.png"),
+        out,
+        &params,
+        &mut |_, _, _| {},
+    )
+    .expect("the bump capture makes a session");
+    crate::common::read_truth(&capture)
+}
+
+/// Session elements that hold the painting of two or more truth leaves (the middle of each
+/// leaf's painting within the element's frames): `(session id, each later leaf's first frame)`.
+fn joined(dir: &Path, truth: &sumie::synth::truth::Truth) -> Vec<(u32, u64)> {
+    let el = elements_json(dir);
+    let mut cuts = Vec::new();
+    for e in &el.elements {
+        let Some([first, last]) = e.frames else {
+            continue;
+        };
+        let inside: Vec<u64> = truth
+            .elements
+            .iter()
+            .filter(|t| (first..=last).contains(&t.painted.first.midpoint(t.painted.last)))
+            .map(|t| t.painted.first)
+            .collect();
+        cuts.extend(inside.iter().skip(1).map(|f| (e.id, *f)));
+    }
+    cuts
+}
+
+#[test]
+fn two_leaves_painted_as_one_are_split_at_the_frame_the_second_began_and_the_score_rises() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("bump.sumie");
+    let truth = bump_with_joined_leaves(&dir);
+    let capture = crate::common::capture("bump", 1);
+    let before = sumie::score::score(&dir, &capture);
+    let cuts = joined(&dir, &truth);
+    eprintln!(
+        "bump seed 1, leaves joined: recall {:.3}, precision {:.3}, mean IoU {:.3}; joined {cuts:?}",
+        before.recall, before.precision, before.mean_iou
+    );
+    assert!(
+        !cuts.is_empty(),
+        "the pipeline joined no leaves: the test shows nothing"
+    );
+    assert!(before.recall < 0.9, "{}", before.recall);
+    // The curator selects each joined element, goes to the frame the second leaf began, and
+    // presses S; then exports.
+    let opts = sumie::runtime::tui::Options::default();
+    let (mut r, mut assets) = sumie::runtime::tui::load(&dir, &opts, Colours::True).unwrap();
+    sumie::runtime::tui::poll_background(&mut r, &mut assets, true);
+    assert!(r.ink.is_some(), "{}", r.status);
+    for (id, frame) in &cuts {
+        keys(&mut r, &times("<up>", 20));
+        for _ in 0..20 {
+            if r.element().map(sumie::review::derive::Element::id) == Some(*id) {
+                break;
+            }
+            keys(&mut r, "<down>");
+        }
+        let fx = keys(&mut r, &format!("g{frame}<ret>S"));
+        crate::review::carry_out(&mut r, &mut assets, fx);
+        assert!(r.status.contains("split"), "{}", r.status);
+    }
+    // Export as E does (elements, registration, the scene), then score what it wrote.
+    let fx = sumie::runtime::tui::export_and_answer(&mut r, &assets, &mut |_| {});
+    crate::review::carry_out(&mut r, &mut assets, fx);
+    assert!(r.status.starts_with("exported"), "{}", r.status);
+    let after = sumie::score::score(&dir, &capture);
+    eprintln!(
+        "after {} split(s) at a frame: recall {:.3}, precision {:.3}, mean IoU {:.3}",
+        cuts.len(),
+        after.recall,
+        after.precision,
+        after.mean_iou
+    );
+    assert!(after.problems.is_empty(), "{:?}", after.problems);
+    assert!(after.recall >= 0.99, "recall {}", after.recall);
+    assert!(after.precision >= 0.99, "precision {}", after.precision);
+    // Measured 0.811 (from 0.460). Not the pipeline's 0.89 on this capture: leaf 5 is painted
+    // almost wholly over leaf 0, and timing/arrival.png keeps only the first arrival, so the
+    // older ink under it stays with the part painted first and the stem loses its crossings.
+    assert!(after.mean_iou >= 0.78, "mean IoU {}", after.mean_iou);
+    assert!(after.recall > before.recall && after.precision > before.precision);
 }

@@ -294,6 +294,8 @@ impl Action {
                 | Self::Split
                 | Self::SplitAtFrame
                 | Self::SelectRegion
+                | Self::GiveToNew
+                | Self::CopyToNew
                 | Self::CycleRole
                 | Self::Promote
                 | Self::PromoteSpeck
