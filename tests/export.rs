@@ -984,8 +984,8 @@ fn the_reviews_decisions_carry_into_the_replay_merged_reveal_as_painted_rejected
         },
         Decision::Reject { element: rejected },
     ];
-    let derived = sumie::review::derive::derive(&session, &decisions);
-    let n = sumie::runtime::decided::write(&dir, &session, &derived).unwrap();
+    let derived = sumie::review::derive::derive(&session, &decisions, None);
+    let n = sumie::runtime::decided::write(&dir, &session, &derived, None).unwrap();
     assert_eq!(n, proposed.elements.len() - 2);
     let o = sumie(&["export".as_ref(), dir.as_os_str()]);
     assert!(o.status.success(), "{}", stderr(&o));
