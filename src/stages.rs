@@ -220,7 +220,9 @@ pub fn picture(
         let colour = pairs
             .iter()
             .find(|(pt, _)| *pt == t)
-            .map_or([150, 150, 150], |(_, f)| hsv((*f as f64 * 0.618_034).fract()));
+            .map_or([150, 150, 150], |(_, f)| {
+                hsv((*f as f64 * 0.618_034).fract())
+            });
         for c in e.cells() {
             let (x, y) = ((c % w as usize) as u32, (c / w as usize) as u32);
             img.put_pixel(2 * (w + 8) + x, y, image::Rgb(colour));

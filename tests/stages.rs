@@ -59,7 +59,10 @@ fn paper_runs() -> &'static [StageFigures] {
 
 /// Asserts `figure` of every run is at least `floor`, naming the stage and each capture below.
 fn floor(runs: &[StageFigures], stage: &str, floor: f64, figure: impl Fn(&StageFigures) -> f64) {
-    for r in runs.iter().filter(|r| known_short(&r.preset) && figure(r) < floor) {
+    for r in runs
+        .iter()
+        .filter(|r| known_short(&r.preset) && figure(r) < floor)
+    {
         eprintln!(
             "stage {stage}: {}-{} {:.3} below {floor} (known short)",
             r.preset,

@@ -311,11 +311,16 @@ impl Arrival {
         };
         for (j, &i) in self.cells.iter().enumerate() {
             let i = i as usize;
-            if grey[i] == 0 || paper[i] == 0 || level == 0.0 {
+            if grey[i] == 0 || paper[i] == 0 {
                 continue;
             }
             let ratio = f32::from(grey[i]) / f32::from(paper[i]);
-            let light = f32::from(paper[i]) / level;
+            // With no bare paper to compare with, every cell is in the frame's light.
+            let light = if level > 0.0 {
+                f32::from(paper[i]) / level
+            } else {
+                1.0
+            };
             // In deep shade (the hand, the arm or their shadow over the cell) a reading says
             // nothing, light or dark: the light estimate there is the occluder's.
             if self.light_n[j] > 0 && light < self.light[j] * self.params.shade_ratio {
@@ -520,13 +525,7 @@ impl Arrival {
         while let Some(i) = queue.pop_front() {
             let b = label[i];
             let end = bursts[b as usize].1 as u32;
-            let (x, y) = (i % w, i / w);
-            for (dx, dy) in [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)] {
-                let (nx, ny) = (x as i64 + dx, y as i64 + dy);
-                if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
-                    continue;
-                }
-                let n = ny as usize * w + nx as usize;
+            for n in side_neighbours(i, w, h) {
                 let (ln, jn) = (label[n], of[n]);
                 if ln == u32::MAX || ln <= b || jn == u32::MAX {
                     continue;
@@ -765,19 +764,26 @@ pub fn bursts(
         .collect()
 }
 
+/// The cells beside cell `i` (not diagonally) of a `w`×`h` grid.
+fn side_neighbours(i: usize, w: usize, h: usize) -> impl Iterator<Item = usize> {
+    let (x, y) = (i % w, i / w);
+    [
+        (x > 0).then(|| i - 1),
+        (x + 1 < w).then(|| i + 1),
+        (y > 0).then(|| i - w),
+        (y + 1 < h).then(|| i + w),
+    ]
+    .into_iter()
+    .flatten()
+}
+
 /// Gives unlabelled ink cells the label of the nearest labelled ink cell they connect to.
 fn fill_labels(label: &mut [u32], ink: &[bool], w: usize, h: usize) {
     let mut queue: std::collections::VecDeque<usize> = (0..label.len())
         .filter(|&i| ink[i] && label[i] != u32::MAX)
         .collect();
     while let Some(i) = queue.pop_front() {
-        let (x, y) = (i % w, i / w);
-        for (dx, dy) in [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)] {
-            let (nx, ny) = (x as i64 + dx, y as i64 + dy);
-            if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
-                continue;
-            }
-            let j = ny as usize * w + nx as usize;
+        for j in side_neighbours(i, w, h) {
             if ink[j] && label[j] == u32::MAX {
                 label[j] = label[i];
                 queue.push_back(j);

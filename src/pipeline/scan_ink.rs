@@ -83,6 +83,22 @@ struct Blocks {
 }
 
 impl Blocks {
+    /// Per block, `sum / n` (0 where a block has nothing).
+    fn means(w: usize, h: usize, sum: &[f64], n: &[u32]) -> Self {
+        let v = sum
+            .iter()
+            .zip(n)
+            .map(|(s, n)| {
+                if *n > 0 {
+                    (*s / f64::from(*n)) as f32
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        Self { w, h, v }
+    }
+
     fn mat(&self) -> opencv::Result<Mat> {
         Mat::new_rows_cols_with_data(self.h as i32, self.w as i32, &self.v)?.try_clone()
     }
@@ -178,21 +194,7 @@ pub fn find(
     }
     let full = (b * b) as f32;
     let sheet: Vec<f32> = on.iter().map(|n| *n as f32 / full).collect();
-    let means = Blocks {
-        w: bw,
-        h: bh,
-        v: sum
-            .iter()
-            .zip(&on)
-            .map(|(s, n)| {
-                if *n > 0 {
-                    (*s / f64::from(*n)) as f32
-                } else {
-                    0.0
-                }
-            })
-            .collect(),
-    };
+    let means = Blocks::means(bw, bh, &sum, &on);
 
     // First guess: the brightest block nearby (off-sheet blocks are 0 and never win).
     let window = ((sheet_px * p.window_share / b as f64).round() as i32).max(1) | 1;
@@ -295,21 +297,7 @@ pub fn find(
             }
         }
     }
-    let px_var = Blocks {
-        w: bw,
-        h: bh,
-        v: sq_sum
-            .iter()
-            .zip(&sq_n)
-            .map(|(s, n)| {
-                if *n > 0 {
-                    (*s / f64::from(*n)) as f32
-                } else {
-                    0.0
-                }
-            })
-            .collect(),
-    };
+    let px_var = Blocks::means(bw, bh, &sq_sum, &sq_n);
     let has: Vec<f32> = sq_n
         .iter()
         .map(|n| if *n > 0 { 1.0 } else { 0.0 })
