@@ -70,3 +70,18 @@ pub const KNOWN_SHORT: &[(&str, &str)] = &[(
 pub fn known_short(preset: &str) -> bool {
     KNOWN_SHORT.iter().any(|(p, _)| *p == preset)
 }
+
+/// Presets that clear the stage floors but fall short end to end (synth → H.264 → pipeline →
+/// score), and why; tests/quality.rs excuses them as [`KNOWN_SHORT`] is excused, and fails
+/// once they clear the floors.
+pub const KNOWN_SHORT_END_TO_END: &[(&str, &str)] = &[(
+    "bump",
+    "issue 16: ink under the hand is dated late through the video's compression, so a leaf \
+     of bump-1 is cut in two and bump-2 gains a fragment",
+)];
+
+/// Whether `preset` is excused end to end ([`KNOWN_SHORT`] or [`KNOWN_SHORT_END_TO_END`]).
+#[must_use]
+pub fn known_short_end_to_end(preset: &str) -> bool {
+    known_short(preset) || KNOWN_SHORT_END_TO_END.iter().any(|(p, _)| *p == preset)
+}

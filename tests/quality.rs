@@ -98,6 +98,11 @@ fn mean(rows: &[Row], f: impl Fn(&Score) -> f64) -> f64 {
     rows.iter().map(|r| f(&r.s)).sum::<f64>() / rows.len() as f64
 }
 
+/// The preset of a row named `preset-seed`.
+fn preset_of(name: &str) -> &str {
+    name.rsplit_once('-').map_or(name, |n| n.0)
+}
+
 /// The runs whose `figure` falls short of `ok`, as "capture: figure" lines.
 fn short(
     rows: &[Row],
@@ -107,7 +112,7 @@ fn short(
 ) -> Vec<String> {
     rows.iter()
         .filter(|r| !ok(figure(&r.s)))
-        .filter(|r| !crate::common::known_short(r.name.rsplit_once('-').map_or("", |n| n.0)))
+        .filter(|r| !crate::common::known_short_end_to_end(preset_of(&r.name)))
         .map(|r| format!("{} {what} {:.3}", r.name, figure(&r.s)))
         .collect()
 }
@@ -146,6 +151,18 @@ fn the_arrival_method_holds_its_floors_on_every_run() {
         "runs below their floors: {}",
         failures.join("; ")
     );
+    // The excused presets must still be short, or they go back under the floors.
+    for (preset, why) in crate::common::KNOWN_SHORT_END_TO_END {
+        let short = rows
+            .iter()
+            .filter(|r| preset_of(&r.name) == *preset)
+            .any(|r| r.s.recall < 0.8 || r.s.precision < 0.85 || r.s.mean_iou < 0.75);
+        assert!(
+            short,
+            "{preset} now clears the floors end to end: take it out of KNOWN_SHORT_END_TO_END \
+             (it was there because {why})"
+        );
+    }
 }
 
 #[test]

@@ -25,9 +25,9 @@ pub struct ArrivalParams {
     pub base_frames: u8,
     /// A cell whose paper light (relative to the frame's) falls under this share of its own
     /// usual light is in deep shade, under the hand or the arm, and its reading says nothing
-    /// (0–1; 0: off). A hand over a cell measured 0.58. Off by default: at 0.75 the stage
-    /// harness times more ink right (0.70 → 0.85 on the orchids), but end to end bump-1 lost
-    /// a leaf (recall 1.0 → 0.857), so it waits for the interval work of issue 16.
+    /// (0–1; 0: off). A hand over a cell measured 0.58. At 0.75 the stage harness times more
+    /// ink right (0.70 → 0.85 on the orchids) and the bundled orchid's two-stroke leaf is
+    /// found; end to end bump-1 loses a leaf with it (recall 1.0 → 0.857; issue 16).
     pub shade_ratio: f32,
     /// Arrivals further apart than this (s) start a new stroke: a brush lift within a stroke
     /// is shorter, the trip to the ink dish between elements is over a second.
@@ -95,7 +95,7 @@ impl Default for ArrivalParams {
             dark_share: 0.5,
             min_dark: 0.03,
             base_frames: 8,
-            shade_ratio: 0.0,
+            shade_ratio: 0.75,
             stroke_gap_s: 0.25,
             min_burst_fraction: 0.0005,
             min_burst_cells: 2,
