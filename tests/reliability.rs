@@ -742,14 +742,15 @@ fn a_phone_video_with_rotation_metadata_is_turned_upright() {
     drop(frames);
     let score = auto_score(&phone, &tmp.path().join("phone.sumie"));
     assert!(score.recall >= 0.9 && score.precision >= 0.9, "{score:?}");
-    // Without the tag the sheet lies on its side, which the pipeline says plainly.
+    // Without the tag the sheet lies on its side: the scan is turned to match, and the
+    // summary says so.
     let o = auto(
         &sideways,
         &fixture("scan.jpg"),
         &tmp.path().join("side.sumie"),
     );
-    assert!(!o.status.success());
-    assert!(stderr(&o).contains("the right way up?"), "{}", stderr(&o));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("the scan lay turned"), "{}", stderr(&o));
 }
 
 #[test]
