@@ -278,8 +278,15 @@ fn sigterm_and_sighup_end_the_review_with_every_decision_and_the_place_saved() {
         let t = Tmux::start(name, &dir, 120, 40);
         t.wait_for("sumie · orchid.sumie");
         t.keys(&["n", "a", "Right", "Right"]);
-        t.wait_for("frame 237");
         wait_decisions(&dir, 2);
+        // Where the keys left the cursor, wherever the pipeline put the keyframes.
+        std::thread::sleep(Duration::from_millis(800));
+        let screen = t.screen();
+        let after = screen
+            .split("· frame ")
+            .nth(1)
+            .expect("the title shows the frame");
+        let here: u64 = after.split('/').next().unwrap().trim().parse().unwrap();
         let ok = Command::new("kill")
             .args([sig, &t.pid().to_string()])
             .status()
@@ -293,7 +300,7 @@ fn sigterm_and_sighup_end_the_review_with_every_decision_and_the_place_saved() {
             Some(&Decision::Accept { element: 0 }),
             "{sig}"
         );
-        assert_eq!(s.place.frame, 237, "{sig}: the place is kept");
+        assert_eq!(s.place.frame, here, "{sig}: the place is kept");
     }
 }
 
