@@ -224,7 +224,10 @@ fn check_corners_land_on_the_paper_edges(dir: &Path) {
             );
             offs.sort_by(f64::total_cmp);
             let median = offs[offs.len() / 2];
-            let worst = offs.iter().map(|o| o.abs()).fold(0.0, f64::max);
+            // The worst point but one: the hand or sleeve may lie over one point of an edge.
+            let mut abs: Vec<f64> = offs.iter().map(|o| o.abs()).collect();
+            abs.sort_by(f64::total_cmp);
+            let worst = abs[abs.len() - 2];
             assert!(
                 median.abs() <= 1.0 && worst <= 1.5,
                 "{}: edge {k}: median {median:.2} px, worst {worst:.2} px: {offs:?}",
