@@ -671,6 +671,9 @@ fn at_rest_the_render_is_the_scan_over_the_plants_ink() {
 #[test]
 fn the_replay_shows_the_ink_that_had_arrived_by_each_moment() {
     let r = &fidelity()["replay"];
+    // The replay is judged against the rest frame's cells: those must be the plant's.
+    println!("rest frame's cells against the plant's: IoU {:.3}", f(&r["rest_iou"]));
+    assert!(f(&r["rest_iou"]) >= 0.85, "{r:#}");
     let samples = r["samples"].as_array().unwrap();
     assert_eq!(samples.len(), 5);
     for s in samples {
@@ -682,7 +685,8 @@ fn the_replay_shows_the_ink_that_had_arrived_by_each_moment() {
             s["arrived_cells"],
             f(&s["iou"])
         );
-        assert!(f(&s["iou"]) >= 0.9, "{s}");
+        // Measured 0.994–1.000 on the bundled orchid.
+        assert!(f(&s["iou"]) >= 0.97, "{s}");
     }
     // The painting grows: each moment shows more than the last.
     let shown: Vec<u64> = samples
@@ -1047,6 +1051,7 @@ fn the_reviews_decisions_carry_into_the_replay_merged_reveal_as_painted_rejected
         ],
     );
     let r = read_json(&out);
+    assert!(f(&r["replay"]["rest_iou"]) >= 0.85, "{:#}", r["replay"]);
     for s in r["replay"]["samples"].as_array().unwrap() {
         println!(
             "decided session, replay frame {}: IoU {:.3}, {} cells shown away from the kept plant",

@@ -234,7 +234,10 @@ def material(image, timing, e, name, clock):
         when = nodes.new("ShaderNodeTexImage")
         when.name = "timing"
         when.image = timing["image"]
-        when.interpolation = "Linear"
+        # Closest: each cell shows at its own arrival. Linear blends a late cell's time with its
+        # early neighbours', so ink hidden under the hand and seen late showed in stripes ahead
+        # of its time (the replay test measured 0.88 of the cells right; Closest 0.95).
+        when.interpolation = "Closest"
         when.extension = "EXTEND"
         when.location = (-800, -300)
         links.new(mapping.outputs["Vector"], when.inputs["Vector"])

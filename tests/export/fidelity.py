@@ -10,7 +10,9 @@ the figures as JSON for tests/export.rs to judge (this script only measures; it 
   it, and per pixel over all of it, where a notch of paper between two strokes moves by a
   fraction of a pixel;
 - the replay at five times, against timing/arrival.png: the IoU, cell by cell, of the ink the
-  render shows and the plant's ink that had arrived by the matching video frame.
+  render shows and the ink it shows at rest (at the same resolution) that had arrived by the
+  matching video frame; and, so that a blank render can't pass, the IoU of the rest frame's
+  cells and the plant's.
 
     blender --background --python fidelity.py -- BLEND SESSION_DIR OUT.json PNG_DIR PERCENT
         [REPLAY_PERCENT]
@@ -185,22 +187,31 @@ if timing and os.path.isfile(arrival_path):
     world = scene.world.node_tree.nodes["Background"].inputs["Color"].default_value
     to_srgb = [(12.92 * c if c <= 0.0031308 else 1.055 * c ** (1 / 2.4) - 0.055) for c in world[:3]]
     paper = (to_srgb[0] * 0.299 + to_srgb[1] * 0.587 + to_srgb[2] * 0.114) * 255
-    samples = []
-    for k, share in enumerate((0.1, 0.3, 0.5, 0.7, 0.9)):
-        f = int(round(f0 + share * (f1 - f0)))
-        video = v0 + (f - f0) / (f1 - f0) * (v1 - v0)
-        img = render(f, replay_percent, os.path.join(png_dir, "replay-%d.png" % k))
+
+    def shown_cells(img):
+        """The cells where most of the render's pixels are dark (the camera frames the scan exactly)."""
         h, w = img.shape[:2]
         dark = (grey(img[..., :3]) < paper - 30).astype(float)
-        # The render's pixels over the scan's cells (the camera frames the scan exactly).
         full = np.zeros((ch * scale, cw * scale))
         yi = (np.arange(ch * scale) * h // sh).clip(0, h - 1)
         xi = (np.arange(cw * scale) * w // sw).clip(0, w - 1)
         full[:, :] = dark[yi][:, xi]
         full[sh:, :] = 0
         full[:, sw:] = 0
-        shown = full.reshape(ch, scale, cw, scale).mean(axis=(1, 3)) >= 0.5
-        arrived = plant_cells & (arrival > 0) & (arrival - 1 <= video)
+        return full.reshape(ch, scale, cw, scale).mean(axis=(1, 3)) >= 0.5
+
+    # The replay is judged against the rest frame at the same resolution: which of the ink it
+    # shows at rest it shows at each moment. How faithful that ink is to the scan is the rest
+    # frame's own measure, above; a pale fringe or a sliver a render pixel wide would otherwise
+    # count against the timing at every sample.
+    at_rest = shown_cells(render(scene["sumie_rest_frame"], replay_percent,
+                                 os.path.join(png_dir, "replay-rest.png")))
+    samples = []
+    for k, share in enumerate((0.1, 0.3, 0.5, 0.7, 0.9)):
+        f = int(round(f0 + share * (f1 - f0)))
+        video = v0 + (f - f0) / (f1 - f0) * (v1 - v0)
+        shown = shown_cells(render(f, replay_percent, os.path.join(png_dir, "replay-%d.png" % k)))
+        arrived = at_rest & plant_cells & (arrival > 0) & (arrival - 1 <= video)
         inter = int((shown & arrived).sum())
         union = int((shown | arrived).sum())
         # Ink shown away from the plant's (a rejected element, say), beyond a cell of its edge.
@@ -220,6 +231,8 @@ if timing and os.path.isfile(arrival_path):
         "samples": samples,
         "plant_cells": int(plant_cells.sum()),
         "untimed_plant_cells": int((plant_cells & (arrival == 0)).sum()),
+        # The rest frame's cells against the plant's, so that a blank render can't pass.
+        "rest_iou": int((at_rest & plant_cells).sum()) / max(int((at_rest | plant_cells).sum()), 1),
     }
 
 with open(out_path, "w") as f:
