@@ -392,6 +392,11 @@ pub struct SynthArgs {
     #[arg(long, value_name = "FPS")]
     pub fps: Option<f64>,
 
+    /// Sign and seal the painting after its last element: a few small strokes in a column
+    /// near a free corner and a red seal (the `signed` preset always is).
+    #[arg(long)]
+    pub signed: bool,
+
     /// Also write a contact sheet (frames + scan) to this PNG file.
     #[arg(long, value_name = "FILE")]
     pub contact_sheet: Option<PathBuf>,

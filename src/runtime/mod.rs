@@ -112,6 +112,7 @@ fn synth(a: SynthArgs) -> Result<ExitCode> {
         duration: a.duration,
         size: a.size,
         fps: a.fps,
+        signed: a.signed,
     };
     let truth = crate::synth::synthesize_with(
         &preset,

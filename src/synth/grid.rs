@@ -159,12 +159,20 @@ fn darkening_on_grid(
         (PAPER_MM.0 * k).round() as usize,
         (PAPER_MM.1 * k).round() as usize,
     );
-    let mut trans = vec![1f32; cw * ch];
+    // The grey share of light let through: the channels' weighted by grey's weights (a red
+    // seal darkens grey less than ink of its density).
+    let mut trans = vec![[1f32; 3]; cw * ch];
     for r in rasters {
         for (x, y, d, _) in r.inked(0.0) {
-            trans[y * cw + x] *= 1.0 - d;
+            for (c, t) in trans[y * cw + x].iter_mut().zip(r.transmits(d)) {
+                *c *= t;
+            }
         }
     }
+    let trans: Vec<f32> = trans
+        .iter()
+        .map(|t| t.iter().zip(video::GREY).map(|(t, k)| t * k).sum())
+        .collect();
     let (mut sum, mut n) = (vec![0f32; grid.len()], vec![0u32; grid.len()]);
     for y in 0..ch {
         for x in 0..cw {

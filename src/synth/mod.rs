@@ -115,6 +115,9 @@ pub struct Knobs {
     pub size: Option<(usize, usize)>,
     /// The camera's frame rate, frames per second (the preset's when `None`).
     pub fps: Option<f64>,
+    /// Sign and seal the painting after its last element ([`preset::sign`]); the `signed`
+    /// preset always is.
+    pub signed: bool,
 }
 
 /// [`synthesize`] with the scan stored as `format` (`None`: as the preset chooses), and the capture stretched to at least
@@ -153,6 +156,9 @@ pub fn synthesize_with(
     }
     if let Some(fps) = knobs.fps {
         plan.fps = fps;
+    }
+    if knobs.signed && !plan.elements.iter().any(|e| e.role != crate::scene::Role::Plant) {
+        preset::sign(&mut plan);
     }
     let mut timeline = Timeline::new(&plan);
     if let Some(d) = knobs.duration.filter(|d| *d > timeline.duration) {
@@ -325,6 +331,7 @@ fn build_truth(
             keyframe_window: windows[e].1,
             mask: mask_name(e),
             bbox_px: sr.masks[e].bbox,
+            role: el.role,
         })
         .collect();
 

@@ -5,7 +5,8 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::stroke::{Mm, Profile, Stroke};
+use super::stroke::{INK_TINT, Mm, Profile, Stroke, Tool};
+use crate::scene::Role;
 
 /// Paper size in millimetres (portrait).
 pub const PAPER_MM: (f64, f64) = (300.0, 400.0);
@@ -59,6 +60,10 @@ pub const PRESETS: &[PresetInfo] = &[
         name: "drift",
         about: "an orchid whose sheet slides and turns under the resting hand while it is painted, at a frame size (640×480 to 1920×1080) and rate (10–60 fps) drawn per seed, compressed",
     },
+    PresetInfo {
+        name: "signed",
+        about: "an orchid or a bamboo, signed with 2–5 small strokes in a column near a free corner and sealed in red paste (square or round, 10–20 mm; colour, size and place drawn per seed)",
+    },
 ];
 
 /// One element to paint: one or more strokes laid one right after the other.
@@ -67,6 +72,8 @@ pub struct ElementPlan {
     pub kind: &'static str,
     pub strokes: Vec<Stroke>,
     pub pale: bool,
+    /// Part of the plant, or the painting's signature or seal.
+    pub role: Role,
 }
 
 /// A BGR colour, 0–255.
@@ -453,6 +460,14 @@ pub fn plan(name: &str, seed: u64) -> Option<Plan> {
             plan.elements.truncate(8);
             b.drift(&mut plan);
         }
+        "signed" => {
+            if b.rng.random_bool(0.5) {
+                b.orchid(&mut plan);
+            } else {
+                b.bamboo(&mut plan);
+            }
+            sign(&mut plan);
+        }
         _ => b.calligraphy(&mut plan),
     }
     // Poses are drawn for a 640×480 frame; other cameras see the same framing.
@@ -460,6 +475,16 @@ pub fn plan(name: &str, seed: u64) -> Option<Plan> {
         pose.corners = pose.corners.map(|p| plan.camera.from_reference(p));
     }
     Some(plan)
+}
+
+/// Signs and seals a planned painting after its last element: 2–5 small calligraphic strokes,
+/// each its own element, in a column near the corner farthest from the plant's ink, then a
+/// seal pressed in red paste beside them. Drawn from a stream of its own, so the plant stays
+/// what the preset made it.
+pub fn sign(plan: &mut Plan) {
+    let mut rng = ChaCha8Rng::seed_from_u64(plan.seed ^ hash(plan.preset) ^ 0x5164_5EA1);
+    let mut b = Builder { rng: &mut rng };
+    b.inscription(plan);
 }
 
 fn hash(s: &str) -> u64 {
@@ -549,6 +574,8 @@ impl Builder<'_> {
                 0.0
             },
             seed: self.rng.random(),
+            tool: Tool::Brush,
+            tint: INK_TINT,
         }
     }
 
@@ -558,7 +585,121 @@ impl Builder<'_> {
             kind,
             strokes: vec![s],
             pale,
+            role: Role::Plant,
         }
+    }
+
+    /// The signature and seal ([`sign`]).
+    fn inscription(&mut self, plan: &mut Plan) {
+        let (pw, ph) = PAPER_MM;
+        // The plant's ink, sampled along its strokes, with each sample's half width.
+        let ink: Vec<(Mm, f64)> = plan
+            .elements
+            .iter()
+            .flat_map(|e| &e.strokes)
+            .flat_map(|s| {
+                s.samples(48)
+                    .into_iter()
+                    .map(|(p, t)| (p, s.width_mm * 0.5 * s.profile.width_at(t)))
+            })
+            .collect();
+        let strokes = self.rng.random_range(2..=5usize);
+        let lengths: Vec<f64> = (0..strokes).map(|_| self.uniform(5.0, 15.0)).collect();
+        let gaps: Vec<f64> = (0..strokes).map(|_| self.uniform(2.5, 5.0)).collect();
+        let seal = self.uniform(10.0, 20.0);
+        let seal_gap = self.uniform(3.0, 8.0);
+        let density = self.uniform(0.78, 0.95);
+        let width = self.uniform(1.8, 3.2);
+        // Each stroke's vertical extent in the column: a vertical stroke its length, others
+        // less (the extent is found from the drawn stroke below, this only sizes the column).
+        let column_h: f64 =
+            lengths.iter().zip(&gaps).map(|(l, g)| l + g + width).sum::<f64>() + seal_gap + seal;
+        let column_w = seal.max(16.0);
+        let margin = self.uniform(14.0, 30.0);
+        // The corner whose column lies farthest from the plant's ink.
+        let corners = [
+            (margin, margin),
+            (pw - margin - column_w, margin),
+            (margin, ph - margin - column_h),
+            (pw - margin - column_w, ph - margin - column_h),
+        ];
+        let clearance = |(x, y): (f64, f64)| {
+            ink.iter()
+                .map(|(p, r)| {
+                    let dx = (x - p.x).max(p.x - x - column_w).max(0.0);
+                    let dy = (y - p.y).max(p.y - y - column_h).max(0.0);
+                    dx.hypot(dy) - r
+                })
+                .fold(f64::MAX, f64::min)
+        };
+        let free: Vec<(f64, f64)> = corners.iter().copied().filter(|c| clearance(*c) > 18.0).collect();
+        let (x0, y0) = if free.is_empty() {
+            corners
+                .iter()
+                .copied()
+                .max_by(|a, b| clearance(*a).total_cmp(&clearance(*b)))
+                .expect("four corners")
+        } else {
+            free[self.rng.random_range(0..free.len())]
+        };
+        let cx = x0 + column_w / 2.0;
+        let mut y = y0;
+        for (l, g) in lengths.iter().zip(&gaps) {
+            // Across, down, or slanting, as the strokes of a character go.
+            let ang: f64 = match self.rng.random_range(0..3) {
+                0 => self.jitter(0.25),
+                1 => std::f64::consts::FRAC_PI_2 + self.jitter(0.2),
+                _ => 0.8 * self.sign() + self.jitter(0.2),
+            };
+            let (dx, dy) = (l * ang.cos(), l * ang.sin().abs());
+            let a = Mm::new(cx - dx / 2.0 + self.jitter(1.5), y);
+            let b = Mm::new(a.x + dx, y + dy);
+            let bend = self.jitter(1.5);
+            let mut s = self.stroke(a, b, bend, width, Profile::Line, density);
+            s.dryness = self.uniform(0.0, 0.4);
+            plan.elements.push(ElementPlan {
+                kind: "signature",
+                strokes: vec![s],
+                pale: false,
+                role: Role::Text,
+            });
+            y += dy + width + g;
+        }
+        // The seal, below the signature, in red paste: RGB about (190, 40, 40), each channel
+        // drawn over a wide range; its exponents are such that the paste at its density gives
+        // that colour on white paper.
+        let centre = Mm::new(cx + self.jitter(2.0), y + seal_gap + seal / 2.0);
+        let rgb = [
+            self.uniform(160.0, 215.0),
+            self.uniform(22.0, 70.0),
+            self.uniform(22.0, 65.0),
+        ];
+        let paste = self.uniform(0.8, 0.92);
+        let lost = (1.0 - paste).ln();
+        let tint = [rgb[2], rgb[1], rgb[0]].map(|c| ((c / 245.0).ln() / lost) as f32);
+        let turn = self.jitter(0.08);
+        let (dx, dy) = (0.5 * turn.cos(), 0.5 * turn.sin());
+        let round = self.rng.random_bool(0.4);
+        plan.elements.push(ElementPlan {
+            kind: "seal",
+            strokes: vec![Stroke {
+                path: [
+                    Mm::new(centre.x - dx, centre.y - dy),
+                    Mm::new(centre.x - dx / 3.0, centre.y - dy / 3.0),
+                    Mm::new(centre.x + dx / 3.0, centre.y + dy / 3.0),
+                    Mm::new(centre.x + dx, centre.y + dy),
+                ],
+                width_mm: seal,
+                profile: Profile::Stalk,
+                density: paste,
+                dryness: 0.0,
+                seed: self.rng.random(),
+                tool: Tool::Seal { round },
+                tint,
+            }],
+            pale: false,
+            role: Role::Seal,
+        });
     }
 
     /// A leaf painted in two strokes: the second picks up where the first ends and turns.
@@ -573,6 +714,7 @@ impl Builder<'_> {
             kind: "leaf",
             strokes: vec![first, second],
             pale: false,
+            role: Role::Plant,
         }
     }
 

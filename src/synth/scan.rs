@@ -8,7 +8,7 @@ use opencv::prelude::*;
 use super::cv::{self, CvResult};
 use super::preset::{PAPER_MM, Plan};
 use super::stroke::StrokeRaster;
-use super::video::{INK_TINT, mm_to_canvas, paper_corners_mm};
+use super::video::{mm_to_canvas, paper_corners_mm};
 use crate::scene::{BoxPx, Mat3, Point, apply, invert, mul};
 
 /// Ink density below which a pixel is not part of an element's truth mask.
@@ -65,10 +65,13 @@ pub fn render(
     let sp = &plan.scan;
     let (cw, ch) = canvas_size(plan);
     let k = sp.px_per_mm;
-    let mut trans = vec![1f32; cw * ch];
+    // Per pixel and channel (B, G, R): the share of light the ink and paste let through.
+    let mut trans = vec![[1f32; 3]; cw * ch];
     for r in rasters {
         for (x, y, d, _) in r.inked(0.0) {
-            trans[y * cw + x] *= 1.0 - d;
+            for (c, t) in trans[y * cw + x].iter_mut().zip(r.transmits(d)) {
+                *c *= t;
+            }
         }
     }
     let texture = super::paper::PaperTexture::new(&plan.paper, plan.texture_seed).canvas(k, cw, ch);
@@ -78,7 +81,7 @@ pub fn render(
             let i = y * cw + x;
             let f = f64::from(texture[i]);
             for c in 0..3 {
-                let lin = (sp.paper[c] / 255.0 * f) as f32 * trans[i].powf(INK_TINT[c]);
+                let lin = (sp.paper[c] / 255.0 * f) as f32 * trans[i][c];
                 paper[i * 3 + c] = (lin.clamp(0.0, 1.0) * 255.0).round() as u8;
             }
         }

@@ -62,7 +62,20 @@ impl Profile {
     }
 }
 
-/// One brush stroke on the paper.
+/// Per-channel exponents on ink transmittance (B, G, R): sumi ink is a cool black.
+pub const INK_TINT: [f32; 3] = [0.93, 1.0, 1.06];
+
+/// What lays the mark down.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Tool {
+    /// A brush drawn along the path.
+    Brush,
+    /// A seal pressed once, centred on the path's middle, `width_mm` a side (or across), with
+    /// characters carved out of it.
+    Seal { round: bool },
+}
+
+/// One brush stroke (or seal impression) on the paper.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Stroke {
     /// Cubic Bézier control points, in paper millimetres; painted from the first to the last.
@@ -76,6 +89,10 @@ pub struct Stroke {
     pub dryness: f64,
     /// Seeds the stroke's own texture.
     pub seed: u32,
+    pub tool: Tool,
+    /// Per-channel exponents (B, G, R) on the transmittance `1 − density`: [`INK_TINT`] for
+    /// sumi ink; a red seal paste absorbs little red.
+    pub tint: [f32; 3],
 }
 
 impl Stroke {
@@ -132,6 +149,9 @@ impl Stroke {
     /// (j + 0.5) / k)` mm, clipped to a `width`×`height` canvas.
     #[must_use]
     pub fn rasterise(&self, px_per_mm: f64, width: usize, height: usize) -> StrokeRaster {
+        if let Tool::Seal { round } = self.tool {
+            return self.press(round, px_per_mm, width, height);
+        }
         let k = px_per_mm;
         let len_px = self.length_mm() * k;
         let steps = ((len_px / 0.35).ceil() as usize).max(2);
@@ -205,8 +225,102 @@ impl Stroke {
             height: bh,
             density,
             arrival,
+            tint: self.tint,
         }
     }
+
+    /// A seal's impression: a square or disc of paste, mottled where the paste ran thin, with
+    /// a few strokes of characters carved out (paper shows through them) inside a solid rim.
+    /// It arrives as the seal is rocked across, from its left edge to its right.
+    fn press(&self, round: bool, k: f64, width: usize, height: usize) -> StrokeRaster {
+        let c = self.bezier(0.5);
+        let (d0, d1) = (self.path[0], self.path[3]);
+        let turn = (d1.y - d0.y).atan2(d1.x - d0.x);
+        let (sn, cs) = turn.sin_cos();
+        let half = self.width_mm / 2.0;
+        let reach = half * std::f64::consts::SQRT_2 + 1.0 / k + 0.5;
+        let bx0 = (((c.x - reach) * k).floor().max(0.0) as usize).min(width);
+        let by0 = (((c.y - reach) * k).floor().max(0.0) as usize).min(height);
+        let bx1 = ((((c.x + reach) * k).ceil().max(0.0)) as usize + 1).min(width);
+        let by1 = ((((c.y + reach) * k).ceil().max(0.0)) as usize + 1).min(height);
+        let (bw, bh) = (bx1.saturating_sub(bx0), by1.saturating_sub(by0));
+        // The carved strokes: segments in the seal's own frame (mm from its centre), inside
+        // the rim, drawn from the stroke's seed.
+        let mut state = u64::from(self.seed) | 1;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let rim = (0.14 * half).max(0.8);
+        let inner = half - rim * 1.6;
+        let cut_w = (0.07 * self.width_mm).max(0.5);
+        let carved: Vec<((f64, f64), (f64, f64))> = (0..3 + (next() * 3.0) as usize)
+            .map(|_| {
+                let mut p = || (inner * (2.0 * next() - 1.0), inner * (2.0 * next() - 1.0));
+                let (a, mut b) = (p(), p());
+                // Carved strokes run mostly across or down, as characters do.
+                if next() < 0.5 {
+                    b.1 = a.1 + (b.1 - a.1) * 0.15;
+                } else {
+                    b.0 = a.0 + (b.0 - a.0) * 0.15;
+                }
+                (a, b)
+            })
+            .collect();
+        let mottle = Perlin::new(self.seed.wrapping_add(31));
+        let mut density = vec![0f32; bw * bh];
+        let mut arrival = vec![f32::INFINITY; bw * bh];
+        let px = 1.0 / k;
+        for y in 0..bh {
+            for x in 0..bw {
+                let (mx, my) = (
+                    (bx0 + x) as f64 * px + px / 2.0,
+                    (by0 + y) as f64 * px + px / 2.0,
+                );
+                let (dx, dy) = (mx - c.x, my - c.y);
+                let (u, v) = (cs * dx + sn * dy, -sn * dx + cs * dy);
+                // Distance inside the outline, mm (negative outside).
+                let inside = if round {
+                    half - u.hypot(v)
+                } else {
+                    half - u.abs().max(v.abs())
+                };
+                let coverage = (inside * k + 0.5).clamp(0.0, 1.0);
+                if coverage <= 0.0 {
+                    continue;
+                }
+                let cut = carved
+                    .iter()
+                    .map(|&(a, b)| segment_distance((u, v), a, b))
+                    .fold(f64::MAX, f64::min);
+                let carve = ((cut - cut_w / 2.0) * k + 0.5).clamp(0.0, 1.0);
+                let thin = mottle.get([mx / 1.3, my / 1.3]) * 0.5 + 0.5;
+                let v = self.density * (1.0 - 0.22 * thin) * coverage * carve;
+                let i = y * bw + x;
+                density[i] = v as f32;
+                arrival[i] = ((u / self.width_mm + 0.5).clamp(0.0, 1.0)) as f32;
+            }
+        }
+        StrokeRaster {
+            x0: bx0,
+            y0: by0,
+            width: bw,
+            height: bh,
+            density,
+            arrival,
+            tint: self.tint,
+        }
+    }
+}
+
+/// Distance from `p` to the segment `a`–`b`.
+fn segment_distance(p: (f64, f64), a: (f64, f64), b: (f64, f64)) -> f64 {
+    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+    let l2 = (dx * dx + dy * dy).max(1e-12);
+    let t = (((p.0 - a.0) * dx + (p.1 - a.1) * dy) / l2).clamp(0.0, 1.0);
+    (p.0 - a.0 - t * dx).hypot(p.1 - a.1 - t * dy)
 }
 
 fn smoothstep(a: f64, b: f64, x: f64) -> f64 {
@@ -226,6 +340,17 @@ pub struct StrokeRaster {
     /// Fraction of the stroke (0–1) at which the brush first covered the pixel; infinite where
     /// it never did.
     pub arrival: Vec<f32>,
+    /// The stroke's [`Stroke::tint`].
+    pub tint: [f32; 3],
+}
+
+impl StrokeRaster {
+    /// The share of light of each channel (B, G, R) that `density` of this ink lets through.
+    #[must_use]
+    pub fn transmits(&self, density: f32) -> [f32; 3] {
+        let t = (1.0 - density).max(0.0);
+        self.tint.map(|e| t.powf(e))
+    }
 }
 
 impl StrokeRaster {
@@ -261,6 +386,8 @@ mod tests {
             density,
             dryness: 0.0,
             seed: 1,
+            tool: Tool::Brush,
+            tint: INK_TINT,
         }
     }
 

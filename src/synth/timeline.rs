@@ -110,7 +110,11 @@ impl Timeline {
                         arc,
                     },
                 );
-                let paint = (s.length_mm() / tm.speed).max(0.35);
+                let paint = match s.tool {
+                    // A seal is pressed in a frame or two.
+                    super::stroke::Tool::Seal { .. } => 1.5 / plan.fps,
+                    super::stroke::Tool::Brush => (s.length_mm() / tm.speed).max(0.35),
+                };
                 let idx = tl.paths.len();
                 tl.paths
                     .push(s.samples(256).into_iter().map(|(p, _)| p).collect());

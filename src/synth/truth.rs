@@ -101,6 +101,10 @@ pub struct TruthElement {
     /// Binary mask at scan resolution, relative to the capture folder.
     pub mask: String,
     pub bbox_px: BoxPx,
+    /// Part of the plant, or the signature (`text`) or seal; truth files written before
+    /// sumie painted inscriptions have none, and every element there is the plant's.
+    #[serde(default)]
+    pub role: crate::scene::Role,
 }
 
 /// The whole ground truth of one synthetic capture.

@@ -15,8 +15,7 @@ use crate::scene::{Mat3, invert};
 
 /// Resolution of the sheet as the video renders it, px per mm.
 pub const VIDEO_PX_PER_MM: f64 = 1.6;
-/// Per-channel exponents on ink transmittance (B, G, R): sumi ink is a cool black.
-pub const INK_TINT: [f32; 3] = [0.93, 1.0, 1.06];
+pub use super::stroke::INK_TINT;
 /// The camera's centre above the paper plane, mm: heights are seen with this parallax.
 const CAMERA: (f64, f64, f64) = (150.0, 900.0, 700.0);
 
@@ -64,7 +63,7 @@ impl View {
 }
 
 /// OpenCV's BGR-to-grey weights.
-const GREY: [f32; 3] = [0.114, 0.587, 0.299];
+pub const GREY: [f32; 3] = [0.114, 0.587, 0.299];
 
 /// A BGR colour as a `channels`-channel pixel value.
 fn colour_in(c: [f64; 3], channels: usize) -> Scalar {
@@ -97,7 +96,8 @@ struct VideoCanvas {
     width: usize,
     height: usize,
     paper: Vec<[f32; 3]>,
-    transmittance: Vec<f32>,
+    /// Per pixel and channel (B, G, R), the share of light the ink lets through.
+    transmittance: Vec<[f32; 3]>,
     image: Vec<u8>,
     /// The same in grey, for grey views.
     grey: Vec<u8>,
@@ -120,7 +120,7 @@ impl VideoCanvas {
             width,
             height,
             paper,
-            transmittance: vec![1.0; width * height],
+            transmittance: vec![[1.0; 3]; width * height],
             image: vec![0; width * height * 3],
             grey: vec![0; width * height],
         };
@@ -142,8 +142,8 @@ impl VideoCanvas {
     fn repaint(&mut self, i: usize) {
         let t = self.transmittance[i];
         let mut grey = 0.0;
-        for (ch, tint) in INK_TINT.iter().enumerate() {
-            let v = self.paper[i][ch] * t.powf(*tint);
+        for (ch, tc) in t.iter().enumerate() {
+            let v = self.paper[i][ch] * tc;
             self.image[i * 3 + ch] = v.round() as u8;
             grey += v * GREY[ch];
         }
@@ -481,13 +481,13 @@ pub fn composite(
         .collect();
 
     // Every inked pixel of every stroke, in the order the brush reaches it.
-    let mut events: Vec<(f64, u32, f32)> = Vec::new();
+    let mut events: Vec<(f64, u32, [f32; 3])> = Vec::new();
     for (r, &(t0, t1)) in rasters.iter().zip(&timeline.stroke_times) {
         for (x, y, d, a) in r.inked(0.01) {
             events.push((
                 t0 + f64::from(a) * (t1 - t0),
                 (y * canvas.width + x) as u32,
-                d,
+                r.transmits(d),
             ));
         }
     }
@@ -503,10 +503,12 @@ pub fn composite(
     for f in 0..frames {
         let t = f as f64 / plan.fps;
         while next_event < events.len() && events[next_event].0 <= t {
-            let (_, i, d) = events[next_event];
+            let (_, i, t) = events[next_event];
             let i = i as usize;
             let (old, old_grey) = (canvas.pixel(i), canvas.grey[i]);
-            canvas.transmittance[i] *= 1.0 - d;
+            for (c, tc) in canvas.transmittance[i].iter_mut().zip(t) {
+                *c *= tc;
+            }
             canvas.repaint(i);
             for pose in &mut poses {
                 if pose.view.channels == 1 {
