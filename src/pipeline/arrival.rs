@@ -86,6 +86,11 @@ pub struct ArrivalParams {
     pub crossing_max_run: usize,
     /// How many alternative keyframes to report per element, spread over its window.
     pub keyframe_alternatives: usize,
+    /// Ink that no burst reaches — a piece on its own, too small or too slow for a burst (a
+    /// signature's stroke of 5–15 mm by 2–3 mm is 10–30 cells over a third of a second) — is
+    /// a stroke of its own when it holds at least this many cells (a cell is about 1.3 mm),
+    /// timed by its own cells; smaller pieces stay out of the elements.
+    pub lone_min_cells: usize,
 }
 
 impl Default for ArrivalParams {
@@ -119,6 +124,7 @@ impl Default for ArrivalParams {
             darken_min_cells: 3,
             crossing_max_run: 24,
             keyframe_alternatives: 6,
+            lone_min_cells: 6,
         }
     }
 }
@@ -427,6 +433,8 @@ impl Arrival {
         }
         self.take_back_hidden(&mut label, &bursts, &reliable);
         fill_labels(&mut label, &is_ink, self.grid.width, self.grid.height);
+        let mut bursts = bursts;
+        self.lone_pieces(&mut label, &mut bursts, &is_ink, &reliable);
 
         let slack = (gap as f64 * self.params.tail_slack_gaps).round() as u64;
         let mut strokes: Vec<Stroke> = bursts
@@ -449,6 +457,8 @@ impl Arrival {
             })
             .collect();
         strokes.retain(|s| s.mask.count() > 0);
+        // Lone pieces were added after the bursts: every stroke in the order it was painted.
+        strokes.sort_by_key(|s| (s.first, s.last));
         self.log.seal();
         let hand_stayed: Vec<f64> = strokes
             .windows(2)
@@ -508,6 +518,58 @@ impl Arrival {
 }
 
 impl Arrival {
+    /// Pieces of ink (4-connected) that no burst's label reached, of at least
+    /// [`ArrivalParams::lone_min_cells`] cells with a reliable arrival: each becomes a burst
+    /// of its own, from its cells' earliest reliable arrival to their tail quantile.
+    fn lone_pieces(
+        &self,
+        label: &mut [u32],
+        bursts: &mut Vec<(usize, usize)>,
+        is_ink: &[bool],
+        reliable: &[bool],
+    ) {
+        let (w, h) = (self.grid.width, self.grid.height);
+        let mut at = vec![None; w * h];
+        for (j, &i) in self.cells.iter().enumerate() {
+            if reliable[j] {
+                at[i as usize] = Some(self.at[j] as usize);
+            }
+        }
+        let mut seen = vec![false; w * h];
+        for start in 0..w * h {
+            if seen[start] || !is_ink[start] || label[start] != u32::MAX {
+                continue;
+            }
+            seen[start] = true;
+            let mut piece = vec![start];
+            let mut k = 0;
+            while k < piece.len() {
+                for j in side_neighbours(piece[k], w, h) {
+                    if !seen[j] && is_ink[j] && label[j] == u32::MAX {
+                        seen[j] = true;
+                        piece.push(j);
+                    }
+                }
+                k += 1;
+            }
+            let times: Vec<usize> = piece.iter().filter_map(|&i| at[i]).collect();
+            if times.len() < self.params.lone_min_cells.max(1) {
+                continue;
+            }
+            // Its end is the tail quantile of its arrivals, as a burst's is: a cell or two
+            // dated late under the hand does not stretch it.
+            let mut times = times;
+            times.sort_unstable();
+            let first = times[0];
+            let last = times[((times.len() - 1) as f64 * self.params.tail_quantile) as usize];
+            let b = bursts.len() as u32;
+            bursts.push((first, last));
+            for &i in &piece {
+                label[i] = b;
+            }
+        }
+    }
+
     /// Ink hidden as it was painted (under the arm, the sleeve, a shadow) is first seen late,
     /// in a later burst. A cell whose interval began before its own burst and reaches back
     /// into an earlier burst's frames, touching that burst's cells, is that burst's: grown
