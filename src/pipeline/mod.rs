@@ -12,6 +12,7 @@ pub mod params;
 pub mod project;
 pub mod rectify;
 pub mod register;
+pub mod roles;
 pub mod scan;
 pub mod scan_ink;
 pub mod track;
@@ -243,14 +244,22 @@ fn run_on(
         Method::Paper => project::Inflate::Interpolate,
         Method::Arrival => project::Inflate::ToScanInk,
     };
-    let elements = project::project(&found.elements, grid, &scan, how)
+    let mut elements = project::project(&found.elements, grid, &scan, how)
         .map_err(cv("projecting elements to the scan"))?;
+    let proposed = roles::propose(&elements, &scan.sheet.0, &params.roles);
+    for (e, role) in elements.iter_mut().zip(proposed) {
+        e.role = role;
+    }
     progress(
         "project",
         found.elements.len() as u64,
         found.elements.len() as u64,
     );
-    let anchor = project::anchor(&elements, &params.project);
+    // The plant's root, from the plant alone: a signature or seal may lie lower on the sheet.
+    let anchor = project::anchor(
+        elements.iter().filter(|e| e.role == crate::scene::Role::Plant),
+        &params.project,
+    );
     let mut arrival =
         crate::timing::ArrivalMap::empty(scan.width as u32, scan.height as u32, grid.scale as u32);
     for (i, t) in found.arrival.iter().enumerate() {

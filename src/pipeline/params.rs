@@ -10,6 +10,7 @@ use super::lens::LensParams;
 use super::paper::PaperParams;
 use super::project::ProjectParams;
 use super::register::RegisterParams;
+use super::roles::RoleParams;
 use super::scan::ScanParams;
 use super::scan_ink::ScanInkParams;
 use super::track::TrackParams;
@@ -116,6 +117,8 @@ pub struct Params {
     pub paper: PaperParams,
     /// Elements at scan resolution, and the anchor.
     pub project: ProjectParams,
+    /// What each element depicts: plant, signature (text) or seal.
+    pub roles: RoleParams,
 }
 
 /// Why a parameters file was refused.

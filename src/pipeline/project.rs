@@ -197,7 +197,10 @@ fn bounds(
 /// The plant's root: sumi-e plants grow from the bottom of the sheet, so the anchor is the
 /// middle of the lowest ink, in scan pixels.
 #[must_use]
-pub fn anchor(elements: &[ScanElement], params: &ProjectParams) -> Point {
+pub fn anchor<'a>(
+    elements: impl IntoIterator<Item = &'a ScanElement>,
+    params: &ProjectParams,
+) -> Point {
     let mut pts: Vec<(usize, usize)> = Vec::new();
     for e in elements {
         let (w, h) = (e.bbox.width as usize, e.bbox.height as usize);
