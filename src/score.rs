@@ -23,9 +23,20 @@
 //! - **Matching** is one-to-one and maximises the total IoU (Hungarian method on IoU scaled to
 //!   integer millionths). An assigned pair counts as a *match* only when its IoU is at least
 //!   [`MATCH_IOU`]. IoU is computed over the two masks' bounding-box overlap.
-//! - `recall` = matches / truth elements, `precision` = matches / session elements, and
-//!   `mean_iou` = sum of the matches' IoU / truth elements; each is 0 when its denominator is 0.
-//!   An element whose pixels could not be read has an empty mask but still counts.
+//! - **Roles.** Each element has a role (`plant`, `text` or `seal`; absent means plant, in the
+//!   truth as in the session). Matching is over all elements, whatever their roles, but only
+//!   the plant counts toward recall, precision and IoU: a *plant match* pairs a truth plant
+//!   element with a session plant element.
+//! - `recall` = plant matches / truth plant elements, `precision` = plant matches / session
+//!   plant elements, and `mean_iou` = sum of the plant matches' IoU / truth plant elements;
+//!   each is 0 when its denominator is 0. An element whose pixels could not be read has an
+//!   empty mask but still counts. A session plant element matched to a truth signature or seal
+//!   counts against precision (it would go into the plant); a truth plant element matched by a
+//!   session text or seal counts against recall.
+//! - `inscriptions_right`: truth text and seal elements matched by a session element of the
+//!   same role, out of `truth_inscriptions`; `plant_as_inscription`: truth plant elements
+//!   matched by a session text or seal.
+//! - `order_accuracy` and `keyframe_in_window` are over all matches, inscriptions included.
 //! - `order_accuracy`: the fraction of pairs of matches whose truth `order`s compare the same way
 //!   (less, equal or greater) as their session `order`s; 1 with one match, 0 with none.
 //! - `keyframe_in_window`: the fraction of matches whose session `keyframe` lies in the truth
@@ -76,8 +87,18 @@ pub struct Score {
     pub registration_worst_px: Option<f64>,
     pub truth_elements: usize,
     pub session_elements: usize,
+    /// Truth and session elements whose role is plant.
+    pub truth_plant: usize,
+    pub session_plant: usize,
+    /// Plant matches (a truth plant element with a session plant element).
     pub matched: usize,
-    /// The matches (IoU at least [`MATCH_IOU`]), in truth-file order.
+    /// Truth elements that are text or seal…
+    pub truth_inscriptions: usize,
+    /// …and how many of them a session element of the same role matches.
+    pub inscriptions_right: usize,
+    /// Truth plant elements matched by a session text or seal.
+    pub plant_as_inscription: usize,
+    /// The matches (IoU at least [`MATCH_IOU`]), in truth-file order, of every role.
     pub matches: Vec<MatchRow>,
     /// Every reason something could not be read or was read with a repair, each naming its file.
     pub problems: Vec<String>,
@@ -89,6 +110,8 @@ pub struct MatchRow {
     pub truth_id: u32,
     pub session_id: u32,
     pub iou: f64,
+    pub truth_role: scene::Role,
+    pub session_role: scene::Role,
 }
 
 /// Why something in the inputs could not be used as the contract says. Only its text leaves the
@@ -226,6 +249,31 @@ pub fn score(session_dir: &Path, truth_dir: &Path) -> Score {
         .filter(|&(_, _, v)| v >= MATCH_IOU)
         .collect();
 
+    let truth_roles: Vec<scene::Role> = truth
+        .as_ref()
+        .map(|t| t.elements.iter().map(|e| e.role).collect())
+        .unwrap_or_default();
+    let session_roles: Vec<scene::Role> = elements
+        .as_ref()
+        .map(|e| e.elements.iter().map(|e| e.role).collect())
+        .unwrap_or_default();
+    let plant = scene::Role::Plant;
+    let plant_pairs: Vec<(usize, usize, f64)> = pairs
+        .iter()
+        .copied()
+        .filter(|&(t, s, _)| truth_roles[t] == plant && session_roles[s] == plant)
+        .collect();
+    let truth_plant = truth_roles.iter().filter(|r| **r == plant).count();
+    let session_plant = session_roles.iter().filter(|r| **r == plant).count();
+    let inscriptions_right = pairs
+        .iter()
+        .filter(|&&(t, s, _)| truth_roles[t] != plant && truth_roles[t] == session_roles[s])
+        .count();
+    let plant_as_inscription = pairs
+        .iter()
+        .filter(|&&(t, s, _)| truth_roles[t] == plant && session_roles[s] != plant)
+        .count();
+
     let (mut order_accuracy, mut keyframe_in_window) = (0.0, 0.0);
     let mut matches = Vec::new();
     if let (Some(truth), Some(elements)) = (&truth, &elements) {
@@ -246,6 +294,8 @@ pub fn score(session_dir: &Path, truth_dir: &Path) -> Score {
                 truth_id: truth.elements[t].id,
                 session_id: elements.elements[s].id,
                 iou: v,
+                truth_role: truth_roles[t],
+                session_role: session_roles[s],
             })
             .collect();
     }
@@ -261,15 +311,15 @@ pub fn score(session_dir: &Path, truth_dir: &Path) -> Score {
         _ => (None, None),
     };
 
-    let iou_sum: f64 = pairs.iter().map(|&(_, _, v)| v).sum();
+    let iou_sum: f64 = plant_pairs.iter().map(|&(_, _, v)| v).sum();
     Score {
-        recall: ratio(pairs.len(), truth_elements),
-        precision: ratio(pairs.len(), session_elements),
-        mean_iou: if truth_elements == 0 {
+        recall: ratio(plant_pairs.len(), truth_plant),
+        precision: ratio(plant_pairs.len(), session_plant),
+        mean_iou: if truth_plant == 0 {
             0.0
         } else {
             // `+ 0.0` turns the empty sum's -0.0 into 0.
-            iou_sum / truth_elements as f64 + 0.0
+            iou_sum / truth_plant as f64 + 0.0
         },
         order_accuracy,
         keyframe_in_window,
@@ -277,7 +327,12 @@ pub fn score(session_dir: &Path, truth_dir: &Path) -> Score {
         registration_worst_px,
         truth_elements,
         session_elements,
-        matched: pairs.len(),
+        truth_plant,
+        session_plant,
+        matched: plant_pairs.len(),
+        truth_inscriptions: truth_elements - truth_plant,
+        inscriptions_right,
+        plant_as_inscription,
         matches,
         problems,
     }

@@ -105,6 +105,7 @@ fn write_truth(dir: &Path) {
             },
             mask: file,
             bbox_px: bbox(r.x, r.y, r.w, r.h),
+            role: sumie::scene::Role::Plant,
         });
     }
     let corners_scan = [
@@ -178,6 +179,7 @@ struct Crop {
     order: u32,
     keyframe: u64,
     image: CropImage,
+    role: sumie::scene::Role,
 }
 
 enum CropImage {
@@ -199,6 +201,7 @@ fn moved(r: &Rect, dx: u32, dy: u32) -> Crop {
         order: r.order,
         keyframe: r.window.0,
         image: solid(r.w, r.h),
+        role: sumie::scene::Role::Plant,
     }
 }
 
@@ -239,7 +242,7 @@ fn write_session(dir: &Path, crops: &[Crop], registration: Option<&str>) {
             bbox_px: c.bbox,
             bbox: c.bbox.normalised(SCAN_W, SCAN_H),
             frames: None,
-            role: sumie::scene::Role::Plant,
+            role: c.role,
         });
     }
     let file = ElementsFile {
@@ -312,6 +315,8 @@ fn a_perfect_session_scores_one_everywhere() {
         truth_id,
         session_id,
         iou: 1.0,
+        truth_role: sumie::scene::Role::Plant,
+        session_role: sumie::scene::Role::Plant,
     };
     assert_eq!(s.matches, vec![row(10, 100), row(11, 101), row(12, 102)]);
 }
@@ -391,6 +396,7 @@ fn extra_elements_lower_precision_only() {
             order: 3 + id,
             keyframe: 90,
             image: solid(10, 10),
+            role: sumie::scene::Role::Plant,
         });
     }
     let s = run(&session(&crops, Some(&exact_registration())), &truth());
@@ -399,6 +405,64 @@ fn extra_elements_lower_precision_only() {
     // The junk is not matched, so the order and keyframe figures stay perfect.
     assert_close(s.order_accuracy, 1.0, "order");
     assert_close(s.keyframe_in_window, 1.0, "keyframe");
+}
+
+/// Rewrites the truth's elements' roles (by truth id); `None` takes the key out, as in a
+/// truth file written before sumie painted inscriptions.
+fn set_truth_roles(truth: &TempDir, roles: &[(u32, Option<&str>)]) {
+    let path = truth.path().join("truth.json");
+    let mut t: serde_json::Value = serde_json::from_str(&fs::read_to_string(&path).unwrap()).unwrap();
+    for e in t["elements"].as_array_mut().unwrap() {
+        for (id, role) in roles {
+            if e["id"] == *id {
+                let e = e.as_object_mut().unwrap();
+                match role {
+                    Some(r) => e.insert("role".into(), (*r).into()),
+                    None => e.remove("role"),
+                };
+            }
+        }
+    }
+    fs::write(&path, t.to_string()).unwrap();
+}
+
+#[test]
+fn a_truth_file_without_roles_is_all_plant() {
+    let t = truth();
+    set_truth_roles(&t, &[(10, None), (11, None), (12, None)]);
+    let s = run(&session(&perfect(), Some(&exact_registration())), &t);
+    assert_figures(&s, 1.0, 1.0, 1.0);
+    assert_eq!((s.truth_plant, s.truth_inscriptions), (3, 0));
+    assert!(s.problems.is_empty(), "{:?}", s.problems);
+}
+
+#[test]
+fn inscriptions_are_not_plant_elements_and_their_roles_are_counted() {
+    use sumie::scene::Role;
+    let t = truth();
+    set_truth_roles(&t, &[(11, Some("text")), (12, Some("seal"))]);
+    // The text is called text, the seal is left as plant.
+    let mut crops = perfect();
+    crops[1].role = Role::Text;
+    let s = run(&session(&crops, None), &t);
+    // One truth plant element, matched; two session plant elements, one of them the seal.
+    assert_figures(&s, 1.0, 0.5, 1.0);
+    assert_eq!(
+        (s.truth_plant, s.session_plant, s.matched),
+        (1, 2, 1),
+        "{s:?}"
+    );
+    assert_eq!((s.truth_inscriptions, s.inscriptions_right), (2, 1));
+    assert_eq!(s.plant_as_inscription, 0);
+    // Order and keyframes are over every match.
+    assert_close(s.order_accuracy, 1.0, "order");
+    assert_eq!(s.matches.len(), 3);
+    // Now the plant's element is called a seal and the seal a seal.
+    crops[0].role = Role::Seal;
+    crops[2].role = Role::Seal;
+    let s = run(&session(&crops, None), &t);
+    assert_figures(&s, 0.0, 0.0, 0.0);
+    assert_eq!((s.inscriptions_right, s.plant_as_inscription), (2, 1));
 }
 
 #[test]
