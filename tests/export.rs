@@ -1778,3 +1778,140 @@ fn compose_refuses_an_out_folder_holding_other_files() {
     );
     assert!(out.join("notes.txt").is_file());
 }
+
+/// Pixels of an RGB image that are seal-red: red well above green and blue.
+fn red_pixels(img: &image::RgbImage) -> usize {
+    img.pixels()
+        .filter(|p| i32::from(p[0]) - i32::from(p[1].max(p[2])) > 60)
+        .count()
+}
+
+#[test]
+fn a_signed_capture_exports_a_plant_without_its_signature_or_seal() {
+    let capture = crate::common::capture("signed", 1);
+    let truth = crate::common::read_truth(&capture);
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("signed.sumie");
+    let o = sumie(&[
+        "--auto".as_ref(),
+        capture.join(&truth.video.file).as_os_str(),
+        capture.join(&truth.scan.file).as_os_str(),
+        "--out".as_ref(),
+        dir.as_os_str(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let elements: ElementsFile =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("elements.json")).unwrap())
+            .unwrap();
+    let of = |role: Role| -> Vec<u64> {
+        elements
+            .elements
+            .iter()
+            .filter(|e| e.role == role)
+            .map(|e| u64::from(e.id))
+            .collect()
+    };
+    let (plant, text, seal) = (of(Role::Plant), of(Role::Text), of(Role::Seal));
+    println!(
+        "signed-1: {} plant elements, {} text, {} seal",
+        plant.len(),
+        text.len(),
+        seal.len()
+    );
+    assert!(!text.is_empty() && seal.len() == 1, "{text:?} {seal:?}");
+    // The scene's plant holds the plant's elements and no inscription.
+    let data = scene_json(&dir);
+    let ids: Vec<u64> = data["plants"][0]["elements"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["id"].as_u64().unwrap())
+        .collect();
+    assert_eq!(ids, plant);
+    assert_eq!(data["plants"][0]["decals"].as_array().unwrap().len(), 0);
+    // So does Blender's, and its render at rest has no red in it.
+    let blend = tmp.path().join("signed.blend");
+    let render = tmp.path().join("signed.png");
+    let script = dir.join("scene/scene.py");
+    blender(&[
+        "--python".as_ref(),
+        script.as_os_str(),
+        "--".as_ref(),
+        "--save".as_ref(),
+        blend.as_os_str(),
+        "--render".as_ref(),
+        render.as_os_str(),
+        "--percent".as_ref(),
+        "25".as_ref(),
+        "--frame".as_ref(),
+        "rest".as_ref(),
+    ]);
+    let i = inspect(&blend, 2, None);
+    let names: Vec<&str> = i["plants"][0]["elements"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|e| e["name"].as_str())
+        .collect();
+    assert_eq!(names.len(), plant.len(), "{names:?}");
+    assert!(
+        names.iter().all(|n| !n.contains("text") && !n.contains("seal")),
+        "{names:?}"
+    );
+    let img = image::open(&render).unwrap().to_rgb8();
+    let red = red_pixels(&img);
+    println!(
+        "render {}×{}: {red} seal-red pixels",
+        img.width(),
+        img.height()
+    );
+    assert_eq!(red, 0, "the seal is in the render");
+    // The scan itself has the seal in colour (the pipeline read it in colour too).
+    let scan = image::open(capture.join(&truth.scan.file)).unwrap().to_rgb8();
+    assert!(red_pixels(&scan) > 500, "{}", red_pixels(&scan));
+    // The same scene with its inscriptions as decals shows the seal: the check above can fail.
+    let o = sumie(&[
+        "export".as_ref(),
+        dir.as_os_str(),
+        "--inscriptions".as_ref(),
+        "decal".as_ref(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let decals = tmp.path().join("decals.png");
+    blender(&[
+        "--python".as_ref(),
+        script.as_os_str(),
+        "--".as_ref(),
+        "--render".as_ref(),
+        decals.as_os_str(),
+        "--percent".as_ref(),
+        "25".as_ref(),
+        "--frame".as_ref(),
+        "rest".as_ref(),
+    ]);
+    let with = red_pixels(&image::open(&decals).unwrap().to_rgb8());
+    println!("with the inscriptions as decals: {with} seal-red pixels");
+    assert!(with > 20, "{with}");
+    // The render kept in fixtures is this one.
+    let kept_path = root().join("fixtures/signed-render.png");
+    let kept = image::open(&kept_path).map(|k| k.to_rgb8()).ok();
+    let mean = kept.as_ref().filter(|k| k.dimensions() == img.dimensions()).map(|k| {
+        let off: u64 = k
+            .as_raw()
+            .iter()
+            .zip(img.as_raw())
+            .map(|(a, b)| u64::from(a.abs_diff(*b)))
+            .sum();
+        off as f64 / k.as_raw().len() as f64
+    });
+    println!("against {}: mean absolute difference {mean:?}", kept_path.display());
+    if mean.is_none_or(|m| m > 3.0) {
+        let seen = std::env::temp_dir().join("sumie-signed-render.png");
+        img.save(&seen).unwrap();
+        panic!(
+            "the render no longer matches {}: look at {} and keep it there if it is right",
+            kept_path.display(),
+            seen.display()
+        );
+    }
+}

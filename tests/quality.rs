@@ -42,6 +42,12 @@ struct Row {
     s: Score,
 }
 
+/// The default method's table, made once and shared by the tests that read it.
+fn arrival_rows() -> &'static [Row] {
+    static ROWS: std::sync::OnceLock<Vec<Row>> = std::sync::OnceLock::new();
+    ROWS.get_or_init(|| table(Method::Arrival))
+}
+
 fn table(method: Method) -> Vec<Row> {
     let jobs: Vec<(&str, u64)> = PRESETS
         .iter()
@@ -119,29 +125,29 @@ fn short(
 
 #[test]
 fn the_arrival_method_holds_its_floors_on_every_run() {
-    let rows = table(Method::Arrival);
+    let rows = arrival_rows();
     eprintln!(
         "mean recall {:.3}, precision {:.3}, IoU {:.3}, order {:.3}, keyframe-in-window {:.3}",
-        mean(&rows, |s| s.recall),
-        mean(&rows, |s| s.precision),
-        mean(&rows, |s| s.mean_iou),
-        mean(&rows, |s| s.order_accuracy),
-        mean(&rows, |s| s.keyframe_in_window)
+        mean(rows, |s| s.recall),
+        mean(rows, |s| s.precision),
+        mean(rows, |s| s.mean_iou),
+        mean(rows, |s| s.order_accuracy),
+        mean(rows, |s| s.keyframe_in_window)
     );
     // Floors per run, not means: every capture must clear each one.
     let mut failures = Vec::new();
-    failures.extend(short(&rows, "recall", |s| s.recall, |v| v >= 0.8));
-    failures.extend(short(&rows, "precision", |s| s.precision, |v| v >= 0.85));
-    failures.extend(short(&rows, "mean IoU", |s| s.mean_iou, |v| v >= 0.75));
-    failures.extend(short(&rows, "order", |s| s.order_accuracy, |v| v >= 0.95));
+    failures.extend(short(rows, "recall", |s| s.recall, |v| v >= 0.8));
+    failures.extend(short(rows, "precision", |s| s.precision, |v| v >= 0.85));
+    failures.extend(short(rows, "mean IoU", |s| s.mean_iou, |v| v >= 0.75));
+    failures.extend(short(rows, "order", |s| s.order_accuracy, |v| v >= 0.95));
     failures.extend(short(
-        &rows,
+        rows,
         "keyframe-in-window",
         |s| s.keyframe_in_window,
         |v| v >= 0.9,
     ));
     failures.extend(short(
-        &rows,
+        rows,
         "registration px",
         |s| s.registration_error_px.unwrap_or(f64::INFINITY),
         |v| v <= 0.5,
@@ -163,6 +169,62 @@ fn the_arrival_method_holds_its_floors_on_every_run() {
              (it was there because {why})"
         );
     }
+}
+
+/// The signed paintings' runs: the plant without its inscriptions, and every signature stroke
+/// and seal found with its role; on every run of every preset, no plant element called text or
+/// a seal.
+#[test]
+fn signatures_and_seals_are_found_with_their_roles_and_kept_out_of_the_plant() {
+    let rows = arrival_rows();
+    let signed: Vec<&Row> = rows
+        .iter()
+        .filter(|r| preset_of(&r.name) == "signed")
+        .collect();
+    assert_eq!(signed.len(), SEEDS.len());
+    let (mut right, mut all) = (0, 0);
+    let mut failures = Vec::new();
+    for r in &signed {
+        let s = &r.s;
+        eprintln!(
+            "{}: plant recall {:.3}, precision {:.3}, IoU {:.3}; inscriptions right {}/{}, plant called text/seal {}",
+            r.name,
+            s.recall,
+            s.precision,
+            s.mean_iou,
+            s.inscriptions_right,
+            s.truth_inscriptions,
+            s.plant_as_inscription
+        );
+        right += s.inscriptions_right;
+        all += s.truth_inscriptions;
+        // Measured 1.0, 1.0 and 1.0 recall; 1.0, 1.0 and 0.933 precision (signed-3's orchid
+        // gains a fragment, as without the inscription).
+        if s.recall < 0.9 || s.precision < 0.9 {
+            failures.push(format!("{} plant recall {:.3} precision {:.3}", r.name, s.recall, s.precision));
+        }
+        // A signed painting has a signature and a seal, and each is found with its role.
+        if s.truth_inscriptions < 3 || s.inscriptions_right != s.truth_inscriptions {
+            let wrong: Vec<String> = s
+                .matches
+                .iter()
+                .filter(|m| m.truth_role != m.session_role)
+                .map(|m| format!("truth {} ({:?}) as {:?}", m.truth_id, m.truth_role, m.session_role))
+                .collect();
+            failures.push(format!(
+                "{} inscriptions right {}/{} ({})",
+                r.name,
+                s.inscriptions_right,
+                s.truth_inscriptions,
+                wrong.join(", ")
+            ));
+        }
+    }
+    eprintln!("inscription roles right across the signed runs: {right}/{all}");
+    for r in rows.iter().filter(|r| r.s.plant_as_inscription > 0) {
+        failures.push(format!("{}: {} plant elements called text or seal", r.name, r.s.plant_as_inscription));
+    }
+    assert!(failures.is_empty(), "{}", failures.join("; "));
 }
 
 #[test]
