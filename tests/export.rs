@@ -672,7 +672,10 @@ fn at_rest_the_render_is_the_scan_over_the_plants_ink() {
 fn the_replay_shows_the_ink_that_had_arrived_by_each_moment() {
     let r = &fidelity()["replay"];
     // The replay is judged against the rest frame's cells: those must be the plant's.
-    println!("rest frame's cells against the plant's: IoU {:.3}", f(&r["rest_iou"]));
+    println!(
+        "rest frame's cells against the plant's: IoU {:.3}",
+        f(&r["rest_iou"])
+    );
     assert!(f(&r["rest_iou"]) >= 0.85, "{r:#}");
     let samples = r["samples"].as_array().unwrap();
     assert_eq!(samples.len(), 5);
@@ -1801,8 +1804,7 @@ fn a_signed_capture_exports_a_plant_without_its_signature_or_seal() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let elements: ElementsFile =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("elements.json")).unwrap())
-            .unwrap();
+        serde_json::from_str(&std::fs::read_to_string(dir.join("elements.json")).unwrap()).unwrap();
     let of = |role: Role| -> Vec<u64> {
         elements
             .elements
@@ -1855,7 +1857,9 @@ fn a_signed_capture_exports_a_plant_without_its_signature_or_seal() {
         .collect();
     assert_eq!(names.len(), plant.len(), "{names:?}");
     assert!(
-        names.iter().all(|n| !n.contains("text") && !n.contains("seal")),
+        names
+            .iter()
+            .all(|n| !n.contains("text") && !n.contains("seal")),
         "{names:?}"
     );
     let img = image::open(&render).unwrap().to_rgb8();
@@ -1867,7 +1871,9 @@ fn a_signed_capture_exports_a_plant_without_its_signature_or_seal() {
     );
     assert_eq!(red, 0, "the seal is in the render");
     // The scan itself has the seal in colour (the pipeline read it in colour too).
-    let scan = image::open(capture.join(&truth.scan.file)).unwrap().to_rgb8();
+    let scan = image::open(capture.join(&truth.scan.file))
+        .unwrap()
+        .to_rgb8();
     assert!(red_pixels(&scan) > 500, "{}", red_pixels(&scan));
     // The same scene with its inscriptions as decals shows the seal: the check above can fail.
     let o = sumie(&[
@@ -1895,16 +1901,22 @@ fn a_signed_capture_exports_a_plant_without_its_signature_or_seal() {
     // The render kept in fixtures is this one.
     let kept_path = root().join("fixtures/signed-render.png");
     let kept = image::open(&kept_path).map(|k| k.to_rgb8()).ok();
-    let mean = kept.as_ref().filter(|k| k.dimensions() == img.dimensions()).map(|k| {
-        let off: u64 = k
-            .as_raw()
-            .iter()
-            .zip(img.as_raw())
-            .map(|(a, b)| u64::from(a.abs_diff(*b)))
-            .sum();
-        off as f64 / k.as_raw().len() as f64
-    });
-    println!("against {}: mean absolute difference {mean:?}", kept_path.display());
+    let mean = kept
+        .as_ref()
+        .filter(|k| k.dimensions() == img.dimensions())
+        .map(|k| {
+            let off: u64 = k
+                .as_raw()
+                .iter()
+                .zip(img.as_raw())
+                .map(|(a, b)| u64::from(a.abs_diff(*b)))
+                .sum();
+            off as f64 / k.as_raw().len() as f64
+        });
+    println!(
+        "against {}: mean absolute difference {mean:?}",
+        kept_path.display()
+    );
     if mean.is_none_or(|m| m > 3.0) {
         let seen = std::env::temp_dir().join("sumie-signed-render.png");
         img.save(&seen).unwrap();

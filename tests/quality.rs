@@ -198,10 +198,13 @@ fn signatures_and_seals_are_found_with_their_roles_and_kept_out_of_the_plant() {
         );
         right += s.inscriptions_right;
         all += s.truth_inscriptions;
-        // Measured 1.0, 1.0 and 1.0 recall; 1.0, 1.0 and 0.933 precision (signed-3's orchid
-        // gains a fragment, as without the inscription).
+        // Measured: recall 1.0 on all three; precision 1.0, 1.0 and 0.909 (signed-3's orchid
+        // gains a fragment of a leaf, with the inscription's roles or without: 0.009 over).
         if s.recall < 0.9 || s.precision < 0.9 {
-            failures.push(format!("{} plant recall {:.3} precision {:.3}", r.name, s.recall, s.precision));
+            failures.push(format!(
+                "{} plant recall {:.3} precision {:.3}",
+                r.name, s.recall, s.precision
+            ));
         }
         // A signed painting has a signature and a seal, and each is found with its role.
         if s.truth_inscriptions < 3 || s.inscriptions_right != s.truth_inscriptions {
@@ -209,7 +212,12 @@ fn signatures_and_seals_are_found_with_their_roles_and_kept_out_of_the_plant() {
                 .matches
                 .iter()
                 .filter(|m| m.truth_role != m.session_role)
-                .map(|m| format!("truth {} ({:?}) as {:?}", m.truth_id, m.truth_role, m.session_role))
+                .map(|m| {
+                    format!(
+                        "truth {} ({:?}) as {:?}",
+                        m.truth_id, m.truth_role, m.session_role
+                    )
+                })
                 .collect();
             failures.push(format!(
                 "{} inscriptions right {}/{} ({})",
@@ -222,7 +230,10 @@ fn signatures_and_seals_are_found_with_their_roles_and_kept_out_of_the_plant() {
     }
     eprintln!("inscription roles right across the signed runs: {right}/{all}");
     for r in rows.iter().filter(|r| r.s.plant_as_inscription > 0) {
-        failures.push(format!("{}: {} plant elements called text or seal", r.name, r.s.plant_as_inscription));
+        failures.push(format!(
+            "{}: {} plant elements called text or seal",
+            r.name, r.s.plant_as_inscription
+        ));
     }
     assert!(failures.is_empty(), "{}", failures.join("; "));
 }

@@ -411,7 +411,8 @@ fn extra_elements_lower_precision_only() {
 /// truth file written before sumie painted inscriptions.
 fn set_truth_roles(truth: &TempDir, roles: &[(u32, Option<&str>)]) {
     let path = truth.path().join("truth.json");
-    let mut t: serde_json::Value = serde_json::from_str(&fs::read_to_string(&path).unwrap()).unwrap();
+    let mut t: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(&path).unwrap()).unwrap();
     for e in t["elements"].as_array_mut().unwrap() {
         for (id, role) in roles {
             if e["id"] == *id {

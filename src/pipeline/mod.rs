@@ -257,7 +257,9 @@ fn run_on(
     );
     // The plant's root, from the plant alone: a signature or seal may lie lower on the sheet.
     let anchor = project::anchor(
-        elements.iter().filter(|e| e.role == crate::scene::Role::Plant),
+        elements
+            .iter()
+            .filter(|e| e.role == crate::scene::Role::Plant),
         &params.project,
     );
     let mut arrival =

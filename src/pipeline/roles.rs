@@ -83,7 +83,10 @@ fn facts(e: &ScanElement, cell: f64) -> Facts {
             }
             area += 1;
             red += f64::from(p[0]) - f64::from(p[1].max(p[2]));
-            let (sx, sy) = (f64::from(e.bbox.x) + x as f64, f64::from(e.bbox.y) + y as f64);
+            let (sx, sy) = (
+                f64::from(e.bbox.x) + x as f64,
+                f64::from(e.bbox.y) + y as f64,
+            );
             cells.insert(((sx / cell) as i64, (sy / cell) as i64));
             xs.push(sx);
             ys.push(sy);
@@ -190,7 +193,11 @@ pub fn propose(elements: &[ScanElement], sheet: &[Point; 4], params: &RoleParams
         return roles;
     }
     // The column: the text with the seals painted after the plant, tall rather than wide.
-    let first_text = text.iter().map(|&i| elements[i].first_frame).min().unwrap_or(0);
+    let first_text = text
+        .iter()
+        .map(|&i| elements[i].first_frame)
+        .min()
+        .unwrap_or(0);
     let group: Vec<usize> = (0..elements.len())
         .filter(|&i| {
             text.contains(&i) || (roles[i] == Role::Seal && elements[i].first_frame >= first_text)

@@ -157,7 +157,12 @@ pub fn synthesize_with(
     if let Some(fps) = knobs.fps {
         plan.fps = fps;
     }
-    if knobs.signed && !plan.elements.iter().any(|e| e.role != crate::scene::Role::Plant) {
+    if knobs.signed
+        && !plan
+            .elements
+            .iter()
+            .any(|e| e.role != crate::scene::Role::Plant)
+    {
         preset::sign(&mut plan);
     }
     let mut timeline = Timeline::new(&plan);

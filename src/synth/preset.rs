@@ -612,8 +612,13 @@ impl Builder<'_> {
         let width = self.uniform(1.8, 3.2);
         // Each stroke's vertical extent in the column: a vertical stroke its length, others
         // less (the extent is found from the drawn stroke below, this only sizes the column).
-        let column_h: f64 =
-            lengths.iter().zip(&gaps).map(|(l, g)| l + g + width).sum::<f64>() + seal_gap + seal;
+        let column_h: f64 = lengths
+            .iter()
+            .zip(&gaps)
+            .map(|(l, g)| l + g + width)
+            .sum::<f64>()
+            + seal_gap
+            + seal;
         let column_w = seal.max(16.0);
         let margin = self.uniform(14.0, 30.0);
         // The corner whose column lies farthest from the plant's ink.
@@ -632,7 +637,11 @@ impl Builder<'_> {
                 })
                 .fold(f64::MAX, f64::min)
         };
-        let free: Vec<(f64, f64)> = corners.iter().copied().filter(|c| clearance(*c) > 18.0).collect();
+        let free: Vec<(f64, f64)> = corners
+            .iter()
+            .copied()
+            .filter(|c| clearance(*c) > 18.0)
+            .collect();
         let (x0, y0) = if free.is_empty() {
             corners
                 .iter()
