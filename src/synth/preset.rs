@@ -1011,6 +1011,46 @@ mod tests {
     }
 
     #[test]
+    fn a_signed_plan_ends_with_small_text_strokes_and_a_red_seal_of_its_size() {
+        for seed in 0..6 {
+            let p = plan("signed", seed).unwrap();
+            let roles: Vec<Role> = p.elements.iter().map(|e| e.role).collect();
+            let text = roles.iter().filter(|r| **r == Role::Text).count();
+            assert!((2..=5).contains(&text), "seed {seed}: {roles:?}");
+            assert_eq!(roles.last(), Some(&Role::Seal), "seed {seed}");
+            let first = roles.iter().position(|r| *r != Role::Plant).unwrap();
+            assert!(
+                roles[first..].iter().all(|r| *r != Role::Plant),
+                "seed {seed}"
+            );
+            for e in &p.elements[first..] {
+                let s = &e.strokes[0];
+                if e.role == Role::Text {
+                    assert!(
+                        (5.0..=16.0).contains(&s.length_mm()),
+                        "seed {seed}: {}",
+                        s.length_mm()
+                    );
+                } else {
+                    assert!((10.0..=20.0).contains(&s.width_mm), "seed {seed}");
+                    // Red passes, green and blue are absorbed.
+                    assert!(
+                        s.tint[2] < 0.4 && s.tint[0] > 0.7 && s.tint[1] > 0.7,
+                        "{:?}",
+                        s.tint
+                    );
+                }
+            }
+        }
+        // The knob signs another preset the same way.
+        let mut p = plan("flower", 2).unwrap();
+        let n = p.elements.len();
+        sign(&mut p);
+        assert!(p.elements.len() >= n + 3);
+        assert_eq!(p.elements.last().unwrap().role, Role::Seal);
+    }
+
+    #[test]
     fn unknown_preset_has_no_plan() {
         assert!(plan("tulip", 1).is_none());
     }

@@ -435,6 +435,36 @@ mod tests {
     }
 
     #[test]
+    fn a_seal_is_a_square_of_paste_with_carved_strokes_pressed_at_once() {
+        let seal = Stroke {
+            path: [
+                Mm::new(9.5, 10.0),
+                Mm::new(9.8, 10.0),
+                Mm::new(10.2, 10.0),
+                Mm::new(10.5, 10.0),
+            ],
+            width_mm: 12.0,
+            tool: Tool::Seal { round: false },
+            tint: [1.0, 1.0, 0.1],
+            ..line(0.85)
+        };
+        let r = seal.rasterise(4.0, 80, 80);
+        let inked: Vec<_> = r.inked(0.05).collect();
+        // 12 mm a side at 4 px/mm is 2304 px; the carving takes some of it.
+        assert!((1400..2350).contains(&inked.len()), "{}", inked.len());
+        let centre = |x: usize, y: usize| {
+            (x as f64 / 4.0 - 10.0)
+                .abs()
+                .max((y as f64 / 4.0 - 10.0).abs())
+        };
+        assert!(inked.iter().all(|&(x, y, _, _)| centre(x, y) <= 6.3));
+        assert!(inked.iter().all(|&(_, _, _, a)| (0.0..=1.0).contains(&a)));
+        // Red light passes the paste, green is absorbed.
+        let t = r.transmits(0.85);
+        assert!(t[2] > 0.8 && t[1] < 0.2, "{t:?}");
+    }
+
+    #[test]
     fn raster_is_clipped_to_the_canvas() {
         let r = line(0.9).rasterise(2.0, 10, 10);
         assert!(r.x0 + r.width <= 10 && r.y0 + r.height <= 10);
