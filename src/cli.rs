@@ -167,10 +167,13 @@ pub enum Command {
     ///
     /// No camera, encoder or decoder: each frame is drawn on the grid the pipeline would use,
     /// with the hand, shadow, light and noise of the video. Figures per capture: arrival times
-    /// (share of ink cells timed, and timed within -2..+15 frames of the truth), strokes
-    /// (recall, precision), elements (recall, precision, mean IoU on the grid), the worst
-    /// stroke's share held by one element, overlaps held by both owners, keyframes in their
-    /// window, and painting order. Without --preset, every preset at seeds 1-3.
+    /// (`timed`: share of ink cells timed; `arr-ok`: timed from 10 frames before to 15 after
+    /// the truth), arrival intervals (`in-int`: share of cells whose truth arrival lies in the
+    /// interval from last seen bare to first seen ink, same tolerance; `int-w`: its median
+    /// width in frames), strokes (recall, precision), elements (recall, precision, mean IoU on
+    /// the grid), the worst stroke's share held by one element, overlaps held by both owners,
+    /// keyframes in their window, and painting order. Without --preset, every preset at seeds
+    /// 1-3.
     #[command(
         after_help = "Examples:\n  sumie stages\n  sumie stages --preset bamboo --seed 2 --method paper\n  sumie stages --params mine.toml --json"
     )]

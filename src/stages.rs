@@ -40,6 +40,12 @@ pub struct StageFigures {
     pub arrival_timed: f64,
     /// …and the share it timed right ([`ARRIVAL_EARLY`], [`ARRIVAL_LATE`]).
     pub arrival_right: f64,
+    /// Intervals: of the truth's ink cells the method gave an interval (last seen bare, first
+    /// seen ink), the share whose truth arrival lies in it, with the same tolerances (0 when
+    /// the method gives none)…
+    pub interval_holds: f64,
+    /// …and the median interval's width, frames.
+    pub interval_median_frames: f64,
     /// Strokes (before grouping): recall and precision at IoU ≥ 0.5 (0 when the method
     /// reports none).
     pub stroke_recall: f64,
@@ -103,6 +109,8 @@ pub fn run(
 pub fn measure(capture: &GridCapture, out: &MethodOutcome, params: &Params) -> StageFigures {
     let truth = &capture.truth;
     let (arrival_timed, arrival_right) = arrival(truth, &capture.ink, &out.arrival);
+    let (interval_holds, interval_median_frames) =
+        intervals(truth, &capture.ink, &out.intervals);
     let stroke_masks: Vec<&GridMask> = truth.strokes.iter().map(|s| &s.mask).collect();
     let (stroke_recall, stroke_precision, _, _) = matching(
         &stroke_masks,
@@ -129,6 +137,8 @@ pub fn measure(capture: &GridCapture, out: &MethodOutcome, params: &Params) -> S
         method: params.method.name().to_owned(),
         arrival_timed,
         arrival_right,
+        interval_holds,
+        interval_median_frames,
         stroke_recall,
         stroke_precision,
         recall,
@@ -161,6 +171,27 @@ fn arrival(truth: &GridTruth, ink: &GridMask, found: &[Option<u64>]) -> (f64, f6
         }
     }
     (ratio(timed, n), ratio(right, n))
+}
+
+/// Of the truth's ink cells with an interval: the share whose truth arrival lies in it (within
+/// the arrival tolerances), and the median width in frames.
+fn intervals(truth: &GridTruth, ink: &GridMask, found: &[Option<(u64, u64)>]) -> (f64, f64) {
+    let (mut holds, mut widths) = (0, Vec::new());
+    for c in ink.cells() {
+        let (Some(t), Some((since, seen))) = (truth.arrival[c], found.get(c).copied().flatten())
+        else {
+            continue;
+        };
+        widths.push(seen - since.min(seen));
+        holds += usize::from(t.first <= seen + ARRIVAL_EARLY && t.last + ARRIVAL_LATE >= since);
+    }
+    let n = widths.len();
+    let median = if n == 0 {
+        0.0
+    } else {
+        *widths.select_nth_unstable(n / 2).1 as f64
+    };
+    (ratio(holds, n), median)
 }
 
 /// A picture of the arrival stage: each ink cell coloured by how far its found arrival lies

@@ -251,7 +251,47 @@ fn the_scan_of_another_painting_is_refused_with_the_figure() {
     let out = tmp.path().join("o.sumie");
     let other = capture("calligraphy", 1).join("scan.png");
     let o = auto(&fixture("orchid/capture.mp4"), &other, &out);
-    fails_cleanly(&o, &out, &["does not match", "scan.png", "%"]);
+    // The figure, the bar, and the best of the turned scan, so a user can tell "another
+    // painting" from "turned on the scanner".
+    fails_cleanly(
+        &o,
+        &out,
+        &["does not match", "scan.png", "%", "needs 50%", "turned", "at most"],
+    );
+}
+
+#[test]
+fn a_marginal_match_runs_with_a_warning_in_the_summary_and_session_json() {
+    // The bundled orchid's scan agrees with its video at about 95 %; a warning bar above
+    // that makes it marginal without inventing a capture for it.
+    let tmp = tempfile::tempdir().unwrap();
+    let params = tmp.path().join("p.toml");
+    std::fs::write(&params, "[check]\nwarn_agreement = 0.99\n").unwrap();
+    let out = tmp.path().join("o.sumie");
+    let o = sumie(&[
+        "--auto".as_ref(),
+        fixture("orchid/capture.mp4").as_os_str(),
+        fixture("orchid/scan.jpg").as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+        "--params".as_ref(),
+        params.as_os_str(),
+    ]);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("warning: the scan matches the video only marginally"),
+        "{err}"
+    );
+    let session: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("session.json")).unwrap()).unwrap();
+    let warnings = session["proposal"]["warnings"].as_array().unwrap();
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    assert!(warnings[0].as_str().unwrap().contains("marginally"));
+    // With the default bar, the same capture has nothing to warn of.
+    let plain = tmp.path().join("plain.sumie");
+    let o = auto(&fixture("orchid/capture.mp4"), &fixture("orchid/scan.jpg"), &plain);
+    assert!(!stderr(&o).contains("marginally"), "{}", stderr(&o));
 }
 
 #[test]

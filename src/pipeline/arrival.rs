@@ -199,6 +199,9 @@ pub struct Arrival {
     /// hidden (the arm, the sleeve or a shadow lay over the ink as it was painted).
     clear: Vec<u32>,
     since: Vec<u32>,
+    /// Per ink cell: the first frame after `at` it was read dark (0: not yet), where the
+    /// interval ends: the ink first seen.
+    seen: Vec<u32>,
     /// Non-ink cells, for occlusion counting.
     bare: Vec<u32>,
     occlusion: Occlusion,
@@ -259,6 +262,7 @@ impl Arrival {
             at: vec![0; n],
             clear: vec![0; n],
             since: vec![0; n],
+            seen: vec![0; n],
             bare,
             occlusion,
             frames: 0,
@@ -358,7 +362,10 @@ impl Arrival {
                 // Light under a hand may be the hand's shadow over wet ink: the interval reaches
                 // back to the last light reading with nothing over the cell.
                 self.since[j] = self.clear[j];
+                self.seen[j] = 0;
                 self.counted_at_best[j] = self.counted[j];
+            } else if d && self.seen[j] == 0 {
+                self.seen[j] = t;
             }
         }
         let rec: Vec<u8> = self
@@ -463,6 +470,7 @@ impl Arrival {
             elements: Vec::new(),
             candidates: Vec::new(),
             arrival: Vec::new(),
+            intervals: vec![None; self.grid.len()],
             strokes: strokes
                 .iter()
                 .map(|s| GridStroke {
@@ -501,6 +509,8 @@ impl Arrival {
         let mut seen = vec![None; self.grid.len()];
         for (j, &i) in self.cells.iter().enumerate().filter(|(j, _)| reliable[*j]) {
             seen[i as usize] = Some(u64::from(self.at[j]));
+            let seen = if self.seen[j] == 0 { self.at[j] } else { self.seen[j] };
+            out.intervals[i as usize] = Some((u64::from(self.since[j]), u64::from(seen)));
         }
         out.arrival = super::grid::arrival_frames(&out.elements, self.grid.len(), |i| seen[i]);
         out
@@ -731,6 +741,9 @@ pub struct Outcome {
     pub arrival: Vec<Option<u64>>,
     /// The strokes found, before they were grouped into elements.
     pub strokes: Vec<GridStroke>,
+    /// Per grid cell, the interval its ink arrived in: from the last frame the cell was seen
+    /// bare with nothing over it to the first frame its ink was seen (`None`: no timed ink).
+    pub intervals: Vec<Option<(u64, u64)>>,
 }
 
 /// Runs of frames with arrivals: `(first, last)` frame, splitting at gaps longer than `gap`.

@@ -6,6 +6,17 @@ use super::grid::GridMask;
 use super::ink::GridFrame;
 use super::params::CheckParams;
 
+/// The lowest agreement `scripts/bench-mismatch` measured between a capture and its own scan,
+/// over every preset × seeds 1–3 (rice-paper-1).
+pub const MEASURED_WORST_MATCH: f64 = 0.866;
+/// The highest it measured with the scan of another subject's painting (a bamboo's scan for a
+/// calligraphy, say), over every quarter turn: `min_agreement` refuses well above it.
+pub const MEASURED_BEST_OTHER_SUBJECT: f64 = 0.34;
+/// The highest it measured with the scan of another painting of the same subject (another
+/// seed's flower): such a scan is not refused but warned of, `warn_agreement` sitting between
+/// this and [`MEASURED_WORST_MATCH`].
+pub const MEASURED_BEST_SAME_SUBJECT: f64 = 0.804;
+
 /// Whether `decoded` frames fall short of the `claimed` ones by more than containers do.
 #[must_use]
 pub fn truncated(decoded: u64, claimed: u64, p: &CheckParams) -> bool {

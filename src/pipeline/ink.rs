@@ -170,6 +170,9 @@ pub struct MethodOutcome {
     pub arrival: Vec<Option<u64>>,
     /// The strokes before grouping (empty when a method has no such stage).
     pub strokes: Vec<GridStroke>,
+    /// Per grid cell, the interval its ink arrived in (last seen bare, first dated ink), where
+    /// the method knows it (empty otherwise).
+    pub intervals: Vec<Option<(u64, u64)>>,
 }
 
 /// A method: frames in order, then the outcome.
@@ -257,6 +260,7 @@ impl InkMethod for super::arrival::Arrival {
             candidates: out.candidates,
             arrival: out.arrival,
             strokes: out.strokes,
+            intervals: out.intervals,
         })
     }
 }
@@ -280,6 +284,7 @@ impl InkMethod for super::paper::PaperMethod {
             candidates: out.candidates,
             arrival: out.arrival,
             strokes: out.strokes,
+            intervals: Vec::new(),
         })
     }
 }

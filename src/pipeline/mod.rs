@@ -52,14 +52,17 @@ pub enum PipelineError {
     )]
     NoPaper { path: PathBuf, why: String },
     #[error(
-        "the scan {scan} does not match the video {video}: only {agree:.0}% of the scan's ink is dark in the video's last frames \
-         (needs {need:.0}%); is it the scan of this painting, the right way up?"
+        "the scan {scan} does not match the video {video}: only {agree:.1}% of the scan's ink is dark in the video's last frames \
+         (needs {need:.0}%; turned a quarter or half turn, at most {turned:.1}%); is it the scan of this painting, \
+         and of the finished painting?"
     )]
     Mismatch {
         scan: PathBuf,
         video: PathBuf,
         agree: f64,
         need: f64,
+        /// The best agreement with the scan turned by one, two or three quarter turns.
+        turned: f64,
     },
     #[error(transparent)]
     Params(#[from] ParamsError),
@@ -208,6 +211,7 @@ fn run_on(
         check::agreement(last, &ink.sure, &sheet, params.arrival.dark_fraction)
     });
     if agreement < params.check.min_agreement {
+        let mut best_turned = 0.0;
         if let Some(last) = &streamed.last {
             let turned = check::agreement_turned(
                 last,
@@ -219,7 +223,8 @@ fn run_on(
             let best = (1..4u8)
                 .max_by(|a, b| turned[*a as usize].total_cmp(&turned[*b as usize]))
                 .expect("three turns");
-            if may_turn && turned[best as usize] >= params.check.min_agreement {
+            best_turned = turned[best as usize];
+            if may_turn && best_turned >= params.check.min_agreement {
                 return Ok(Run::Turned(best, scan));
             }
         }
@@ -228,7 +233,19 @@ fn run_on(
             video: video_path.to_owned(),
             agree: agreement * 100.0,
             need: params.check.min_agreement * 100.0,
+            turned: best_turned * 100.0,
         });
+    }
+    let mut warnings = Vec::new();
+    if agreement < params.check.warn_agreement {
+        warnings.push(format!(
+            "the scan matches the video only marginally: {:.0}% of its ink is dark in the video's last frames \
+             (a scan of the very painting measured at least {:.0}%, one of another painting of the same subject \
+             up to {:.0}%); check that it is the scan of this painting, finished, and look at the registration",
+            agreement * 100.0,
+            check::MEASURED_WORST_MATCH * 100.0,
+            check::MEASURED_BEST_SAME_SUBJECT * 100.0
+        ));
     }
 
     let fps = if info.fps > 0.0 {
@@ -283,7 +300,7 @@ fn run_on(
         arrival,
         lens,
         specks: Vec::new(),
-        warnings: Vec::new(),
+        warnings,
         params: Some(serde_json::to_value(params).expect("params serialise")),
         scan_turns: 0,
     })))

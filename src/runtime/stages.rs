@@ -98,10 +98,12 @@ pub fn run_all(
 
 fn header() -> String {
     format!(
-        "{:<16} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6}",
+        "{:<16} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6}",
         "capture",
         "timed",
         "arr-ok",
+        "in-int",
+        "int-w",
         "s-rec",
         "s-prec",
         "recall",
@@ -116,10 +118,12 @@ fn header() -> String {
 
 fn row(f: &StageFigures) -> String {
     format!(
-        "{:<16} {:>6.3} {:>6.3} {:>6.3} {:>6.3} {:>6.3} {:>6.3} {:>6.3} {:>6.3} {:>6.3} {:>6.3} {:>6.3}",
+        "{:<16} {:>6.3} {:>6.3} {:>6.3} {:>6.0} {:>6.3} {:>6.3} {:>6.3} {:>6.3} {:>6.3} {:>6.3} {:>6.3} {:>6.3} {:>6.3}",
         format!("{}-{}", f.preset, f.seed),
         f.arrival_timed,
         f.arrival_right,
+        f.interval_holds,
+        f.interval_median_frames,
         f.stroke_recall,
         f.stroke_precision,
         f.recall,
