@@ -227,8 +227,8 @@ pub enum Command {
     /// dot-files are ignored, so `rsync` and `scp` copies work as they are. Captures already in
     /// INBOX at start are processed too. ROOT/watch-ledger.json records every capture's files
     /// (name, size, time, hash of the first MiB) and outcome, so nothing runs twice and a
-    /// restart resumes; a changed file is a new run (the old session is kept as
-    /// NAME.sumie.previous). A bad capture gets ROOT/NAME.error.txt and the watcher goes on.
+    /// restart resumes; a changed file is a new run (once it is written, the old session is
+    /// kept as NAME.sumie.previous). A bad capture gets ROOT/NAME.error.txt and the watcher goes on.
     /// Only regular files (and symlinks to them) are read; a pipe, socket, device or broken
     /// symlink is ignored with one log line. Ctrl-C or SIGTERM stops within the running job's
     /// next step, abandoning it (nothing half-written is left; it runs again at the next start);
@@ -310,7 +310,8 @@ pub struct WatchArgs {
     #[arg(long, value_name = "SECS", num_args = 0..=1, require_equals = true, default_missing_value = "2", value_parser = positive_secs)]
     pub poll: Option<f64>,
 
-    /// Print what the watcher writing to ROOT has done and is doing, and exit.
+    /// Print what the watcher writing to ROOT has done and is doing (the queue, and each
+    /// capture not ready yet with what it waits for), and exit.
     #[arg(long, value_name = "ROOT", conflicts_with_all = ["inbox", "out", "poll"])]
     pub status: Option<PathBuf>,
 

@@ -672,7 +672,10 @@ fn at_rest_the_render_is_the_scan_over_the_plants_ink() {
 fn the_replay_shows_the_ink_that_had_arrived_by_each_moment() {
     let r = &fidelity()["replay"];
     // The replay is judged against the rest frame's cells: those must be the plant's.
-    println!("rest frame's cells against the plant's: IoU {:.3}", f(&r["rest_iou"]));
+    println!(
+        "rest frame's cells against the plant's: IoU {:.3}",
+        f(&r["rest_iou"])
+    );
     assert!(f(&r["rest_iou"]) >= 0.85, "{r:#}");
     let samples = r["samples"].as_array().unwrap();
     assert_eq!(samples.len(), 5);

@@ -327,6 +327,12 @@ fn a_capture_whose_scan_arrives_later_waits_for_it_and_a_changed_scan_is_a_new_r
     assert_ne!(second.identity.scan.mtime_ns, first_scan.mtime_ns);
     assert_eq!(second.identity.scan.head_blake3, first_scan.head_blake3);
     assert_eq!(log.matches("changed late").count(), 1, "{log}");
+    assert_eq!(
+        log.matches("the session it replaced is kept as late.sumie.previous")
+            .count(),
+        1,
+        "the second run's done line says where the first session went: {log}"
+    );
     whole_session(&place.root(), "late");
     assert!(
         place
@@ -519,15 +525,190 @@ fn polling_finds_a_capture_copied_slowly_and_processes_it_once() {
 
 /// `sumie watch INBOX --out ROOT --settle 0.3` as a child process, its stderr piped.
 fn spawn_watch(place: &Place) -> std::process::Child {
+    spawn_watch_settling(place, "0.3")
+}
+
+/// `sumie watch INBOX --out ROOT --settle SECS` as a child process, its stderr piped.
+fn spawn_watch_settling(place: &Place, secs: &str) -> std::process::Child {
     Command::new(env!("CARGO_BIN_EXE_sumie"))
         .arg("watch")
         .arg(place.inbox())
         .arg("--out")
         .arg(place.root())
-        .arg("--settle=0.3")
+        .arg(format!("--settle={secs}"))
         .stderr(Stdio::piped())
         .spawn()
         .unwrap()
+}
+
+/// Waits until `sumie watch --status ROOT` prints a text for which `ok` holds; the text.
+fn wait_status(root: &Path, what: &str, ok: impl Fn(&str) -> bool) -> String {
+    let t = Instant::now();
+    loop {
+        let text = if root.join(LEDGER_FILE).is_file() {
+            status_of(root)
+        } else {
+            String::new()
+        };
+        if ok(&text) {
+            return text;
+        }
+        assert!(
+            t.elapsed() < PATIENCE,
+            "gave up waiting for {what}; last status:\n{text}"
+        );
+        sleep(STEP);
+    }
+}
+
+/// The line of `text` that starts with `prefix`, if any.
+fn line_starting<'t>(text: &'t str, prefix: &str) -> Option<&'t str> {
+    text.lines().find(|l| l.starts_with(prefix))
+}
+
+#[test]
+fn watch_status_lists_a_capture_waiting_for_its_scan_and_one_still_being_written() {
+    // The repro of issue 13's item 8: a lone capture.mp4 showed only in the event log.
+    let place = Place::new();
+    let child = spawn_watch(&place);
+    wait_status(&place.root(), "the watcher to start", |t| {
+        t.contains("watcher: running")
+    });
+    fs::copy(video(), place.inbox().join("capture.mp4")).unwrap();
+    // Written and held open, as a copy in progress: no close, so never complete.
+    let mut open = fs::File::create(place.inbox().join("b.mp4")).unwrap();
+    open.write_all(&[0u8; 4096]).unwrap();
+    open.flush().unwrap();
+    let text = wait_status(&place.root(), "both captures in the status", |t| {
+        line_starting(t, "waiting: capture").is_some() && line_starting(t, "settling: b").is_some()
+    });
+    assert_eq!(
+        line_starting(&text, "waiting: capture"),
+        Some("waiting: capture (has video capture.mp4, needs its scan capture.png, .jpg or .tif)"),
+        "{text}"
+    );
+    assert_eq!(
+        line_starting(&text, "settling: b"),
+        Some("settling: b (b.mp4 still being written; then needs its scan)"),
+        "{text}"
+    );
+    assert!(text.contains("queued: 0 (none)"), "{text}");
+    drop(open);
+    signal(&child, "-TERM");
+    let (status, stderr) = exited(child, Duration::from_secs(20));
+    assert!(status.success(), "{status}: {stderr}");
+    // A stopped watcher watches nothing: its status lists no pending captures.
+    let text = status_of(&place.root());
+    assert!(
+        line_starting(&text, "waiting:").is_none() && line_starting(&text, "settling:").is_none(),
+        "{text}"
+    );
+}
+
+#[test]
+fn watch_status_says_when_a_settling_capture_will_be_ready() {
+    let place = Place::new();
+    // A long settle time, so the capture is still settling whenever the status is read.
+    let child = spawn_watch_settling(&place, "60");
+    wait_status(&place.root(), "the watcher to start", |t| {
+        t.contains("watcher: running")
+    });
+    place.drop_capture("slow");
+    let text = wait_status(&place.root(), "slow to be settling", |t| {
+        line_starting(t, "settling: slow").is_some()
+    });
+    let line = line_starting(&text, "settling: slow").unwrap();
+    assert!(
+        line.starts_with("settling: slow (slow.jpg, slow.mp4 not settled yet, ready in ~"),
+        "{line}"
+    );
+    let secs: u64 = line
+        .rsplit("ready in ~")
+        .next()
+        .and_then(|r| r.strip_suffix(" s)"))
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no time in {line:?}"));
+    // Copied just now with a 60 s settle time: at most 60 s left (and some, given a busy machine).
+    assert!((1..=60).contains(&secs), "{line}");
+    signal(&child, "-TERM");
+    let (status, stderr) = exited(child, Duration::from_secs(20));
+    assert!(status.success(), "{status}: {stderr}");
+    assert_eq!(runs(&place.ledger(), "slow"), 0, "{stderr}");
+}
+
+#[test]
+fn a_changed_capture_says_truly_what_becomes_of_its_old_session() {
+    let place = Place::new();
+    let noise: Vec<u8> = (0..300_000u32)
+        .map(|i| (i.wrapping_mul(2_654_435_761) >> 13) as u8)
+        .collect();
+    fs::write(place.inbox().join("bad.mp4"), &noise).unwrap();
+    fs::copy(scan(), place.inbox().join("bad.jpg")).unwrap();
+    let child = spawn_watch(&place);
+    let outcomes = |l: &Ledger| l.runs_of("bad").map(|r| r.outcome).collect::<Vec<_>>();
+    let wait_runs = |n: usize| {
+        let t = Instant::now();
+        while outcomes(&place.ledger()).len() < n {
+            assert!(t.elapsed() < PATIENCE, "run {n} of bad never ended");
+            sleep(STEP);
+        }
+    };
+    wait_runs(1);
+    // Run 1 failed and wrote nothing; the good video replaces the bad one.
+    fs::copy(video(), place.inbox().join("bad.mp4")).unwrap();
+    wait_runs(2);
+    // Run 2 wrote a session; a bad video again makes run 3, which fails.
+    fs::write(place.inbox().join("bad.mp4"), &noise).unwrap();
+    wait_runs(3);
+    signal(&child, "-TERM");
+    let (status, stderr) = exited(child, Duration::from_secs(20));
+    assert!(status.success(), "{status}: {stderr}");
+    assert_eq!(
+        outcomes(&place.ledger()),
+        [Outcome::Failed, Outcome::Done, Outcome::Failed],
+        "{stderr}"
+    );
+    let lines = |prefix: &str| -> Vec<&str> {
+        stderr
+            .lines()
+            .filter_map(|l| l.find(prefix).map(|i| &l[i..]))
+            .collect()
+    };
+    let changed = lines("changed bad:");
+    assert_eq!(changed.len(), 2, "{stderr}");
+    // After the failed run 1 there was no session: none is promised to be kept.
+    assert!(
+        changed[0].contains("differ from run 1 (failed)")
+            && changed[0].ends_with("there is no session bad.sumie to keep")
+            && !changed[0].contains(".previous"),
+        "{}",
+        changed[0]
+    );
+    let done = lines("done bad:");
+    assert!(
+        done.len() == 1 && !done[0].contains("kept as"),
+        "nothing was replaced: {done:?}"
+    );
+    // Before run 3, run 2's session was there; the failure left it where it was.
+    assert!(
+        changed[1].contains("differ from run 2 (done)")
+            && changed[1]
+                .contains("bad.sumie stays as it is until the new session is written whole"),
+        "{}",
+        changed[1]
+    );
+    let failed = lines("failed bad:");
+    assert_eq!(failed.len(), 2, "{stderr}");
+    assert!(
+        !failed[0].contains("left as it was")
+            && failed[1].ends_with("the earlier session bad.sumie is left as it was"),
+        "{failed:?}"
+    );
+    whole_session(&place.root(), "bad");
+    assert!(
+        !place.root().join("bad.sumie.previous").exists(),
+        "no session was ever replaced"
+    );
 }
 
 fn signal(child: &std::process::Child, sig: &str) {

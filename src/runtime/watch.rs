@@ -28,10 +28,12 @@ use crate::runtime::auto::{self, Summary};
 use crate::runtime::catalog::{self, SessionState};
 use crate::runtime::lock::{self, Attempt, Lock, unix_now};
 use crate::runtime::session;
-use crate::watch::inbox::{Capture, Change, Inbox, Observed, Role, Seen, Stat, Unusable, classify};
+use crate::watch::inbox::{
+    Capture, Change, Holdup, Inbox, Observed, Role, Seen, Stat, Unusable, classify,
+};
 use crate::watch::ledger::{
-    self, FileIdentity, Identity, LEDGER_FILE, Ledger, Outcome, Run, Started, Verdict, WatcherInfo,
-    utc,
+    self, FileIdentity, Identity, LEDGER_FILE, Ledger, Outcome, PendingCapture, PendingState, Run,
+    Started, Verdict, WatcherInfo, utc,
 };
 use crate::watch::scheduler::{Job, Offered, Scheduler, StopLevel};
 
@@ -191,6 +193,11 @@ fn worker(jobs: &Mutex<Receiver<Work>>, tx: &Sender<Msg>, params: &Params, abort
             return;
         }
     }
+}
+
+/// Now, in milliseconds since the Unix epoch.
+fn unix_ms() -> u64 {
+    nanos(SystemTime::now()) / 1_000_000
 }
 
 fn nanos(t: SystemTime) -> u64 {
@@ -559,6 +566,46 @@ impl Watcher<'_> {
         }
     }
 
+    /// Records in the ledger the captures not ready yet and what each waits for, so
+    /// `sumie watch --status` can list them; the ledger is written only when that changes
+    /// (times to the second).
+    fn note_pending(&mut self, now: Instant) {
+        let now_ms = unix_ms();
+        let mut pending: Vec<PendingCapture> = self
+            .inbox
+            .pending(now)
+            .into_iter()
+            .map(|p| {
+                let (state, ready_in) = match &p.holdup {
+                    Holdup::Half { .. } => (PendingState::Waiting, None),
+                    Holdup::Settling { ready_in, .. } => (PendingState::Settling, *ready_in),
+                    Holdup::Ambiguous(_) => (PendingState::Ambiguous, None),
+                };
+                PendingCapture {
+                    why: p.holdup.describe(&p.name),
+                    capture: p.name,
+                    state,
+                    ready_at_ms: ready_in.map(|d| {
+                        let at = now_ms + u64::try_from(d.as_millis()).unwrap_or(u64::MAX);
+                        // Whole seconds: a file settling rewrites the ledger once a second at most.
+                        at.div_ceil(1_000) * 1_000
+                    }),
+                }
+            })
+            .collect();
+        pending.extend(self.identifying.keys().map(|name| PendingCapture {
+            capture: name.clone(),
+            state: PendingState::Settling,
+            why: "settled; reading its files to identify them".into(),
+            ready_at_ms: None,
+        }));
+        pending.sort_by(|a, b| a.capture.cmp(&b.capture));
+        if pending != self.ledger.pending {
+            self.ledger.pending = pending;
+            self.dirty = true;
+        }
+    }
+
     /// Says so once when reading a capture's files takes long (a stalled disk or share).
     fn slow_reads(&mut self, now: Instant) {
         let slow: Vec<String> = self
@@ -614,12 +661,21 @@ impl Watcher<'_> {
             )),
             Offered::Queued { verdict, waiting } => {
                 match verdict {
-                    Verdict::Changed { previous } => self.say(format!(
-                        "changed {name}: {files} differ from run {previous}; processing again, the old session is kept as {name}{}{} (or {}N if a curator decided in it)",
-                        layout::SESSION_SUFFIX,
-                        layout::PREVIOUS_SUFFIX,
-                        layout::REVIEWED_INFIX
-                    )),
+                    Verdict::Changed { previous } => {
+                        let line = changed_line(
+                            &name,
+                            &files,
+                            previous,
+                            self.ledger
+                                .runs_of(&name)
+                                .find(|r| r.run == previous)
+                                .map(|r| r.outcome),
+                            layout::session_dir(&self.root, &name)
+                                .join(layout::SESSION_JSON)
+                                .is_file(),
+                        );
+                        self.say(line);
+                    }
                     Verdict::Resumed => self.say(format!(
                         "resumed {name} ({files}): its last run did not finish"
                     )),
@@ -680,8 +736,14 @@ impl Watcher<'_> {
                 run.elements = Some(s.elements);
                 let _ = fs::remove_file(&error_file);
                 self.report.done += 1;
+                let kept = s.kept.as_ref().map_or_else(String::new, |k| {
+                    format!(
+                        "; the session it replaced is kept as {}",
+                        k.file_name().unwrap_or_default().to_string_lossy()
+                    )
+                });
                 self.say(format!(
-                    "done {name}: {} elements in {secs:.1} s, wrote {}",
+                    "done {name}: {} elements in {secs:.1} s, wrote {}{kept}",
                     s.elements,
                     s.out.display()
                 ));
@@ -706,7 +768,16 @@ impl Watcher<'_> {
                     Ok(()) => format!("see {}", error_file.display()),
                     Err(e) => format!("and {e}"),
                 };
-                self.say(format!("failed {name}: {why}; {where_}"));
+                let session = layout::session_dir(&self.root, &name);
+                let left = if session.join(layout::SESSION_JSON).is_file() {
+                    format!(
+                        "; the earlier session {} is left as it was",
+                        session.file_name().unwrap_or_default().to_string_lossy()
+                    )
+                } else {
+                    String::new()
+                };
+                self.say(format!("failed {name}: {why}; {where_}{left}"));
                 run.error = Some(why);
             }
             JobResult::Abandoned => {
@@ -846,6 +917,31 @@ fn recovered_session(root: &Path, job: &Started) -> Result<usize, String> {
         .iter()
         .filter(|e| e.part_of.is_none())
         .count())
+}
+
+/// The log line for a capture whose files changed since its run `previous` (which ended as
+/// `outcome`): it is processed again. What becomes of a session already in ROOT is said only
+/// as far as it is known now: nothing moves until the new run has written its session whole
+/// (the "done" line then says where the old one went), and a failed run leaves it as it was.
+fn changed_line(
+    name: &str,
+    files: &str,
+    previous: u32,
+    outcome: Option<Outcome>,
+    has_session: bool,
+) -> String {
+    let how = outcome.map_or_else(String::new, |o| format!(" ({})", o.noun()));
+    let session = format!("{name}{}", layout::SESSION_SUFFIX);
+    let fate = if has_session {
+        format!(
+            "{session} stays as it is until the new session is written whole, then is kept as {session}{} (or {session}{}N if a curator decided in it)",
+            layout::PREVIOUS_SUFFIX,
+            layout::REVIEWED_INFIX
+        )
+    } else {
+        format!("there is no session {session} to keep")
+    };
+    format!("changed {name}: {files} differ from run {previous}{how}; processing again; {fate}")
 }
 
 /// Takes ROOT's watcher lock, or says who holds it.
@@ -996,6 +1092,7 @@ pub fn watch(opts: &Options, stop: &Stop, log: &mut dyn FnMut(&str)) -> Result<R
                 w.recheck(now);
                 w.on_changes(now);
                 w.slow_reads(now);
+                w.note_pending(now);
                 w.dispatch(&job_tx)?;
             }
             w.save()?;
@@ -1038,6 +1135,8 @@ pub fn watch(opts: &Options, stop: &Stop, log: &mut dyn FnMut(&str)) -> Result<R
         }
     ));
     w.ledger.watcher = None;
+    // Nothing watches the inbox any more; the next watcher looks at it afresh.
+    w.ledger.pending.clear();
     w.dirty = true;
     w.save()?;
     result?;
@@ -1101,6 +1200,12 @@ pub fn status(root: &Path) -> Result<String> {
         };
         let _ = writeln!(s, "running: {}", list(&l.running));
         let _ = writeln!(s, "queued: {} ({})", l.queue.len(), list(&l.queue));
+        if l.watcher.as_ref().is_some_and(|w| lock::alive(w.pid)) {
+            let now_ms = unix_ms();
+            for p in &l.pending {
+                let _ = writeln!(s, "{}", p.line(now_ms));
+            }
+        }
     }
     let sessions = catalog::catalog_with(root, ledger.as_ref())?;
     let counts: Vec<String> = SessionState::ALL
@@ -1132,6 +1237,25 @@ pub fn status(root: &Path) -> Result<String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_changed_line_promises_no_kept_session_when_there_is_none() {
+        let after_failure =
+            changed_line("bad", "bad.mp4 + bad.jpg", 1, Some(Outcome::Failed), false);
+        assert_eq!(
+            after_failure,
+            "changed bad: bad.mp4 + bad.jpg differ from run 1 (failed); processing again; there is no session bad.sumie to keep"
+        );
+        assert!(!after_failure.contains(".previous"));
+        let after_done = changed_line("a", "a.mp4 + a.jpg", 2, Some(Outcome::Done), true);
+        assert!(
+            after_done.contains("run 2 (done)")
+                && after_done.contains(
+                    "a.sumie stays as it is until the new session is written whole, then is kept as a.sumie.previous"
+                ),
+            "{after_done}"
+        );
+    }
 
     #[test]
     fn a_job_that_panics_fails_instead_of_killing_the_watcher() {

@@ -396,6 +396,151 @@ impl Inbox {
     }
 }
 
+/// What a capture still waits for before it can be processed: `sumie watch --status` lists
+/// these, since a capture in none of the queue, the runs or the log would look lost.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Holdup {
+    /// One half is complete and the other is not in the inbox: `have` is the file there.
+    Half { have: PathBuf, role: Role },
+    /// Files present but not all complete yet.
+    Settling {
+        /// Files their writer still has open (a write seen, no close yet).
+        open: Vec<PathBuf>,
+        /// Closed files that have not stayed unchanged for the settle time yet.
+        settling: Vec<PathBuf>,
+        /// When the capture is ready if nothing changes; `None` while a file is still open
+        /// or a half is missing.
+        ready_in: Option<Duration>,
+        /// The half not in the inbox yet, if any.
+        missing: Option<Role>,
+    },
+    /// The files cannot make one capture.
+    Ambiguous(String),
+}
+
+impl Holdup {
+    /// What it waits for, in words, e.g. "has video capture.mp4, needs its scan capture.png,
+    /// .jpg or .tif". The time left is not in it: it changes while the words do not.
+    #[must_use]
+    pub fn describe(&self, name: &str) -> String {
+        match self {
+            Self::Half { have, role } => {
+                let other = match role {
+                    Role::Video => Role::Scan,
+                    Role::Scan => Role::Video,
+                };
+                format!(
+                    "has {} {}, needs its {}",
+                    role.noun(),
+                    have.display(),
+                    wanted(have, name, other)
+                )
+            }
+            Self::Settling {
+                open,
+                settling,
+                missing,
+                ..
+            } => {
+                let list = |v: &[PathBuf]| {
+                    v.iter()
+                        .map(|p| p.display().to_string())
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                };
+                let mut parts = Vec::new();
+                if !open.is_empty() {
+                    parts.push(format!("{} still being written", list(open)));
+                }
+                if !settling.is_empty() {
+                    parts.push(format!("{} not settled yet", list(settling)));
+                }
+                if let Some(m) = missing {
+                    parts.push(format!("then needs its {}", m.noun()));
+                }
+                parts.join("; ")
+            }
+            Self::Ambiguous(why) => why.clone(),
+        }
+    }
+}
+
+/// The file a capture's missing half should be, given the half it has: `NAME.png, .jpg or
+/// .tif` beside a file in the inbox, or any such file in the capture's folder.
+fn wanted(have: &Path, name: &str, role: Role) -> String {
+    let exts = match role {
+        Role::Video => ".mp4, .mov or .mkv",
+        Role::Scan => ".png, .jpg or .tif",
+    };
+    match have.parent().filter(|p| !p.as_os_str().is_empty()) {
+        Some(dir) => format!("{} ({exts}) in {}/", role.noun(), dir.display()),
+        None => format!("{} {name}{exts}", role.noun()),
+    }
+}
+
+/// A capture not ready yet, and why.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Pending {
+    pub name: String,
+    pub holdup: Holdup,
+}
+
+impl Inbox {
+    /// Every capture with files in the inbox that is not ready, in name order.
+    #[must_use]
+    pub fn pending(&self, now: Instant) -> Vec<Pending> {
+        let mut groups: BTreeMap<String, Vec<(Role, &Path, &FileState)>> = BTreeMap::new();
+        for (p, f) in &self.files {
+            if let Some(slot) = classify(p) {
+                groups
+                    .entry(slot.capture)
+                    .or_default()
+                    .push((slot.role, p, f));
+            }
+        }
+        groups
+            .into_iter()
+            .filter_map(|(name, members)| {
+                let holdup = match self.status(&name, &members, now) {
+                    Status::Ready(_) => return None,
+                    Status::Ambiguous(why) => Holdup::Ambiguous(why),
+                    Status::Waiting(missing) => {
+                        let (role, have, _) = members.iter().find(|(r, _, _)| *r != missing)?;
+                        Holdup::Half {
+                            have: have.to_path_buf(),
+                            role: *role,
+                        }
+                    }
+                    Status::Settling => {
+                        let unsettled = |open: bool| {
+                            members
+                                .iter()
+                                .filter(|(_, _, f)| !self.complete(f, now) && f.closed != open)
+                                .map(|(_, p, _)| p.to_path_buf())
+                                .collect::<Vec<_>>()
+                        };
+                        let open = unsettled(true);
+                        let left = members
+                            .iter()
+                            .map(|(_, _, f)| (f.since + self.settle).saturating_duration_since(now))
+                            .max()
+                            .unwrap_or_default();
+                        let has = |role| members.iter().any(|(r, _, _)| *r == role);
+                        let missing = [Role::Video, Role::Scan].into_iter().find(|r| !has(*r));
+                        Holdup::Settling {
+                            ready_in: (open.is_empty() && missing.is_none()).then_some(left),
+                            open,
+                            settling: unsettled(false),
+                            missing,
+                        }
+                    }
+                };
+                Some(Pending { name, holdup })
+            })
+            .collect()
+    }
+}
+
 fn change_name(c: &Change) -> &str {
     match c {
         Change::Ready(c) => &c.name,
@@ -751,6 +896,93 @@ mod tests {
         assert!(
             inbox.refuse(Path::new("a.mp4"), Unusable::Pipe),
             "gone, then back"
+        );
+    }
+
+    #[test]
+    fn a_lone_half_is_pending_with_the_name_its_other_half_needs() {
+        let t0 = Instant::now();
+        let inbox = closed_inbox(t0, &[("capture.mp4", 10), ("b/scan.tif", 4)]);
+        let pending = inbox.pending(ms(t0, 400));
+        let lines: Vec<String> = pending
+            .iter()
+            .map(|p| format!("{}: {}", p.name, p.holdup.describe(&p.name)))
+            .collect();
+        assert_eq!(
+            lines,
+            [
+                "b: has scan b/scan.tif, needs its video (.mp4, .mov or .mkv) in b/",
+                "capture: has video capture.mp4, needs its scan capture.png, .jpg or .tif",
+            ]
+        );
+    }
+
+    #[test]
+    fn a_settling_capture_says_which_file_holds_it_up_and_when_it_is_ready() {
+        let t0 = Instant::now();
+        let mut inbox = closed_inbox(t0, &[("a.mp4", 10), ("a.png", 5)]);
+        let p = inbox.pending(ms(t0, 100));
+        assert_eq!(
+            p,
+            [Pending {
+                name: "a".into(),
+                holdup: Holdup::Settling {
+                    open: vec![],
+                    settling: vec!["a.mp4".into(), "a.png".into()],
+                    ready_in: Some(Duration::from_millis(200)),
+                    missing: None,
+                },
+            }]
+        );
+        assert_eq!(p[0].holdup.describe("a"), "a.mp4, a.png not settled yet");
+        // A write reopens the video: no time can be promised until it is closed.
+        inbox.observe(Path::new("a.mp4"), stat(20), Seen::Changed, ms(t0, 350));
+        let p = inbox.pending(ms(t0, 360));
+        assert_eq!(
+            p[0].holdup,
+            Holdup::Settling {
+                open: vec!["a.mp4".into()],
+                settling: vec![],
+                ready_in: None,
+                missing: None,
+            }
+        );
+        assert_eq!(p[0].holdup.describe("a"), "a.mp4 still being written");
+        // Closed: unchanged since 350 ms, so ready at 650 ms and then no longer pending.
+        inbox.observe(Path::new("a.mp4"), stat(20), Seen::Finished, ms(t0, 400));
+        let p = inbox.pending(ms(t0, 400));
+        assert!(
+            matches!(&p[0].holdup, Holdup::Settling { ready_in: Some(d), .. } if *d == Duration::from_millis(250)),
+            "{p:?}"
+        );
+        assert_eq!(inbox.pending(ms(t0, 649)).len(), 1);
+        assert!(inbox.pending(ms(t0, 650)).is_empty());
+    }
+
+    #[test]
+    fn a_lone_half_still_settling_says_what_it_needs_next() {
+        let t0 = Instant::now();
+        let mut inbox = Inbox::new(SETTLE);
+        inbox.observe(Path::new("late.mp4"), stat(10), Seen::Changed, t0);
+        let p = inbox.pending(ms(t0, 10));
+        assert_eq!(
+            p[0].holdup.describe("late"),
+            "late.mp4 still being written; then needs its scan"
+        );
+        assert!(
+            matches!(p[0].holdup, Holdup::Settling { ready_in: None, .. }),
+            "{p:?}"
+        );
+    }
+
+    #[test]
+    fn an_ambiguous_capture_is_pending_with_its_reason() {
+        let t0 = Instant::now();
+        let inbox = closed_inbox(t0, &[("a.mp4", 1), ("a/capture.mp4", 2), ("a.png", 3)]);
+        let p = inbox.pending(ms(t0, 400));
+        assert!(
+            matches!(&p[..], [Pending { name, holdup: Holdup::Ambiguous(why) }] if name == "a" && why.contains("2 videos")),
+            "{p:?}"
         );
     }
 

@@ -148,6 +148,63 @@ pub struct LoggedEvent {
     pub line: String,
 }
 
+/// How a capture not ready yet stands.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PendingState {
+    /// One half complete, the other not in the inbox.
+    Waiting,
+    /// Files still being written or not settled yet, or being read to identify them.
+    Settling,
+    /// The files cannot make one capture.
+    Ambiguous,
+}
+
+impl PendingState {
+    #[must_use]
+    pub fn noun(self) -> &'static str {
+        match self {
+            Self::Waiting => "waiting",
+            Self::Settling => "settling",
+            Self::Ambiguous => "ambiguous",
+        }
+    }
+}
+
+/// A capture in the inbox that is not ready yet, for `sumie watch --status`.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PendingCapture {
+    pub capture: String,
+    pub state: PendingState,
+    /// What it waits for, in words.
+    pub why: String,
+    /// When it is ready if nothing changes, Unix milliseconds; `None` when that cannot be told.
+    #[serde(default)]
+    pub ready_at_ms: Option<u64>,
+}
+
+impl PendingCapture {
+    /// Its line in `sumie watch --status` at `now_ms`, e.g. "waiting: capture (has video
+    /// capture.mp4, needs its scan capture.png, .jpg or .tif)".
+    #[must_use]
+    pub fn line(&self, now_ms: u64) -> String {
+        let when = self.ready_at_ms.map_or_else(String::new, |at| {
+            let left = at.saturating_sub(now_ms);
+            if left == 0 {
+                ", ready now".to_owned()
+            } else {
+                format!(", ready in ~{} s", left.div_ceil(1_000))
+            }
+        });
+        format!(
+            "{}: {} ({}{when})",
+            self.state.noun(),
+            self.capture,
+            self.why
+        )
+    }
+}
+
 /// The whole ledger file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Ledger {
@@ -166,6 +223,10 @@ pub struct Ledger {
     /// The runs being processed now, in full.
     #[serde(default)]
     pub jobs: Vec<Started>,
+    /// Captures in the inbox not ready yet (waiting for a half, settling, ambiguous), as the
+    /// running watcher last saw them.
+    #[serde(default)]
+    pub pending: Vec<PendingCapture>,
     #[serde(default)]
     pub events: Vec<LoggedEvent>,
 }
@@ -210,6 +271,7 @@ impl Default for Ledger {
             queue: Vec::new(),
             running: Vec::new(),
             jobs: Vec::new(),
+            pending: Vec::new(),
             events: Vec::new(),
         }
     }
@@ -353,6 +415,31 @@ pub fn utc(secs: u64) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_pending_line_says_what_it_waits_for_and_how_long_is_left() {
+        let mut p = PendingCapture {
+            capture: "b".into(),
+            state: PendingState::Settling,
+            why: "b.mp4 not settled yet".into(),
+            ready_at_ms: Some(10_000),
+        };
+        assert_eq!(
+            p.line(7_500),
+            "settling: b (b.mp4 not settled yet, ready in ~3 s)"
+        );
+        assert_eq!(
+            p.line(9_999),
+            "settling: b (b.mp4 not settled yet, ready in ~1 s)"
+        );
+        assert_eq!(
+            p.line(12_000),
+            "settling: b (b.mp4 not settled yet, ready now)"
+        );
+        p.state = PendingState::Waiting;
+        p.ready_at_ms = None;
+        assert_eq!(p.line(0), "waiting: b (b.mp4 not settled yet)");
+    }
 
     fn file(name: &str, size: u64) -> FileIdentity {
         FileIdentity {
