@@ -398,8 +398,12 @@ pub struct SynthArgs {
     pub contact_sheet: Option<PathBuf>,
 
     /// Where to write the capture (created if missing).
-    #[arg(value_name = "OUTDIR", required_unless_present = "list")]
+    #[arg(value_name = "OUTDIR", required_unless_present_any = ["list", "out_dir"])]
     pub out: Option<PathBuf>,
+
+    /// The same as OUTDIR, for those used to `sumie VIDEO SCAN --out DIR`.
+    #[arg(long = "out", value_name = "OUTDIR", conflicts_with = "out")]
+    pub out_dir: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]

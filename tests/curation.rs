@@ -145,6 +145,42 @@ fn splitting_at_the_cursors_frame_gives_the_later_ink_to_a_new_element() {
 }
 
 #[test]
+fn a_split_by_time_of_a_merge_or_off_its_painting_says_so() {
+    // From the cold trial: a split by time of a merge keeps the merge, and a cursor past the
+    // element's painting cuts off a sliver; both are made, and the message says so.
+    let mut r = inked();
+    keys(&mut r, "nm");
+    keys(&mut r, "g60<ret>S");
+    assert!(
+        r.status.contains("split element 0 at frame 60")
+            && r.status.contains("(a merge: u then s splits it back)"),
+        "{}",
+        r.status
+    );
+    let mut r = inked();
+    keys(&mut r, "nng89<ret>S");
+    assert!(
+        r.status
+            .contains("% of its ink, the cursor may be off its painting: u undoes it"),
+        "{}",
+        r.status
+    );
+    assert_eq!(
+        r.session.decisions.len(),
+        1,
+        "the split is made all the same"
+    );
+    // A split well inside the painting says neither.
+    let mut r = inked();
+    keys(&mut r, "nng75<ret>S");
+    assert!(
+        !r.status.contains("% of its ink") && !r.status.contains("a merge"),
+        "{}",
+        r.status
+    );
+}
+
+#[test]
 fn without_timing_the_cuts_say_what_they_need() {
     let mut r = review();
     keys(&mut r, "nnS");
@@ -530,6 +566,11 @@ fn the_magnifier_shows_the_corner_and_keeping_a_worse_registration_asks_first() 
     }
     keys(&mut r, "+");
     assert!(screen(&r, 80, 24).contains("magnifier ×6"));
+    // Wide enough, the magnifier says which outline is which.
+    update(&mut r, Action::Resized(200, 60));
+    let wide = screen(&r, 200, 60);
+    assert!(wide.contains("yellow as found, cyan as nudged"), "{wide}");
+    update(&mut r, Action::Resized(80, 24));
     // Every corner 30 px right: the scan's stroke leaves the frame's.
     for _ in 0..4 {
         keys(&mut r, &(times("<right>", 30) + "<tab>"));
@@ -670,6 +711,12 @@ fn quitting_with_work_not_exported_asks_to_export_quit_or_stay() {
         r.status
     );
     let s = screen(&r, 80, 24);
+    assert!(
+        r.status
+            .contains("elements.json and scene/ do not have it yet"),
+        "what is at stake: {}",
+        r.status
+    );
     for hint in ["E exports and quits", "q quits anyway", "esc stays"] {
         assert!(s.contains(hint), "{hint}:\n{s}");
     }

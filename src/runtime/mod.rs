@@ -103,7 +103,7 @@ fn synth(a: SynthArgs) -> Result<ExitCode> {
         }
         return Ok(ExitCode::SUCCESS);
     }
-    let (Some(preset), Some(out)) = (a.preset, a.out) else {
+    let (Some(preset), Some(out)) = (a.preset, a.out.or(a.out_dir)) else {
         bail!("sumie synth needs --preset NAME and OUTDIR (see sumie synth --help)");
     };
     let started = std::time::Instant::now();

@@ -128,19 +128,20 @@ fn quit_question(r: &Review) -> String {
             k(Action::Reload)
         );
     }
-    let what = if r.unsaved {
-        "session.json is NOT SAVED (the disk refused it), so quitting loses decisions".to_owned()
-    } else {
+    if !r.unsaved {
+        // The mode's key row names the keys; the message says what is at stake.
         let since = r
             .session
             .decisions
             .len()
             .abs_diff(r.session.exported.unwrap_or(0));
-        format!(
-            "{since} decision{} since the last export",
-            if since == 1 { "" } else { "s" }
-        )
-    };
+        return format!(
+            "{since} decision{} since the last export: elements.json and scene/ do not have {} yet",
+            if since == 1 { "" } else { "s" },
+            if since == 1 { "it" } else { "them" }
+        );
+    }
+    let what = "session.json is NOT SAVED (the disk refused it), so quitting loses decisions";
     format!(
         "{what}: {} exports and quits, {} quits anyway, {} stays",
         k(Action::Export),
@@ -564,6 +565,9 @@ fn split_at_frame(r: &mut Review) -> Vec<Effect> {
         return Vec::new();
     };
     let (id, frame) = (e.id(), r.frame);
+    // A merge split by time keeps the merge; the curator may have meant to undo the merge.
+    let merged =
+        !e.edited() && (e.members.len() > 1 || derive::strokes_of(&r.session, id).len() > 1);
     let cells = e.cells_in(&ink);
     let (before, after) = derive::split_cells(&cells, &ink, frame);
     if before.is_empty() || after.is_empty() {
@@ -586,12 +590,26 @@ fn split_at_frame(r: &mut Review) -> Vec<Effect> {
         },
     );
     if !fx.is_empty() {
+        let (a, b) = (ink.area(&before), ink.area(&after));
         let _ = write!(
             r.status,
-            ": {id} keeps ≈{} px painted before it, {into} has ≈{} px",
-            ink.area(&before),
-            ink.area(&after)
+            ": {id} keeps ≈{a} px painted before it, {into} has ≈{b} px"
         );
+        let undo = r.key_name(Table::Normal, Action::Undo);
+        // A sliver on one side: the cursor was likely not where the second part began.
+        if a.min(b) * 20 < a + b {
+            let share = (a.min(b) * 100).div_ceil((a + b).max(1));
+            let _ = write!(
+                r.status,
+                "; only {share} % of its ink, the cursor may be off its painting: {undo} undoes it"
+            );
+        } else if merged {
+            let _ = write!(
+                r.status,
+                " (a merge: {undo} then {} splits it back)",
+                r.key_name(Table::Normal, Action::Split)
+            );
+        }
     }
     fx
 }

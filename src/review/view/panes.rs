@@ -543,7 +543,14 @@ pub fn magnifier(r: &Review, area: Rect, buf: &mut Buffer) {
     }
     let pic = Rect::new(inner.x, inner.y, inner.width, inner.height - 1);
     let figure = Rect::new(inner.x, inner.bottom() - 1, inner.width, 1);
-    Paragraph::new(e.figure.as_str()).render(figure, buf);
+    // What the two outlines are, when the line has room for it.
+    let legend = " · yellow as found, cyan as nudged";
+    let line = if e.figure.chars().count() + legend.chars().count() <= usize::from(inner.width) {
+        format!("{}{legend}", e.figure)
+    } else {
+        e.figure.clone()
+    };
+    Paragraph::new(line).render(figure, buf);
     let Some((_, img)) = &r.pictures.frame else {
         Paragraph::new("the frame is not decoded yet").render(pic, buf);
         return;
