@@ -193,7 +193,9 @@ impl PendingCapture {
             if left == 0 {
                 ", ready now".to_owned()
             } else {
-                format!(", ready in ~{} s", left.div_ceil(1_000))
+                // To the nearest second (at least 1): a settle time of 60 s reads "~60 s" when
+                // it has just begun, not 61 from the milliseconds the watcher took to look.
+                format!(", ready in ~{} s", ((left + 500) / 1_000).max(1))
             }
         });
         format!(
