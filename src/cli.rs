@@ -108,20 +108,8 @@ pub struct Cli {
     #[arg(long)]
     pub auto: bool,
 
-    /// Never propose merging two consecutive strokes into one element (two-stroke leaves).
-    #[arg(long)]
-    pub no_merge: bool,
-
-    /// How frames become elements: `arrival` (per-pixel ink-arrival times; the default, and
-    /// better) or `paper` (the paper's literal method, to reproduce and compare its figures).
-    #[arg(long, value_parser = method_parser())]
-    pub method: Option<crate::pipeline::Method>,
-
-    /// A TOML file of pipeline parameters over the defaults, e.g. `[arrival]` then
-    /// `dark_fraction = 0.1`; `sumie params` prints every one with its unit and reason.
-    /// session.json records the parameters a run used, and the summary names those changed.
-    #[arg(long, value_name = "FILE")]
-    pub params: Option<PathBuf>,
+    #[command(flatten)]
+    pub pipeline: PipelineArgs,
 
     /// A keymap file merged over the default and your own ($XDG_CONFIG_HOME/sumie/keymap.toml);
     /// keymaps/vim.toml is one. `sumie keys` prints the result.
@@ -318,15 +306,25 @@ pub struct WatchArgs {
     #[arg(long, value_name = "ROOT", conflicts_with_all = ["inbox", "out", "poll"])]
     pub status: Option<PathBuf>,
 
-    /// Never propose merging two consecutive strokes into one element (as `sumie --no-merge`).
+    #[command(flatten)]
+    pub pipeline: PipelineArgs,
+}
+
+/// How the pipeline runs, for every command that runs it (`sumie`, `watch`, `stages`).
+#[derive(Debug, Default, Args)]
+pub struct PipelineArgs {
+    /// Never propose merging two consecutive strokes into one element (two-stroke leaves).
     #[arg(long)]
     pub no_merge: bool,
 
-    /// How frames become elements (as `sumie --method`).
+    /// How frames become elements: `arrival` (per-pixel ink-arrival times; the default, and
+    /// better) or `paper` (the paper's literal method, to reproduce and compare its figures).
     #[arg(long, value_parser = method_parser())]
     pub method: Option<crate::pipeline::Method>,
 
-    /// Pipeline parameters over the defaults (as `sumie --params`).
+    /// A TOML file of pipeline parameters over the defaults, e.g. `[arrival]` then
+    /// `dark_fraction = 0.1`; `sumie params` prints every one with its unit and reason.
+    /// session.json records the parameters a run used, and the summary names those changed.
     #[arg(long, value_name = "FILE")]
     pub params: Option<PathBuf>,
 }
@@ -417,12 +415,8 @@ pub struct StagesArgs {
     /// Seeds to run (repeat or comma-separate); 1, 2 and 3 when left out.
     #[arg(long, value_delimiter = ',')]
     pub seed: Vec<u64>,
-    /// The ink method (as `sumie --method`).
-    #[arg(long, value_parser = method_parser())]
-    pub method: Option<crate::pipeline::Method>,
-    /// Pipeline parameters over the defaults (as `sumie --params`).
-    #[arg(long, value_name = "FILE")]
-    pub params: Option<PathBuf>,
+    #[command(flatten)]
+    pub pipeline: PipelineArgs,
     /// Print the figures as JSON lines instead of a table.
     #[arg(long)]
     pub json: bool,

@@ -54,7 +54,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Some(Command::Score(a)) => Ok(score(&a)),
         Some(Command::Probe { video }) => probe(&video),
         Some(Command::Stages(a)) => {
-            stages::command(&a, &pipeline_params(a.method, false, a.params.as_deref())?)
+            stages::command(&a, &pipeline_params(&a.pipeline)?)
         }
         Some(Command::Params) => {
             outln!("{}", stages::default_params_toml());
@@ -220,7 +220,7 @@ fn watch_command(a: &WatchArgs) -> Result<ExitCode> {
         settle: std::time::Duration::from_secs_f64(a.settle),
         jobs: usize::from(a.jobs),
         poll: a.poll.map(std::time::Duration::from_secs_f64),
-        params: pipeline_params(a.method, a.no_merge, a.params.as_deref())?,
+        params: pipeline_params(&a.pipeline)?,
     };
     let stop = watch::Stop::new();
     let mut signals = signal_hook::iterator::Signals::new([
@@ -294,7 +294,7 @@ fn main_job(cli: &Cli) -> Result<ExitCode> {
     let out = cli.out.clone().unwrap_or_else(|| default_out(video));
     // Refuse a bad --out before spending minutes on the video.
     session::check_out(&out)?;
-    let params = pipeline_params(cli.method, cli.no_merge, cli.params.as_deref())?;
+    let params = pipeline_params(&cli.pipeline)?;
     auto::check_inputs(video, scan)?;
     let mut reporter = Reporter::new("pipeline");
     let mut progress = |step, done, total| reporter.update(step, done, total);
@@ -326,21 +326,17 @@ fn main_job(cli: &Cli) -> Result<ExitCode> {
 }
 
 /// The pipeline's parameters: the defaults, a `--params` file over them, then the flags.
-fn pipeline_params(
-    method: Option<crate::pipeline::Method>,
-    no_merge: bool,
-    file: Option<&std::path::Path>,
-) -> Result<crate::pipeline::Params> {
+fn pipeline_params(args: &crate::cli::PipelineArgs) -> Result<crate::pipeline::Params> {
     let mut p = crate::pipeline::Params::default();
-    if let Some(path) = file {
+    if let Some(path) = &args.params {
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("reading the parameters file {}", path.display()))?;
         p = p.overridden_by(path, &text)?;
     }
-    if let Some(m) = method {
+    if let Some(m) = args.method {
         p.method = m;
     }
-    if no_merge {
+    if args.no_merge {
         p.set_merge(false);
     }
     Ok(p)
