@@ -34,6 +34,19 @@ pub(crate) fn auto(video: &Path, scan: &Path, out: &Path) -> Output {
     ])
 }
 
+/// `sumie --auto` on the bundled orchid with a parameters file.
+fn auto_orchid_with_params(params: &Path, out: &Path) -> Output {
+    sumie(&[
+        "--auto".as_ref(),
+        fixture("orchid/capture.mp4").as_os_str(),
+        fixture("orchid/scan.jpg").as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+        "--params".as_ref(),
+        params.as_os_str(),
+    ])
+}
+
 pub(crate) fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
@@ -268,15 +281,7 @@ fn a_marginal_match_runs_with_a_warning_in_the_summary_and_session_json() {
     let params = tmp.path().join("p.toml");
     std::fs::write(&params, "[check]\nwarn_agreement = 0.99\n").unwrap();
     let out = tmp.path().join("o.sumie");
-    let o = sumie(&[
-        "--auto".as_ref(),
-        fixture("orchid/capture.mp4").as_os_str(),
-        fixture("orchid/scan.jpg").as_os_str(),
-        "--out".as_ref(),
-        out.as_os_str(),
-        "--params".as_ref(),
-        params.as_os_str(),
-    ]);
+    let o = auto_orchid_with_params(&params, &out);
     let err = stderr(&o);
     assert!(o.status.success(), "{err}");
     assert!(
@@ -426,14 +431,6 @@ fn a_params_file_with_a_typo_is_refused_by_file_and_line_before_the_video_is_rea
     let params = tmp.path().join("typo.toml");
     std::fs::write(&params, "[arrival]\n\ndark_fractoin = 0.1\n").unwrap();
     let out = tmp.path().join("out.sumie");
-    let o = sumie(&[
-        "--auto".as_ref(),
-        fixture("orchid/capture.mp4").as_os_str(),
-        fixture("orchid/scan.jpg").as_os_str(),
-        "--out".as_ref(),
-        out.as_os_str(),
-        "--params".as_ref(),
-        params.as_os_str(),
-    ]);
+    let o = auto_orchid_with_params(&params, &out);
     fails_cleanly(&o, &out, &["typo.toml: line 3", "dark_fractoin"]);
 }

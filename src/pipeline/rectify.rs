@@ -110,14 +110,20 @@ fn warp_maps(
             }
         }
     }
+    let (m1, m2) = fixed_point_maps(&xy)?;
+    Ok((*to_grid, m1, m2))
+}
+
+/// A float `remap` map (`CV_32FC2`, x and y per pixel) as OpenCV's faster fixed-point pair.
+pub fn fixed_point_maps(xy: &Mat) -> opencv::Result<(Mat, Mat)> {
     let (mut m1, mut m2) = (Mat::default(), Mat::default());
     opencv::imgproc::convert_maps(
-        &xy,
+        xy,
         &opencv::core::no_array(),
         &mut m1,
         &mut m2,
         opencv::core::CV_16SC2,
         false,
     )?;
-    Ok((*to_grid, m1, m2))
+    Ok((m1, m2))
 }

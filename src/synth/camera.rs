@@ -212,15 +212,7 @@ impl Optics {
                 *v = opencv::core::Vec2f::from([p.x as f32, p.y as f32]);
             }
         }
-        let (mut m1, mut m2) = (Mat::default(), Mat::default());
-        opencv::imgproc::convert_maps(
-            &xy,
-            &opencv::core::no_array(),
-            &mut m1,
-            &mut m2,
-            opencv::core::CV_16SC2,
-            false,
-        )?;
+        let (m1, m2) = crate::pipeline::rectify::fixed_point_maps(&xy)?;
         Ok((*drift, m1, m2))
     }
 }

@@ -305,8 +305,8 @@ impl Inbox {
         f.closed && now.saturating_duration_since(f.since) >= self.settle
     }
 
-    /// What changed about each capture since the last call, in name order.
-    pub fn poll(&mut self, now: Instant) -> Vec<Change> {
+    /// The inbox's files grouped by capture name, in name order.
+    fn groups(&self) -> BTreeMap<String, Vec<(Role, &Path, &FileState)>> {
         let mut groups: BTreeMap<String, Vec<(Role, &Path, &FileState)>> = BTreeMap::new();
         for (p, f) in &self.files {
             if let Some(slot) = classify(p) {
@@ -316,6 +316,12 @@ impl Inbox {
                     .push((slot.role, p, f));
             }
         }
+        groups
+    }
+
+    /// What changed about each capture since the last call, in name order.
+    pub fn poll(&mut self, now: Instant) -> Vec<Change> {
+        let groups = self.groups();
         let mut now_status: BTreeMap<String, Status> = BTreeMap::new();
         for (name, members) in &groups {
             now_status.insert(name.clone(), self.status(name, members, now));
@@ -489,15 +495,7 @@ impl Inbox {
     /// Every capture with files in the inbox that is not ready, in name order.
     #[must_use]
     pub fn pending(&self, now: Instant) -> Vec<Pending> {
-        let mut groups: BTreeMap<String, Vec<(Role, &Path, &FileState)>> = BTreeMap::new();
-        for (p, f) in &self.files {
-            if let Some(slot) = classify(p) {
-                groups
-                    .entry(slot.capture)
-                    .or_default()
-                    .push((slot.role, p, f));
-            }
-        }
+        let groups = self.groups();
         groups
             .into_iter()
             .filter_map(|(name, members)| {
