@@ -108,20 +108,8 @@ pub struct Cli {
     #[arg(long)]
     pub auto: bool,
 
-    /// Never propose merging two consecutive strokes into one element (two-stroke leaves).
-    #[arg(long)]
-    pub no_merge: bool,
-
-    /// How frames become elements: `arrival` (per-pixel ink-arrival times; the default, and
-    /// better) or `paper` (the paper's literal method, to reproduce and compare its figures).
-    #[arg(long, value_parser = method_parser())]
-    pub method: Option<crate::pipeline::Method>,
-
-    /// A TOML file of pipeline parameters over the defaults, e.g. `[arrival]` then
-    /// `dark_fraction = 0.1`; `sumie params` prints every one with its unit and reason.
-    /// session.json records the parameters a run used, and the summary names those changed.
-    #[arg(long, value_name = "FILE")]
-    pub params: Option<PathBuf>,
+    #[command(flatten)]
+    pub pipeline: PipelineArgs,
 
     /// A keymap file merged over the default and your own ($XDG_CONFIG_HOME/sumie/keymap.toml);
     /// keymaps/vim.toml is one. `sumie keys` prints the result.
@@ -167,10 +155,13 @@ pub enum Command {
     ///
     /// No camera, encoder or decoder: each frame is drawn on the grid the pipeline would use,
     /// with the hand, shadow, light and noise of the video. Figures per capture: arrival times
-    /// (share of ink cells timed, and timed within -2..+15 frames of the truth), strokes
-    /// (recall, precision), elements (recall, precision, mean IoU on the grid), the worst
-    /// stroke's share held by one element, overlaps held by both owners, keyframes in their
-    /// window, and painting order. Without --preset, every preset at seeds 1-3.
+    /// (`timed`: share of ink cells timed; `arr-ok`: timed from 10 frames before to 15 after
+    /// the truth), arrival intervals (`in-int`: share of cells whose truth arrival lies in the
+    /// interval from last seen bare to first seen ink, same tolerance; `int-w`: its median
+    /// width in frames), strokes (recall, precision), elements (recall, precision, mean IoU on
+    /// the grid), the worst stroke's share held by one element, overlaps held by both owners,
+    /// keyframes in their window, and painting order. Without --preset, every preset at seeds
+    /// 1-3.
     #[command(
         after_help = "Examples:\n  sumie stages\n  sumie stages --preset bamboo --seed 2 --method paper\n  sumie stages --params mine.toml --json"
     )]
@@ -227,8 +218,8 @@ pub enum Command {
     /// dot-files are ignored, so `rsync` and `scp` copies work as they are. Captures already in
     /// INBOX at start are processed too. ROOT/watch-ledger.json records every capture's files
     /// (name, size, time, hash of the first MiB) and outcome, so nothing runs twice and a
-    /// restart resumes; a changed file is a new run (the old session is kept as
-    /// NAME.sumie.previous). A bad capture gets ROOT/NAME.error.txt and the watcher goes on.
+    /// restart resumes; a changed file is a new run (once it is written, the old session is
+    /// kept as NAME.sumie.previous). A bad capture gets ROOT/NAME.error.txt and the watcher goes on.
     /// Only regular files (and symlinks to them) are read; a pipe, socket, device or broken
     /// symlink is ignored with one log line. Ctrl-C or SIGTERM stops within the running job's
     /// next step, abandoning it (nothing half-written is left; it runs again at the next start);
@@ -310,19 +301,30 @@ pub struct WatchArgs {
     #[arg(long, value_name = "SECS", num_args = 0..=1, require_equals = true, default_missing_value = "2", value_parser = positive_secs)]
     pub poll: Option<f64>,
 
-    /// Print what the watcher writing to ROOT has done and is doing, and exit.
+    /// Print what the watcher writing to ROOT has done and is doing (the queue, and each
+    /// capture not ready yet with what it waits for), and exit.
     #[arg(long, value_name = "ROOT", conflicts_with_all = ["inbox", "out", "poll"])]
     pub status: Option<PathBuf>,
 
-    /// Never propose merging two consecutive strokes into one element (as `sumie --no-merge`).
+    #[command(flatten)]
+    pub pipeline: PipelineArgs,
+}
+
+/// How the pipeline runs, for every command that runs it (`sumie`, `watch`, `stages`).
+#[derive(Debug, Default, Args)]
+pub struct PipelineArgs {
+    /// Never propose merging two consecutive strokes into one element (two-stroke leaves).
     #[arg(long)]
     pub no_merge: bool,
 
-    /// How frames become elements (as `sumie --method`).
+    /// How frames become elements: `arrival` (per-pixel ink-arrival times; the default, and
+    /// better) or `paper` (the paper's literal method, to reproduce and compare its figures).
     #[arg(long, value_parser = method_parser())]
     pub method: Option<crate::pipeline::Method>,
 
-    /// Pipeline parameters over the defaults (as `sumie --params`).
+    /// A TOML file of pipeline parameters over the defaults, e.g. `[arrival]` then
+    /// `dark_fraction = 0.1`; `sumie params` prints every one with its unit and reason.
+    /// session.json records the parameters a run used, and the summary names those changed.
     #[arg(long, value_name = "FILE")]
     pub params: Option<PathBuf>,
 }
@@ -402,8 +404,12 @@ pub struct SynthArgs {
     pub contact_sheet: Option<PathBuf>,
 
     /// Where to write the capture (created if missing).
-    #[arg(value_name = "OUTDIR", required_unless_present = "list")]
+    #[arg(value_name = "OUTDIR", required_unless_present_any = ["list", "out_dir"])]
     pub out: Option<PathBuf>,
+
+    /// The same as OUTDIR, for those used to `sumie VIDEO SCAN --out DIR`.
+    #[arg(long = "out", value_name = "OUTDIR", conflicts_with = "out")]
+    pub out_dir: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]
@@ -414,12 +420,8 @@ pub struct StagesArgs {
     /// Seeds to run (repeat or comma-separate); 1, 2 and 3 when left out.
     #[arg(long, value_delimiter = ',')]
     pub seed: Vec<u64>,
-    /// The ink method (as `sumie --method`).
-    #[arg(long, value_parser = method_parser())]
-    pub method: Option<crate::pipeline::Method>,
-    /// Pipeline parameters over the defaults (as `sumie --params`).
-    #[arg(long, value_name = "FILE")]
-    pub params: Option<PathBuf>,
+    #[command(flatten)]
+    pub pipeline: PipelineArgs,
     /// Print the figures as JSON lines instead of a table.
     #[arg(long)]
     pub json: bool,

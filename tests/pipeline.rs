@@ -34,6 +34,19 @@ pub(crate) fn auto(video: &Path, scan: &Path, out: &Path) -> Output {
     ])
 }
 
+/// `sumie --auto` on the bundled orchid with a parameters file.
+fn auto_orchid_with_params(params: &Path, out: &Path) -> Output {
+    sumie(&[
+        "--auto".as_ref(),
+        fixture("orchid/capture.mp4").as_os_str(),
+        fixture("orchid/scan.jpg").as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+        "--params".as_ref(),
+        params.as_os_str(),
+    ])
+}
+
 pub(crate) fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
@@ -251,7 +264,39 @@ fn the_scan_of_another_painting_is_refused_with_the_figure() {
     let out = tmp.path().join("o.sumie");
     let other = capture("calligraphy", 1).join("scan.png");
     let o = auto(&fixture("orchid/capture.mp4"), &other, &out);
-    fails_cleanly(&o, &out, &["does not match", "scan.png", "%"]);
+    // The figure, the bar, and the best of the turned scan, so a user can tell "another
+    // painting" from "turned on the scanner".
+    fails_cleanly(
+        &o,
+        &out,
+        &["does not match", "scan.png", "%", "needs 50%", "turned", "at most"],
+    );
+}
+
+#[test]
+fn a_marginal_match_runs_with_a_warning_in_the_summary_and_session_json() {
+    // The bundled orchid's scan agrees with its video at about 95 %; a warning bar above
+    // that makes it marginal without inventing a capture for it.
+    let tmp = tempfile::tempdir().unwrap();
+    let params = tmp.path().join("p.toml");
+    std::fs::write(&params, "[check]\nwarn_agreement = 0.99\n").unwrap();
+    let out = tmp.path().join("o.sumie");
+    let o = auto_orchid_with_params(&params, &out);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("warning: the scan matches the video only marginally"),
+        "{err}"
+    );
+    let session: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("session.json")).unwrap()).unwrap();
+    let warnings = session["proposal"]["warnings"].as_array().unwrap();
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    assert!(warnings[0].as_str().unwrap().contains("marginally"));
+    // With the default bar, the same capture has nothing to warn of.
+    let plain = tmp.path().join("plain.sumie");
+    let o = auto(&fixture("orchid/capture.mp4"), &fixture("orchid/scan.jpg"), &plain);
+    assert!(!stderr(&o).contains("marginally"), "{}", stderr(&o));
 }
 
 #[test]
@@ -386,14 +431,6 @@ fn a_params_file_with_a_typo_is_refused_by_file_and_line_before_the_video_is_rea
     let params = tmp.path().join("typo.toml");
     std::fs::write(&params, "[arrival]\n\ndark_fractoin = 0.1\n").unwrap();
     let out = tmp.path().join("out.sumie");
-    let o = sumie(&[
-        "--auto".as_ref(),
-        fixture("orchid/capture.mp4").as_os_str(),
-        fixture("orchid/scan.jpg").as_os_str(),
-        "--out".as_ref(),
-        out.as_os_str(),
-        "--params".as_ref(),
-        params.as_os_str(),
-    ]);
+    let o = auto_orchid_with_params(&params, &out);
     fails_cleanly(&o, &out, &["typo.toml: line 3", "dark_fractoin"]);
 }
