@@ -61,6 +61,10 @@ impl std::str::FromStr for Method {
     }
 }
 
+/// The frame rate assumed when a container gives none (frames per second): webcams record at
+/// 30. The default of `check.fallback_fps`, and what the decoder and the review fall back on.
+pub const FALLBACK_FPS: f64 = 30.0;
+
 /// Checks on the inputs as a whole.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -91,7 +95,7 @@ impl Default for CheckParams {
             min_frames_for_truncation: 30,
             min_agreement: 0.5,
             warn_agreement: 0.83,
-            fallback_fps: 30.0,
+            fallback_fps: FALLBACK_FPS,
         }
     }
 }

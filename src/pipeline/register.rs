@@ -188,6 +188,15 @@ pub struct RegisterParams {
     pub scan_min_sheet_share: f64,
     /// ORB features detected per image for the feature fit.
     pub features: i32,
+    /// ORB's pyramid levels (OpenCV's default is 8): the grid is only a few hundred cells a
+    /// side, so the coarse levels hold no features.
+    pub orb_levels: i32,
+    /// ORB's patch and edge border, grid px (OpenCV's default is 31): a stroke's texture is a
+    /// few cells across, and a 31 px border would drop a sheet's outer tenth.
+    pub orb_patch_px: i32,
+    /// ORB's FAST threshold, grey levels (OpenCV's default is 20): the grid averages the
+    /// video's pixels, so ink corners are softer than a camera frame's.
+    pub orb_fast_threshold: i32,
     /// Feature pairs farther apart than this after the corner registration are mismatches
     /// (grid px): the corners alone are within a cell.
     pub feature_tolerance: f64,
@@ -253,6 +262,9 @@ impl Default for RegisterParams {
             scan_bed_level: 40.0,
             scan_min_sheet_share: 0.3,
             features: 1500,
+            orb_levels: 4,
+            orb_patch_px: 15,
+            orb_fast_threshold: 10,
             feature_tolerance: 2.0,
             min_feature_pairs: 12,
             ransac_px: 6.0,
@@ -743,17 +755,18 @@ pub fn feature_pairs(
 ) -> opencv::Result<Vec<(Point, Point)>> {
     use opencv::features2d::{BFMatcher, ORB, ORB_ScoreType};
     let tolerance = params.feature_tolerance;
-    // ORB's own defaults but for fewer pyramid levels (the grid is small) and a 15 px patch.
+    // ORB's own defaults (scale 1.2, first level 0, pairs of points, Harris scores) but for
+    // the levels, patch and threshold the grid needs.
     let mut orb = ORB::create(
         params.features,
         1.2,
-        4,
-        15,
+        params.orb_levels,
+        params.orb_patch_px,
         0,
         2,
         ORB_ScoreType::HARRIS_SCORE,
-        15,
-        10,
+        params.orb_patch_px,
+        params.orb_fast_threshold,
     )?;
     let (mut ka, mut kb) = (Vector::new(), Vector::new());
     let (mut da, mut db) = (Mat::default(), Mat::default());

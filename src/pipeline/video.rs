@@ -244,7 +244,11 @@ fn frame_ms(decoder: Option<f64>, last: f64, index: u64, fps: f64) -> f64 {
     match decoder {
         Some(ms) if ms.is_finite() && ms > last && (index == 0 || ms > 0.0) => ms,
         _ => {
-            let nominal = if fps > 0.0 { fps } else { 30.0 };
+            let nominal = if fps > 0.0 {
+                fps
+            } else {
+                super::params::FALLBACK_FPS
+            };
             (index as f64 * 1000.0 / nominal).max(last + 1e-3)
         }
     }

@@ -356,7 +356,7 @@ impl Review {
         if self.session.inputs.fps > 0.0 {
             self.session.inputs.fps
         } else {
-            30.0
+            crate::pipeline::params::FALLBACK_FPS
         }
     }
 
