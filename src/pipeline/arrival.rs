@@ -29,6 +29,9 @@ pub struct ArrivalParams {
     /// ink right (0.70 → 0.85 on the orchids) and the bundled orchid's two-stroke leaf is
     /// found; end to end bump-1 loses a leaf with it (recall 1.0 → 0.857; issue 16).
     pub shade_ratio: f32,
+    /// The frame's paper level is the median over every this-many-th bare cell: a few
+    /// thousand of them, enough for a median and cheap per frame.
+    pub level_sample_step: usize,
     /// Arrivals further apart than this (s) start a new stroke: a brush lift within a stroke
     /// is shorter, the trip to the ink dish between elements is over a second.
     pub stroke_gap_s: f64,
@@ -101,6 +104,7 @@ impl Default for ArrivalParams {
             min_dark: 0.03,
             base_frames: 8,
             shade_ratio: 0.75,
+            level_sample_step: 7,
             stroke_gap_s: 0.25,
             min_burst_fraction: 0.0005,
             min_burst_cells: 2,
@@ -308,7 +312,7 @@ impl Arrival {
             let mut v: Vec<u8> = self
                 .bare
                 .iter()
-                .step_by(7)
+                .step_by(self.params.level_sample_step.max(1))
                 .map(|&i| paper[i as usize])
                 .filter(|p| *p != 0)
                 .collect();

@@ -45,6 +45,12 @@ pub struct ScanInkParams {
     pub pale_z: f64,
     /// The spread is never taken below this (grey levels): sensor noise and 8-bit steps.
     pub min_spread: f64,
+    /// Where the bare blocks under the `level_sigma` Gaussian weigh less than this (0–1: the
+    /// Gaussian's share of bare blocks, as under a wide stroke), the local paper is unknown…
+    pub min_bare_weight: f64,
+    /// …and is taken from a Gaussian this many times wider, which reaches the paper beside
+    /// the widest stroke.
+    pub wide_level_factor: f64,
 }
 
 impl Default for ScanInkParams {
@@ -59,6 +65,8 @@ impl Default for ScanInkParams {
             sure_z: 6.0,
             pale_z: 3.0,
             min_spread: 0.5,
+            min_bare_weight: 0.05,
+            wide_level_factor: 4.0,
         }
     }
 }
@@ -139,7 +147,12 @@ fn gauss(m: &Mat, sigma: f64) -> opencv::Result<Mat> {
 
 /// `sum(v·w) / sum(w)` under a Gaussian of `sigma`: the weighted local mean; `None` where the
 /// weights are too thin to say.
-fn weighted_mean(v: &Blocks, w: &[f32], sigma: f64) -> opencv::Result<Vec<Option<f32>>> {
+fn weighted_mean(
+    v: &Blocks,
+    w: &[f32],
+    sigma: f64,
+    min_weight: f64,
+) -> opencv::Result<Vec<Option<f32>>> {
     let vw = Blocks {
         w: v.w,
         h: v.h,
@@ -155,7 +168,7 @@ fn weighted_mean(v: &Blocks, w: &[f32], sigma: f64) -> opencv::Result<Vec<Option
     Ok(num
         .iter()
         .zip(den)
-        .map(|(n, d)| (*d > 0.05).then(|| n / d))
+        .map(|(n, d)| (f64::from(*d) > min_weight).then(|| n / d))
         .collect())
 }
 
@@ -243,8 +256,13 @@ pub fn find(
     // Twice: the paper's level from the blocks judged bare, its spread there, then judge them
     // again against that.
     for _ in 0..2 {
-        let near = weighted_mean(&means, &weight, p.level_sigma)?;
-        let wide = weighted_mean(&means, &weight, p.level_sigma * 4.0)?;
+        let near = weighted_mean(&means, &weight, p.level_sigma, p.min_bare_weight)?;
+        let wide = weighted_mean(
+            &means,
+            &weight,
+            p.level_sigma * p.wide_level_factor,
+            p.min_bare_weight,
+        )?;
         for (i, l) in level.v.iter_mut().enumerate() {
             if let Some(v) = near[i].or(wide[i]) {
                 *l = v;
@@ -256,7 +274,7 @@ pub fn find(
             h: bh,
             v: resid.iter().map(|r| r * r).collect(),
         };
-        let var = weighted_mean(&sq, &weight, p.spread_sigma)?;
+        let var = weighted_mean(&sq, &weight, p.spread_sigma, p.min_bare_weight)?;
         let floor = p.min_spread as f32;
         for (k, wt) in weight.iter_mut().enumerate() {
             let spread = var[k].map_or(floor, |v| v.max(0.0).sqrt().max(floor));
@@ -302,7 +320,7 @@ pub fn find(
         .iter()
         .map(|n| if *n > 0 { 1.0 } else { 0.0 })
         .collect();
-    let local = weighted_mean(&px_var, &has, p.spread_sigma)?;
+    let local = weighted_mean(&px_var, &has, p.spread_sigma, p.min_bare_weight)?;
     let global = median(
         px_var
             .v
