@@ -587,8 +587,9 @@ impl Watcher<'_> {
                     state,
                     ready_at_ms: ready_in.map(|d| {
                         let at = now_ms + u64::try_from(d.as_millis()).unwrap_or(u64::MAX);
-                        // Whole seconds: a file settling rewrites the ledger once a second at most.
-                        at.div_ceil(1_000) * 1_000
+                        // To the nearest whole second: a file settling rewrites the ledger once
+                        // a second at most (rounding up would promise a 60 s settle in ~61 s).
+                        (at + 500) / 1_000 * 1_000
                     }),
                 }
             })
