@@ -109,8 +109,7 @@ pub fn run(
 pub fn measure(capture: &GridCapture, out: &MethodOutcome, params: &Params) -> StageFigures {
     let truth = &capture.truth;
     let (arrival_timed, arrival_right) = arrival(truth, &capture.ink, &out.arrival);
-    let (interval_holds, interval_median_frames) =
-        intervals(truth, &capture.ink, &out.intervals);
+    let (interval_holds, interval_median_frames) = intervals(truth, &capture.ink, &out.intervals);
     let stroke_masks: Vec<&GridMask> = truth.strokes.iter().map(|s| &s.mask).collect();
     let (stroke_recall, stroke_precision, _, _) = matching(
         &stroke_masks,

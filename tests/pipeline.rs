@@ -269,7 +269,14 @@ fn the_scan_of_another_painting_is_refused_with_the_figure() {
     fails_cleanly(
         &o,
         &out,
-        &["does not match", "scan.png", "%", "needs 50%", "turned", "at most"],
+        &[
+            "does not match",
+            "scan.png",
+            "%",
+            "needs 50%",
+            "turned",
+            "at most",
+        ],
     );
 }
 
@@ -295,7 +302,11 @@ fn a_marginal_match_runs_with_a_warning_in_the_summary_and_session_json() {
     assert!(warnings[0].as_str().unwrap().contains("marginally"));
     // With the default bar, the same capture has nothing to warn of.
     let plain = tmp.path().join("plain.sumie");
-    let o = auto(&fixture("orchid/capture.mp4"), &fixture("orchid/scan.jpg"), &plain);
+    let o = auto(
+        &fixture("orchid/capture.mp4"),
+        &fixture("orchid/scan.jpg"),
+        &plain,
+    );
     assert!(!stderr(&o).contains("marginally"), "{}", stderr(&o));
 }
 

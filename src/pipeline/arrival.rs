@@ -523,7 +523,11 @@ impl Arrival {
         let mut seen = vec![None; self.grid.len()];
         for (j, &i) in self.cells.iter().enumerate().filter(|(j, _)| reliable[*j]) {
             seen[i as usize] = Some(u64::from(self.at[j]));
-            let seen = if self.seen[j] == 0 { self.at[j] } else { self.seen[j] };
+            let seen = if self.seen[j] == 0 {
+                self.at[j]
+            } else {
+                self.seen[j]
+            };
             out.intervals[i as usize] = Some((u64::from(self.since[j]), u64::from(seen)));
         }
         out.arrival = super::grid::arrival_frames(&out.elements, self.grid.len(), |i| seen[i]);

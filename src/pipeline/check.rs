@@ -9,9 +9,6 @@ use super::params::CheckParams;
 /// The lowest agreement `scripts/bench-mismatch` measured between a capture and its own scan,
 /// over every preset × seeds 1–3 (rice-paper-1).
 pub const MEASURED_WORST_MATCH: f64 = 0.866;
-/// The highest it measured with the scan of another subject's painting (a bamboo's scan for a
-/// calligraphy, say), over every quarter turn: `min_agreement` refuses well above it.
-pub const MEASURED_BEST_OTHER_SUBJECT: f64 = 0.34;
 /// The highest it measured with the scan of another painting of the same subject (another
 /// seed's flower): such a scan is not refused but warned of, `warn_agreement` sitting between
 /// this and [`MEASURED_WORST_MATCH`].

@@ -53,9 +53,7 @@ pub fn run(cli: Cli) -> Result<ExitCode> {
         Some(Command::Synth(a)) => synth(a),
         Some(Command::Score(a)) => Ok(score(&a)),
         Some(Command::Probe { video }) => probe(&video),
-        Some(Command::Stages(a)) => {
-            stages::command(&a, &pipeline_params(&a.pipeline)?)
-        }
+        Some(Command::Stages(a)) => stages::command(&a, &pipeline_params(&a.pipeline)?),
         Some(Command::Params) => {
             outln!("{}", stages::default_params_toml());
             Ok(ExitCode::SUCCESS)
