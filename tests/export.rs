@@ -652,11 +652,11 @@ fn at_rest_the_render_is_the_scan_over_the_plants_ink() {
     assert!(f(&r["mean_abs_diff"]) <= 6.0, "{r:#}");
     assert!(f(&r["root_core_palest_pixel"]) <= 20.0, "{r:#}");
     assert!(f(&r["root_palest"]) <= 20.0, "{r:#}");
-    // Only where a sliver of paper between two strokes falls within a pixel.
-    assert!(
-        r["root_pale_pixels"].as_u64().unwrap() * 100 <= r["root_pixels"].as_u64().unwrap(),
-        "{r:#}"
-    );
+    // The rest camera renders the scan's own pixels, one texel each: no pixel of the root, its
+    // edges included, is paler than the scan by more than 20 levels.
+    assert!(f(&r["root_palest_pixel"]) <= 20.0, "{r:#}");
+    assert_eq!(r["root_pale_pixels"], 0, "{r:#}");
+    assert_eq!(r["size"], json!([1500, 2000]), "the scan's resolution: {r:#}");
     assert!(r["root_core_pixels"].as_u64().unwrap() > 1000, "{r:#}");
     assert!(r["root_pixels"].as_u64().unwrap() > 100, "{r:#}");
     // Overlaps neither darkened twice nor paled.

@@ -7,7 +7,7 @@
 use std::f64::consts::FRAC_PI_2;
 
 use super::shape::Shape;
-use super::source::Source;
+use super::source::{MAX_TEXTURE_SIDE, Source};
 use super::wind::Wind;
 
 /// Depth between two painting-order layers, as a share of the plant's height (1 mm on a
@@ -30,7 +30,7 @@ const FLOAT_RADIUS: f64 = 0.2;
 pub const LENS_MM: f64 = 50.0;
 pub const SENSOR_MM: f64 = 36.0;
 
-/// The rendered picture's long side, pixels.
+/// A composed scene's rendered picture: its long side, pixels.
 const LONG_SIDE: u32 = 1280;
 
 /// How far a composed scene's framing reaches past the plants' edges.
@@ -434,12 +434,8 @@ impl Scene {
                 f64::midpoint(a[2], b[2]),
             ];
             let dist = h.max(w) * 2.0;
-            let aspect = w / h.max(1e-9);
-            let resolution = if aspect < 1.0 {
-                [even(f64::from(LONG_SIDE) * aspect), LONG_SIDE]
-            } else {
-                [LONG_SIDE, even(f64::from(LONG_SIDE) / aspect)]
-            };
+            let scan = &self.sources[p.source].config.scan;
+            let resolution = scan_resolution(scan.width, scan.height);
             return Camera {
                 location: [target[0], lo[1].min(target[1]) - dist, target[2]],
                 target,
@@ -552,6 +548,21 @@ fn grow(elements: &mut [Element], height_m: f64) -> Vec<usize> {
         placed.push(k);
     }
     placed
+}
+
+/// The rest camera's picture: the scan's own pixels, one for one, so that each render pixel
+/// samples exactly the texel of the scan pixel it shows; scaled down (as the textures are) to
+/// [`MAX_TEXTURE_SIDE`] on the long side.
+fn scan_resolution(width: u32, height: u32) -> [u32; 2] {
+    let long = width.max(height).max(1);
+    if long <= MAX_TEXTURE_SIDE {
+        return [width.max(1), height.max(1)];
+    }
+    let s = f64::from(MAX_TEXTURE_SIDE) / f64::from(long);
+    [
+        ((f64::from(width) * s).round() as u32).max(1),
+        ((f64::from(height) * s).round() as u32).max(1),
+    ]
 }
 
 fn even(v: f64) -> u32 {
