@@ -399,6 +399,12 @@ pub struct SynthArgs {
     #[arg(long)]
     pub signed: bool,
 
+    /// Spatter the painting with 3–8 drops of 2–10 mm from the loaded brush, most on bare
+    /// paper (truth.json lists those as specks), some on a leaf's edge (the `splatter` preset
+    /// always is).
+    #[arg(long)]
+    pub drops: bool,
+
     /// Also write a contact sheet (frames + scan) to this PNG file.
     #[arg(long, value_name = "FILE")]
     pub contact_sheet: Option<PathBuf>,

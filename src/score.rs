@@ -41,6 +41,12 @@
 //!   (less, equal or greater) as their session `order`s; 1 with one match, 0 with none.
 //! - `keyframe_in_window`: the fraction of matches whose session `keyframe` lies in the truth
 //!   element's `keyframe_window` (inclusive); 0 with no match.
+//! - **Specks.** `truth_specks` counts the truth's drops on bare paper; `specks_found` those
+//!   with a speck in session.json (`proposal.specks`, read leniently: a missing or unreadable
+//!   file has none) whose box, grown by [`SPECK_SLACK_PX`], holds the drop's centre;
+//!   `specks_as_elements` those whose centre lies on a session element's ink instead (such an
+//!   element also counts against precision, as any element the truth lacks); `session_specks`
+//!   every speck the session lists.
 //! - `registration_error_px`: see [`registration_error`].
 
 use std::collections::BTreeSet;
@@ -54,6 +60,9 @@ use crate::synth::truth::{Truth, TruthSegment};
 
 /// The lowest IoU at which an assigned pair counts as a match.
 pub const MATCH_IOU: f64 = 0.5;
+
+/// How far outside a session speck's box a truth drop's centre may lie and still be found.
+pub const SPECK_SLACK_PX: f64 = 3.0;
 
 /// The grid of scan points the registration error is measured on is this many points a side.
 pub const GRID_SIDE: usize = 9;
@@ -98,6 +107,14 @@ pub struct Score {
     pub inscriptions_right: usize,
     /// Truth plant elements matched by a session text or seal.
     pub plant_as_inscription: usize,
+    /// Drops on bare paper in the truth…
+    pub truth_specks: usize,
+    /// …listed as specks by the session…
+    pub specks_found: usize,
+    /// …or left as elements.
+    pub specks_as_elements: usize,
+    /// Every speck the session lists.
+    pub session_specks: usize,
     /// The matches (IoU at least [`MATCH_IOU`]), in truth-file order, of every role.
     pub matches: Vec<MatchRow>,
     /// Every reason something could not be read or was read with a repair, each naming its file.
@@ -311,6 +328,32 @@ pub fn score(session_dir: &Path, truth_dir: &Path) -> Score {
         _ => (None, None),
     };
 
+    let session_specks = session_ok
+        .then(|| read_specks(session_dir))
+        .unwrap_or_default();
+    let truth_specks = truth.as_ref().map_or(&[][..], |t| &t.specks[..]);
+    let specks_found = truth_specks
+        .iter()
+        .filter(|t| {
+            session_specks.iter().any(|s| {
+                let b = s.bbox_px;
+                let (x0, y0) = (
+                    f64::from(b.x) - SPECK_SLACK_PX,
+                    f64::from(b.y) - SPECK_SLACK_PX,
+                );
+                let (x1, y1) = (
+                    f64::from(b.x + b.width) + SPECK_SLACK_PX,
+                    f64::from(b.y + b.height) + SPECK_SLACK_PX,
+                );
+                (x0..=x1).contains(&t.centre.x) && (y0..=y1).contains(&t.centre.y)
+            })
+        })
+        .count();
+    let specks_as_elements = truth_specks
+        .iter()
+        .filter(|t| session_masks.iter().any(|m| m.holds(t.centre)))
+        .count();
+
     let iou_sum: f64 = plant_pairs.iter().map(|&(_, _, v)| v).sum();
     Score {
         recall: ratio(plant_pairs.len(), truth_plant),
@@ -333,6 +376,10 @@ pub fn score(session_dir: &Path, truth_dir: &Path) -> Score {
         truth_inscriptions: truth_elements - truth_plant,
         inscriptions_right,
         plant_as_inscription,
+        truth_specks: truth_specks.len(),
+        specks_found,
+        specks_as_elements,
+        session_specks: session_specks.len(),
         matches,
         problems,
     }
@@ -499,6 +546,15 @@ impl From<LenientMat3> for Mat3 {
     }
 }
 
+/// The specks session.json lists, leniently: none when it is missing or unreadable.
+fn read_specks(session_dir: &Path) -> Vec<scene::Speck> {
+    std::fs::read_to_string(session_dir.join("session.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|v| serde_json::from_value(v["proposal"]["specks"].clone()).ok())
+        .unwrap_or_default()
+}
+
 fn read_registration(session_dir: &Path, problems: &mut Vec<String>) -> Option<RegistrationFile> {
     let path = session_dir.join("registration.json");
     match read_json::<LenientRegistration>(&path) {
@@ -534,6 +590,16 @@ struct Mask {
 }
 
 impl Mask {
+    /// Whether the pixel holding scan point `p` is on.
+    fn holds(&self, p: Point) -> bool {
+        let (x, y) = (p.x.floor(), p.y.floor());
+        if x < f64::from(self.x) || y < f64::from(self.y) {
+            return false;
+        }
+        let (i, j) = ((x as u32 - self.x) as usize, (y as u32 - self.y) as usize);
+        i < self.width as usize && j < self.height as usize && self.on[j * self.width as usize + i]
+    }
+
     /// A mask from a `width`×`height` grid of bits placed at `x`, `y`; `None` when `on` has the
     /// wrong length.
     fn new(x: u32, y: u32, width: u32, height: u32, on: Vec<bool>) -> Option<Self> {

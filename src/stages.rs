@@ -110,13 +110,29 @@ pub fn measure(capture: &GridCapture, out: &MethodOutcome, params: &Params) -> S
     let truth = &capture.truth;
     let (arrival_timed, arrival_right) = arrival(truth, &capture.ink, &out.arrival);
     let (interval_holds, interval_median_frames) = intervals(truth, &capture.ink, &out.intervals);
+    let truth_masks: Vec<&GridMask> = truth.elements.iter().map(|e| &e.mask).collect();
+    // Drops from the brush on bare paper are ink of no element. What the method makes of one
+    // alone is for the pipeline's speck step at scan resolution (judged end to end, see
+    // `pipeline::specks`), not an element or a stroke here.
+    let mut owned = GridMask::empty(capture.grid);
+    for e in &truth.elements {
+        owned.union_with(&e.mask);
+    }
+    let drops = capture.ink.minus(&owned.dilate(1));
+    let not_a_drop = |m: &GridMask| m.intersection(&drops).count() * 2 <= m.count();
+    let kept: Vec<usize> = (0..out.elements.len())
+        .filter(|&o| not_a_drop(&out.elements[o].mask))
+        .collect();
     let stroke_masks: Vec<&GridMask> = truth.strokes.iter().map(|s| &s.mask).collect();
     let (stroke_recall, stroke_precision, _, _) = matching(
         &stroke_masks,
-        &out.strokes.iter().map(|s| &s.mask).collect::<Vec<_>>(),
+        &out.strokes
+            .iter()
+            .map(|s| &s.mask)
+            .filter(|m| not_a_drop(m))
+            .collect::<Vec<_>>(),
     );
-    let truth_masks: Vec<&GridMask> = truth.elements.iter().map(|e| &e.mask).collect();
-    let found: Vec<&GridMask> = out.elements.iter().map(|e| &e.mask).collect();
+    let found: Vec<&GridMask> = kept.iter().map(|&o| &out.elements[o].mask).collect();
     let (recall, precision, mean_iou, pairs) = matching(&truth_masks, &found);
     let keyframe_in_window = ratio(
         pairs
@@ -124,7 +140,7 @@ pub fn measure(capture: &GridCapture, out: &MethodOutcome, params: &Params) -> S
             .filter(|(t, o)| {
                 truth.elements[*t]
                     .keyframe_window
-                    .contains(out.elements[*o].keyframe)
+                    .contains(out.elements[kept[*o]].keyframe)
             })
             .count(),
         pairs.len(),

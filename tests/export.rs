@@ -656,7 +656,11 @@ fn at_rest_the_render_is_the_scan_over_the_plants_ink() {
     // edges included, is paler than the scan by more than 20 levels.
     assert!(f(&r["root_palest_pixel"]) <= 20.0, "{r:#}");
     assert_eq!(r["root_pale_pixels"], 0, "{r:#}");
-    assert_eq!(r["size"], json!([1500, 2000]), "the scan's resolution: {r:#}");
+    assert_eq!(
+        r["size"],
+        json!([1500, 2000]),
+        "the scan's resolution: {r:#}"
+    );
     assert!(r["root_core_pixels"].as_u64().unwrap() > 1000, "{r:#}");
     assert!(r["root_pixels"].as_u64().unwrap() > 100, "{r:#}");
     // Overlaps neither darkened twice nor paled.

@@ -171,6 +171,49 @@ fn the_arrival_method_holds_its_floors_on_every_run() {
     }
 }
 
+/// The spattered paintings' runs: each drop on bare paper becomes a speck in session.json,
+/// not an element; and on every run of every preset, no ink the truth has no drop for is
+/// taken for one.
+#[test]
+fn drops_on_bare_paper_are_specks_and_nothing_else_is() {
+    let rows = arrival_rows();
+    let (mut drops, mut found) = (0, 0);
+    for r in rows {
+        let s = &r.s;
+        eprintln!(
+            "{}: {} drops on bare paper, {} found as specks, {} left as elements; {} specks listed",
+            r.name, s.truth_specks, s.specks_found, s.specks_as_elements, s.session_specks
+        );
+        if preset_of(&r.name) == "splatter" {
+            assert!(
+                s.truth_specks >= 2,
+                "{}: the preset spatters: {s:?}",
+                r.name
+            );
+            // Measured: every drop found on every run (14 of 14 over seeds 1–3), none left in
+            // an element. Floor per run: three in four.
+            assert!(
+                s.specks_found * 4 >= s.truth_specks * 3,
+                "{}: {} of {} drops found",
+                r.name,
+                s.specks_found,
+                s.truth_specks
+            );
+            assert!(s.specks_as_elements <= 1, "{}: {s:?}", r.name);
+            drops += s.truth_specks;
+            found += s.specks_found;
+        }
+        // A speck where the truth has no drop is ink taken out of the plant.
+        assert_eq!(
+            s.session_specks.saturating_sub(s.specks_found),
+            0,
+            "{}: a speck where no drop fell",
+            r.name
+        );
+    }
+    eprintln!("drops on bare paper found as specks across the splatter runs: {found}/{drops}");
+}
+
 /// The signed paintings' runs: the plant without its inscriptions, and every signature stroke
 /// and seal found with its role; on every run of every preset, no plant element called text or
 /// a seal.

@@ -158,6 +158,7 @@ fn write_truth(dir: &Path) {
         ],
         anchor: Point { x: 100.0, y: 140.0 },
         elements,
+        specks: Vec::new(),
     };
     fs::write(
         dir.join("truth.json"),
@@ -773,4 +774,38 @@ fn a_session_made_for_another_scan_size_is_reported() {
     assert_figures(&s, 1.0, 1.0, 1.0);
     assert_problem(&s, &["elements.json", "400x150", "200x150"]);
     assert_eq!(s.problems.len(), 1, "{:#?}", s.problems);
+}
+
+#[test]
+fn drops_are_found_as_specks_by_their_box_or_counted_as_left_in_an_element() {
+    let t = truth();
+    let path = t.path().join("truth.json");
+    let mut v: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(&path).unwrap()).unwrap();
+    let drop = |x: f64, y: f64| serde_json::json!({"frame": 5, "centre": {"x": x, "y": y}, "diameter_mm": 4.0});
+    // Two on bare paper, one where the session has element 11's ink.
+    v["specks"] = serde_json::json!([drop(10.0, 100.0), drop(60.0, 120.0), drop(105.0, 45.0)]);
+    fs::write(&path, v.to_string()).unwrap();
+    let s = session(&perfect(), Some(&exact_registration()));
+    let speck = |x: u32, y: u32, w: u32| serde_json::json!({"frame": 5, "centre": {"x": x, "y": y}, "bbox_px": {"x": x, "y": y, "width": w, "height": w}});
+    // The first drop inside a box, the second 2 px outside one (within the slack), and a
+    // speck where no drop fell.
+    let listed = serde_json::json!({"proposal": {"specks": [speck(5, 95, 10), speck(62, 122, 6), speck(150, 10, 5)]}});
+    fs::write(s.path().join("session.json"), listed.to_string()).unwrap();
+    let got = run(&s, &t);
+    assert_eq!(
+        (
+            got.truth_specks,
+            got.specks_found,
+            got.specks_as_elements,
+            got.session_specks
+        ),
+        (3, 2, 1, 3),
+        "{got:?}"
+    );
+    // Without a session.json the session lists none, and that is no problem.
+    fs::remove_file(s.path().join("session.json")).unwrap();
+    let got = run(&s, &t);
+    assert_eq!((got.specks_found, got.session_specks), (0, 0));
+    assert!(got.problems.is_empty(), "{:?}", got.problems);
 }

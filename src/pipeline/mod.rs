@@ -15,6 +15,7 @@ pub mod register;
 pub mod roles;
 pub mod scan;
 pub mod scan_ink;
+pub mod specks;
 pub mod track;
 pub mod video;
 
@@ -272,13 +273,6 @@ fn run_on(
         found.elements.len() as u64,
         found.elements.len() as u64,
     );
-    // The plant's root, from the plant alone: a signature or seal may lie lower on the sheet.
-    let anchor = project::anchor(
-        elements
-            .iter()
-            .filter(|e| e.role == crate::scene::Role::Plant),
-        &params.project,
-    );
     let mut arrival =
         crate::timing::ArrivalMap::empty(scan.width as u32, scan.height as u32, grid.scale as u32);
     for (i, t) in found.arrival.iter().enumerate() {
@@ -286,6 +280,16 @@ fn run_on(
             arrival.set(i, *t);
         }
     }
+    // Drops from the brush: specks on bare paper, or the ink of the element they touch.
+    let (elements, specks) =
+        specks::sort_out(elements, &scan.sheet.0, &arrival, fps, &params.specks);
+    // The plant's root, from the plant alone: a signature or seal may lie lower on the sheet.
+    let anchor = project::anchor(
+        elements
+            .iter()
+            .filter(|e| e.role == crate::scene::Role::Plant),
+        &params.project,
+    );
 
     let scan_grid = scan
         .grey_on(grid)
@@ -310,7 +314,7 @@ fn run_on(
         residual_px,
         arrival,
         lens,
-        specks: Vec::new(),
+        specks,
         warnings,
         params: Some(serde_json::to_value(params).expect("params serialise")),
         scan_turns: 0,

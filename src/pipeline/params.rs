@@ -13,6 +13,7 @@ use super::register::RegisterParams;
 use super::roles::RoleParams;
 use super::scan::ScanParams;
 use super::scan_ink::ScanInkParams;
+use super::specks::SpeckParams;
 use super::track::TrackParams;
 
 /// Which method turns frames into elements.
@@ -129,6 +130,8 @@ pub struct Params {
     pub project: ProjectParams,
     /// What each element depicts: plant, signature (text) or seal.
     pub roles: RoleParams,
+    /// Drops from the brush: specks on bare paper, or ink of the element they touch.
+    pub specks: SpeckParams,
 }
 
 /// Why a parameters file was refused.

@@ -270,6 +270,8 @@ fn truth_on_grid(
         .iter()
         .zip(&timeline.stroke_element)
         .zip(&timeline.stroke_times)
+        // A drop on bare paper is ink of no stroke.
+        .filter(|((_, e), _)| **e < plan.elements.len())
     {
         let mut mask = GridMask::empty(grid);
         for (&c, (count, _)) in cells {

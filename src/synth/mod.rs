@@ -22,7 +22,8 @@ use preset::{PAPER_MM, Plan};
 use stroke::StrokeRaster;
 use timeline::Timeline;
 use truth::{
-    FrameRange, Margins, Truth, TruthElement, TruthPaper, TruthScan, TruthSegment, TruthVideo,
+    FrameRange, Margins, Truth, TruthElement, TruthPaper, TruthScan, TruthSegment, TruthSpeck,
+    TruthVideo,
 };
 
 /// The video file a capture holds.
@@ -118,6 +119,9 @@ pub struct Knobs {
     /// Sign and seal the painting after its last element ([`preset::sign`]); the `signed`
     /// preset always is.
     pub signed: bool,
+    /// Spatter the painting with drops from the brush ([`preset::splatter`]); the `splatter`
+    /// preset always is.
+    pub drops: bool,
 }
 
 /// [`synthesize`] with the scan stored as `format` (`None`: as the preset chooses), and the capture stretched to at least
@@ -165,6 +169,9 @@ pub fn synthesize_with(
     {
         preset::sign(&mut plan);
     }
+    if knobs.drops && plan.drops.is_empty() {
+        preset::splatter(&mut plan);
+    }
     let mut timeline = Timeline::new(&plan);
     if let Some(d) = knobs.duration.filter(|d| *d > timeline.duration) {
         let travel = plan.timing.travel * 2.0;
@@ -174,7 +181,13 @@ pub fn synthesize_with(
     }
     std::fs::create_dir_all(out.join("truth")).map_err(io(out))?;
 
-    let strokes: Vec<&stroke::Stroke> = plan.elements.iter().flat_map(|e| &e.strokes).collect();
+    // The elements' strokes, then the drops, as the timeline lists them.
+    let strokes: Vec<&stroke::Stroke> = plan
+        .elements
+        .iter()
+        .flat_map(|e| &e.strokes)
+        .chain(plan.drops.iter().map(|d| &d.stroke))
+        .collect();
     let (vw, vh) = (
         (PAPER_MM.0 * video::VIDEO_PX_PER_MM).round() as usize,
         (PAPER_MM.1 * video::VIDEO_PX_PER_MM).round() as usize,
@@ -285,6 +298,7 @@ pub(crate) fn element_windows(
         .iter()
         .zip(&timeline.stroke_times)
         .zip(&timeline.stroke_element)
+        .filter(|(_, e)| **e < plan.elements.len())
     {
         for (_, _, _, a) in r.inked(0.01) {
             let t = t0 + f64::from(a) * (t1 - t0);
@@ -407,6 +421,20 @@ fn build_truth(
             },
         ),
         elements,
+        specks: plan
+            .drops
+            .iter()
+            .zip(&timeline.stroke_times[timeline.stroke_times.len() - plan.drops.len()..])
+            .filter(|(d, _)| d.touches.is_none())
+            .map(|(d, &(t, _))| {
+                let c = d.stroke.bezier(0.5);
+                TruthSpeck {
+                    frame: frame_at_or_after(t, plan.fps),
+                    centre: apply(&sr.paper_to_scan, Point { x: c.x, y: c.y }),
+                    diameter_mm: d.stroke.width_mm,
+                }
+            })
+            .collect(),
     })
 }
 

@@ -61,6 +61,10 @@ pub const PRESETS: &[PresetInfo] = &[
         about: "an orchid whose sheet slides and turns under the resting hand while it is painted, at a frame size (640×480 to 1920×1080) and rate (10–60 fps) drawn per seed, compressed",
     },
     PresetInfo {
+        name: "splatter",
+        about: "an orchid or a bamboo spattered by the loaded brush: 3–8 drops of 2–10 mm, most on bare paper, some on a leaf's edge",
+    },
+    PresetInfo {
         name: "signed",
         about: "an orchid or a bamboo, signed with 2–5 small strokes in a column near a free corner and sealed in red paste (square or round, 10–20 mm; colour, size and place drawn per seed)",
     },
@@ -74,6 +78,20 @@ pub struct ElementPlan {
     pub pale: bool,
     /// Part of the plant, or the painting's signature or seal.
     pub role: Role,
+}
+
+/// A drop of ink fallen from the loaded brush while an element was painted: on bare paper it
+/// is a speck, not an element; on an element's edge it is that element's ink.
+#[derive(Clone, Debug)]
+pub struct DropPlan {
+    /// The blot ([`Tool::Drop`]): where, how wide, how dark.
+    pub stroke: Stroke,
+    /// It falls while this element is painted…
+    pub element: usize,
+    /// …this share (0–1) of the way from its first stroke's start to its last stroke's end.
+    pub at: f64,
+    /// The element whose ink it lands on, or `None` on bare paper.
+    pub touches: Option<usize>,
 }
 
 /// A BGR colour, 0–255.
@@ -262,6 +280,8 @@ pub struct Plan {
     pub texture_seed: u32,
     /// The sheet's texture, in the video and the scan.
     pub paper: super::paper::PaperPlan,
+    /// Drops from the brush ([`splatter`]).
+    pub drops: Vec<DropPlan>,
 }
 
 impl Plan {
@@ -353,6 +373,7 @@ pub fn plan(name: &str, seed: u64) -> Option<Plan> {
         },
         texture_seed: (seed as u32).wrapping_mul(2_654_435_761) ^ 0x5EED,
         paper: super::paper::PaperPlan::smooth(),
+        drops: Vec::new(),
     };
     plan.poses[0].corners = b.camera();
     // Every capture's paper is drawn from the whole range, smooth to heavily grained, from a
@@ -460,6 +481,14 @@ pub fn plan(name: &str, seed: u64) -> Option<Plan> {
             plan.elements.truncate(8);
             b.drift(&mut plan);
         }
+        "splatter" => {
+            if b.rng.random_bool(0.5) {
+                b.orchid(&mut plan);
+            } else {
+                b.bamboo(&mut plan);
+            }
+            splatter(&mut plan);
+        }
         "signed" => {
             if b.rng.random_bool(0.5) {
                 b.orchid(&mut plan);
@@ -485,6 +514,16 @@ pub fn sign(plan: &mut Plan) {
     let mut rng = ChaCha8Rng::seed_from_u64(plan.seed ^ hash(plan.preset) ^ 0x5164_5EA1);
     let mut b = Builder { rng: &mut rng };
     b.inscription(plan);
+}
+
+/// Spatters a planned painting: 3–8 drops of 2–10 mm from the loaded brush, each falling while
+/// an element is painted. Most land on bare paper at least 5 mm clear of any ink, painted
+/// before or after; about one in five lands on the edge of the element being painted. Drawn
+/// from a stream of its own, so the painting stays what the preset made it.
+pub fn splatter(plan: &mut Plan) {
+    let mut rng = ChaCha8Rng::seed_from_u64(plan.seed ^ hash(plan.preset) ^ 0xD2_0B5E);
+    let mut b = Builder { rng: &mut rng };
+    b.drops(plan);
 }
 
 fn hash(s: &str) -> u64 {
@@ -590,6 +629,86 @@ impl Builder<'_> {
     }
 
     /// The signature and seal ([`sign`]).
+    fn drops(&mut self, plan: &mut Plan) {
+        let plant: Vec<usize> = (0..plan.elements.len())
+            .filter(|&e| plan.elements[e].role == Role::Plant)
+            .collect();
+        if plant.is_empty() {
+            return;
+        }
+        let n = self.rng.random_range(3..=8usize);
+        let mut placed: Vec<(Mm, f64)> = Vec::new();
+        for k in 0..n {
+            let element = plant[self.rng.random_range(0..plant.len())];
+            let diameter = self.uniform(2.0, 10.0);
+            let r = diameter / 2.0;
+            let touches = self.rng.random_bool(0.2);
+            let clear_of_ink = |p: Mm, plan: &Plan| {
+                plan.elements
+                    .iter()
+                    .flat_map(|e| &e.strokes)
+                    .map(|s| s.clearance(p))
+                    .fold(f64::INFINITY, f64::min)
+            };
+            let mut at = None;
+            for _ in 0..400 {
+                let p = if touches {
+                    // On the edge of one of the element's strokes: its centre just outside the
+                    // stroke, so the blot overlaps the ink by about half its radius.
+                    let strokes = &plan.elements[element].strokes;
+                    let s = &strokes[self.rng.random_range(0..strokes.len())];
+                    let t = self.uniform(0.2, 0.8);
+                    let pts = s.samples(64);
+                    let i = ((t * 64.0) as usize).min(63);
+                    let (c, n) = (pts[i].0, pts[i + 1].0);
+                    let (tx, ty) = (n.x - c.x, n.y - c.y);
+                    let tl = tx.hypot(ty).max(1e-9);
+                    let side = self.sign();
+                    let off = s.width_mm / 2.0 * s.profile.width_at(pts[i].1) + r * 0.5;
+                    Mm::new(c.x - ty / tl * off * side, c.y + tx / tl * off * side)
+                } else {
+                    Mm::new(
+                        self.uniform(20.0, PAPER_MM.0 - 20.0),
+                        self.uniform(20.0, PAPER_MM.1 - 20.0),
+                    )
+                };
+                let ink = clear_of_ink(p, plan);
+                let ok_ink = if touches {
+                    ink > 0.1 * r && ink < 0.9 * r
+                } else {
+                    ink > r + 5.0
+                };
+                let ok_drops = placed.iter().all(|&(q, rq)| q.dist(p) > r + rq + 5.0);
+                let on_sheet = p.x > r + 8.0
+                    && p.x < PAPER_MM.0 - r - 8.0
+                    && p.y > r + 8.0
+                    && p.y < PAPER_MM.1 - r - 8.0;
+                if ok_ink && ok_drops && on_sheet {
+                    at = Some(p);
+                    break;
+                }
+            }
+            let Some(p) = at else { continue };
+            placed.push((p, r));
+            let density = self.uniform(0.7, 0.95);
+            plan.drops.push(DropPlan {
+                stroke: Stroke {
+                    path: [p, p, p, p],
+                    width_mm: diameter,
+                    profile: Profile::Line,
+                    density,
+                    dryness: 0.0,
+                    seed: self.rng.random::<u32>() ^ k as u32,
+                    tool: Tool::Drop,
+                    tint: INK_TINT,
+                },
+                element,
+                at: self.uniform(0.1, 0.9),
+                touches: touches.then_some(element),
+            });
+        }
+    }
+
     fn inscription(&mut self, plan: &mut Plan) {
         let (pw, ph) = PAPER_MM;
         // The plant's ink, sampled along its strokes, with each sample's half width.
@@ -1048,6 +1167,51 @@ mod tests {
         sign(&mut p);
         assert!(p.elements.len() >= n + 3);
         assert_eq!(p.elements.last().unwrap().role, Role::Seal);
+    }
+
+    #[test]
+    fn splatter_lands_drops_of_2_to_10_mm_on_bare_paper_or_on_a_leafs_edge() {
+        let (mut bare, mut touching) = (0, 0);
+        for seed in 1..=12 {
+            let p = plan("splatter", seed).unwrap();
+            assert!(
+                (2..=8).contains(&p.drops.len()),
+                "seed {seed}: {}",
+                p.drops.len()
+            );
+            let ink = |at: Mm| {
+                p.elements
+                    .iter()
+                    .flat_map(|e| &e.strokes)
+                    .map(|s| s.clearance(at))
+                    .fold(f64::INFINITY, f64::min)
+            };
+            for d in &p.drops {
+                let r = d.stroke.width_mm / 2.0;
+                assert!((1.0..=5.0).contains(&r), "{r}");
+                assert_eq!(d.stroke.tool, Tool::Drop);
+                let c = d.stroke.bezier(0.5);
+                match d.touches {
+                    None => {
+                        bare += 1;
+                        assert!(
+                            ink(c) > r + 5.0,
+                            "seed {seed}: a bare drop {} mm from ink",
+                            ink(c)
+                        );
+                    }
+                    Some(e) => {
+                        touching += 1;
+                        assert_eq!(e, d.element);
+                        assert!(ink(c) < r, "seed {seed}: a touching drop clear of the ink");
+                    }
+                }
+            }
+        }
+        assert!(
+            bare > 30 && touching > 3,
+            "{bare} bare, {touching} touching"
+        );
     }
 
     #[test]

@@ -73,6 +73,9 @@ pub enum Tool {
     /// A seal pressed once, centred on the path's middle, `width_mm` a side (or across), with
     /// characters carved out of it.
     Seal { round: bool },
+    /// A drop fallen from the loaded brush: a blot `width_mm` across, centred on the path's
+    /// middle, with a ragged edge where it splashed; it lands all at once.
+    Drop,
 }
 
 /// One brush stroke (or seal impression) on the paper.
@@ -149,8 +152,10 @@ impl Stroke {
     /// (j + 0.5) / k)` mm, clipped to a `width`×`height` canvas.
     #[must_use]
     pub fn rasterise(&self, px_per_mm: f64, width: usize, height: usize) -> StrokeRaster {
-        if let Tool::Seal { round } = self.tool {
-            return self.press(round, px_per_mm, width, height);
+        match self.tool {
+            Tool::Seal { round } => return self.press(round, px_per_mm, width, height),
+            Tool::Drop => return self.blot(px_per_mm, width, height),
+            Tool::Brush => {}
         }
         let k = px_per_mm;
         let len_px = self.length_mm() * k;
@@ -311,6 +316,72 @@ impl Stroke {
             density,
             arrival,
             tint: self.tint,
+        }
+    }
+}
+
+impl Stroke {
+    /// A drop's blot: a disc whose edge wanders by up to a fifth of its radius (the splash),
+    /// a little darker at its rim where the ink pooled as it dried; every pixel arrives at once.
+    fn blot(&self, k: f64, width: usize, height: usize) -> StrokeRaster {
+        let c = self.bezier(0.5);
+        let r = self.width_mm / 2.0;
+        let reach = r * 1.25 + 1.0 / k + 0.5;
+        let bx0 = (((c.x - reach) * k).floor().max(0.0) as usize).min(width);
+        let by0 = (((c.y - reach) * k).floor().max(0.0) as usize).min(height);
+        let bx1 = ((((c.x + reach) * k).ceil().max(0.0)) as usize + 1).min(width);
+        let by1 = ((((c.y + reach) * k).ceil().max(0.0)) as usize + 1).min(height);
+        let (bw, bh) = (bx1.saturating_sub(bx0), by1.saturating_sub(by0));
+        let edge = Perlin::new(self.seed);
+        let mut density = vec![0f32; bw * bh];
+        let mut arrival = vec![f32::INFINITY; bw * bh];
+        let px = 1.0 / k;
+        for y in 0..bh {
+            for x in 0..bw {
+                let (mx, my) = (
+                    (bx0 + x) as f64 * px + px / 2.0,
+                    (by0 + y) as f64 * px + px / 2.0,
+                );
+                let (dx, dy) = (mx - c.x, my - c.y);
+                let angle = dy.atan2(dx);
+                let ragged = r * (1.0 + 0.2 * edge.get([angle.cos() * 1.7, angle.sin() * 1.7]));
+                let d = dx.hypot(dy);
+                let coverage = ((ragged - d) * k + 0.5).clamp(0.0, 1.0);
+                if coverage <= 0.0 {
+                    continue;
+                }
+                let rho = (d / ragged).min(1.0);
+                let i = y * bw + x;
+                density[i] = (self.density * (0.88 + 0.12 * rho * rho) * coverage) as f32;
+                arrival[i] = 0.0;
+            }
+        }
+        StrokeRaster {
+            x0: bx0,
+            y0: by0,
+            width: bw,
+            height: bh,
+            density,
+            arrival,
+            tint: self.tint,
+        }
+    }
+
+    /// How far `p` lies outside the stroke's ink, mm (negative inside): near enough for
+    /// placing a drop on bare paper or on the stroke's edge.
+    #[must_use]
+    pub fn clearance(&self, p: Mm) -> f64 {
+        match self.tool {
+            Tool::Brush => self
+                .samples(96)
+                .iter()
+                .map(|&(c, s)| c.dist(p) - self.width_mm / 2.0 * self.profile.width_at(s))
+                .fold(f64::INFINITY, f64::min),
+            // A seal's square reaches √2 of its half side; a drop's ragged edge 1.2 of its radius.
+            Tool::Seal { .. } => {
+                self.bezier(0.5).dist(p) - self.width_mm / 2.0 * std::f64::consts::SQRT_2
+            }
+            Tool::Drop => self.bezier(0.5).dist(p) - self.width_mm / 2.0 * 1.2,
         }
     }
 }

@@ -46,7 +46,8 @@ pub struct Timeline {
     spans: Vec<Span>,
     /// Per stroke (elements' strokes in order, flattened): start and end time, seconds.
     pub stroke_times: Vec<(f64, f64)>,
-    /// Per stroke: the element it belongs to.
+    /// Per stroke: the element it belongs to. The plan's drops follow its strokes here and in
+    /// `stroke_times`; a drop on bare paper belongs to none (`usize::MAX`).
     pub stroke_element: Vec<usize>,
     /// Times at which the camera pose changes, with the new pose's index.
     pub pose_changes: Vec<(f64, usize)>,
@@ -112,7 +113,7 @@ impl Timeline {
                 );
                 let paint = match s.tool {
                     // A seal is pressed in a frame or two.
-                    super::stroke::Tool::Seal { .. } => 1.5 / plan.fps,
+                    super::stroke::Tool::Seal { .. } | super::stroke::Tool::Drop => 1.5 / plan.fps,
                     super::stroke::Tool::Brush => (s.length_mm() / tm.speed).max(0.35),
                 };
                 let idx = tl.paths.len();
@@ -188,7 +189,29 @@ impl Timeline {
         );
         push(&mut tl, &mut t, 1.6, Motion::Hold(REST.0, REST.1));
         tl.duration = t;
+        tl.drop_times(plan);
         tl
+    }
+
+    /// Drops from the brush, after every painted stroke: each lands at once, part of the way
+    /// through its element's painting; one on bare paper belongs to no element (`usize::MAX`).
+    fn drop_times(&mut self, plan: &Plan) {
+        let painted = self.stroke_times.len();
+        for d in &plan.drops {
+            let spans: Vec<(f64, f64)> = self.stroke_times[..painted]
+                .iter()
+                .zip(&self.stroke_element)
+                .filter(|(_, e)| **e == d.element)
+                .map(|(s, _)| *s)
+                .collect();
+            // One time per drop, always: the drops' rasters follow the strokes' one for one.
+            let t = match (spans.first(), spans.last()) {
+                (Some(first), Some(last)) => first.0 + d.at.clamp(0.0, 1.0) * (last.1 - first.0),
+                _ => self.duration / 2.0,
+            };
+            self.stroke_times.push((t, t));
+            self.stroke_element.push(d.touches.unwrap_or(usize::MAX));
+        }
     }
 
     /// Number of video frames at `fps`.

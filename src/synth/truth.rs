@@ -107,6 +107,18 @@ pub struct TruthElement {
     pub role: crate::scene::Role,
 }
 
+/// A drop of ink from the brush that landed on bare paper: a speck, not an element (a drop on
+/// an element's edge is that element's ink and is in its mask instead).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TruthSpeck {
+    /// The first frame that shows it.
+    pub frame: u64,
+    /// Its centre in scan pixels.
+    pub centre: Point,
+    /// Across, millimetres on the paper.
+    pub diameter_mm: f64,
+}
+
 /// The whole ground truth of one synthetic capture.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Truth {
@@ -121,6 +133,9 @@ pub struct Truth {
     /// The plant's root in scan pixels.
     pub anchor: Point,
     pub elements: Vec<TruthElement>,
+    /// Drops on bare paper; truth files written before sumie spattered have none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub specks: Vec<TruthSpeck>,
 }
 
 impl Truth {
