@@ -93,7 +93,25 @@ fn check_masks_lie_on_the_scans_ink(dir: &Path) {
         assert_eq!(bx, on, "{}: bbox {b:?} misses mask pixels", e.mask);
         assert!(by >= on);
     }
-    // And the masks account for the ink: nothing dark on the sheet belongs to no element.
+    // And the masks account for the ink: nothing dark on the sheet belongs to no element, but
+    // for the drops on bare paper the truth lists as specks (their ragged edge reaches 1.2 of
+    // their radius).
+    let m = &t.paper.paper_to_scan;
+    let px_per_mm = (m[0][0] * m[1][1] - m[0][1] * m[1][0]).abs().sqrt();
+    for sp in &t.specks {
+        let r = sp.diameter_mm / 2.0 * 1.25 * px_per_mm + 1.0;
+        let (x0, y0) = (
+            (sp.centre.x - r).max(0.0) as u32,
+            (sp.centre.y - r).max(0.0) as u32,
+        );
+        for y in y0..((sp.centre.y + r) as u32).min(t.scan.height) {
+            for x in x0..((sp.centre.x + r) as u32).min(t.scan.width) {
+                if (f64::from(x) - sp.centre.x).hypot(f64::from(y) - sp.centre.y) <= r {
+                    union[(y * t.scan.width + x) as usize] = true;
+                }
+            }
+        }
+    }
     let (mut dark, mut covered) = (0u64, 0u64);
     let mut uncovered = Vec::new();
     for y in 0..t.scan.height {
@@ -325,6 +343,49 @@ fn drift_truth_follows_the_sheet_frame_by_frame() {
     let (a, b) = (&t.segments[0], t.segments.last().unwrap());
     let moved = a.corners_frame[0].dist(b.corners_frame[0]);
     assert!(moved > 0.5, "the sheet drifts {moved} px");
+}
+
+#[test]
+fn splatter_truth_lists_its_drops_where_the_scan_and_the_last_frame_are_dark() {
+    check_preset("splatter");
+    let dir = capture("splatter", 1);
+    let t = read_truth(&dir);
+    assert!(t.specks.len() >= 2, "{:?}", t.specks);
+    let scan = image::open(dir.join(&t.scan.file)).unwrap().to_luma8();
+    let paper = paper_level(&scan, &t);
+    let masks: Vec<image::GrayImage> = t
+        .elements
+        .iter()
+        .map(|e| image::open(dir.join(&e.mask)).unwrap().to_luma8())
+        .collect();
+    let last = decode_frame_gray(&dir.join(&t.video.file), t.video.frames - 1);
+    let before = |f: u64| decode_frame_gray(&dir.join(&t.video.file), f.saturating_sub(2));
+    for s in &t.specks {
+        let (x, y) = (s.centre.x as u32, s.centre.y as u32);
+        let ink = f64::from(scan.get_pixel(x, y)[0]);
+        assert!(
+            ink < paper - 60.0,
+            "a drop at {:?} is {ink} against paper {paper}",
+            s.centre
+        );
+        assert!(
+            masks.iter().all(|m| m.get_pixel(x, y)[0] == 0),
+            "a drop on bare paper lies in an element's mask: {s:?}"
+        );
+        // In the video it is there at the end, and not two frames before it landed.
+        let seg = t.segment_at(s.frame).unwrap();
+        let v = apply(&seg.scan_to_frame, s.centre);
+        let (vx, vy) = (v.x as u32, v.y as u32);
+        let around = |img: &image::GrayImage| f64::from(img.get_pixel(vx, vy)[0]);
+        assert!(
+            around(&before(s.frame)) > around(&last) + 40.0,
+            "drop at {:?}: frame {} reads {}, the last {}",
+            s.centre,
+            s.frame.saturating_sub(2),
+            around(&before(s.frame)),
+            around(&last)
+        );
+    }
 }
 
 fn sumie() -> Command {
