@@ -328,9 +328,11 @@ pub fn score(session_dir: &Path, truth_dir: &Path) -> Score {
         _ => (None, None),
     };
 
-    let session_specks = session_ok
-        .then(|| read_specks(session_dir))
-        .unwrap_or_default();
+    let session_specks = if session_ok {
+        read_specks(session_dir)
+    } else {
+        Vec::new()
+    };
     let truth_specks = truth.as_ref().map_or(&[][..], |t| &t.specks[..]);
     let specks_found = truth_specks
         .iter()

@@ -55,11 +55,13 @@ impl Default for SpeckParams {
     }
 }
 
+/// A scan pixel and its RGBA.
+type Pixel = (u32, u32, [u8; 4]);
+
 /// A connected piece of one element's ink.
 struct Piece {
     element: usize,
-    /// Scan pixels and their RGBA.
-    pixels: Vec<(u32, u32, [u8; 4])>,
+    pixels: Vec<Pixel>,
     cells: Vec<(i64, i64)>,
 }
 
@@ -126,7 +128,7 @@ impl Piece {
 /// `e`'s ink cut into pieces: pixels within a cell (`cell` px) of each other are one piece.
 fn pieces(element: usize, e: &ScanElement, cell: f64) -> Vec<Piece> {
     let (w, h) = (e.bbox.width as usize, e.bbox.height as usize);
-    let mut by_cell: BTreeMap<(i64, i64), Vec<(u32, u32, [u8; 4])>> = BTreeMap::new();
+    let mut by_cell: BTreeMap<(i64, i64), Vec<Pixel>> = BTreeMap::new();
     for y in 0..h {
         for x in 0..w {
             let k = (y * w + x) * 4;
@@ -139,10 +141,10 @@ fn pieces(element: usize, e: &ScanElement, cell: f64) -> Vec<Piece> {
             by_cell.entry(c).or_default().push((sx, sy, px));
         }
     }
-    let mut seen: HashMap<(i64, i64), ()> = HashMap::new();
+    let mut seen: std::collections::HashSet<(i64, i64)> = std::collections::HashSet::new();
     let mut out = Vec::new();
     for &start in by_cell.keys() {
-        if seen.insert(start, ()).is_some() {
+        if !seen.insert(start) {
             continue;
         }
         let mut stack = vec![start];
@@ -152,7 +154,7 @@ fn pieces(element: usize, e: &ScanElement, cell: f64) -> Vec<Piece> {
             for dy in -1..=1 {
                 for dx in -1..=1 {
                     let n = (c.0 + dx, c.1 + dy);
-                    if by_cell.contains_key(&n) && seen.insert(n, ()).is_none() {
+                    if by_cell.contains_key(&n) && seen.insert(n) {
                         stack.push(n);
                     }
                 }
@@ -295,7 +297,7 @@ pub fn sort_out(
         .collect();
     let mut specks = Vec::new();
     let mut gone: HashMap<usize, Vec<(u32, u32)>> = HashMap::new();
-    let mut gained: HashMap<usize, Vec<(u32, u32, [u8; 4])>> = HashMap::new();
+    let mut gained: HashMap<usize, Vec<Pixel>> = HashMap::new();
     for &(k, to) in &moves {
         let p = &all[k];
         gone.entry(p.element)
@@ -364,13 +366,9 @@ pub fn sort_out(
 
 /// `e` without the scan pixels `out` and with `add`, cut to its ink's box; an element left
 /// with no ink gets an empty crop.
-fn repaint(
-    e: &mut ScanElement,
-    out: &std::collections::HashSet<(u32, u32)>,
-    add: &[(u32, u32, [u8; 4])],
-) {
+fn repaint(e: &mut ScanElement, out: &std::collections::HashSet<(u32, u32)>, add: &[Pixel]) {
     let (w, h) = (e.bbox.width as usize, e.bbox.height as usize);
-    let mut px: Vec<(u32, u32, [u8; 4])> = Vec::new();
+    let mut px: Vec<Pixel> = Vec::new();
     for y in 0..h {
         for x in 0..w {
             let k = (y * w + x) * 4;
