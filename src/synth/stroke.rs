@@ -244,11 +244,6 @@ impl Stroke {
         let (sn, cs) = turn.sin_cos();
         let half = self.width_mm / 2.0;
         let reach = half * std::f64::consts::SQRT_2 + 1.0 / k + 0.5;
-        let bx0 = (((c.x - reach) * k).floor().max(0.0) as usize).min(width);
-        let by0 = (((c.y - reach) * k).floor().max(0.0) as usize).min(height);
-        let bx1 = ((((c.x + reach) * k).ceil().max(0.0)) as usize + 1).min(width);
-        let by1 = ((((c.y + reach) * k).ceil().max(0.0)) as usize + 1).min(height);
-        let (bw, bh) = (bx1.saturating_sub(bx0), by1.saturating_sub(by0));
         // The carved strokes: segments in the seal's own frame (mm from its centre), inside
         // the rim, drawn from the stroke's seed.
         let mut state = u64::from(self.seed) | 1;
@@ -275,6 +270,46 @@ impl Stroke {
             })
             .collect();
         let mottle = Perlin::new(self.seed.wrapping_add(31));
+        self.stamp(c, reach, k, (width, height), |mx, my| {
+            let (dx, dy) = (mx - c.x, my - c.y);
+            let (u, v) = (cs * dx + sn * dy, -sn * dx + cs * dy);
+            // Distance inside the outline, mm (negative outside).
+            let inside = if round {
+                half - u.hypot(v)
+            } else {
+                half - u.abs().max(v.abs())
+            };
+            let coverage = (inside * k + 0.5).clamp(0.0, 1.0);
+            if coverage <= 0.0 {
+                return None;
+            }
+            let cut = carved
+                .iter()
+                .map(|&(a, b)| segment_distance((u, v), a, b))
+                .fold(f64::MAX, f64::min);
+            let carve = ((cut - cut_w / 2.0) * k + 0.5).clamp(0.0, 1.0);
+            let thin = mottle.get([mx / 1.3, my / 1.3]) * 0.5 + 0.5;
+            let v = self.density * (1.0 - 0.22 * thin) * coverage * carve;
+            Some((v as f32, ((u / self.width_mm + 0.5).clamp(0.0, 1.0)) as f32))
+        })
+    }
+
+    /// Rasterises a mark centred on `c` (mm) that reaches `reach` mm from it, at `k` px per
+    /// mm on a `width`×`height` canvas: `at(x, y)` (a pixel centre, mm) gives its density and
+    /// arrival, or `None` off the mark.
+    fn stamp(
+        &self,
+        c: Mm,
+        reach: f64,
+        k: f64,
+        (width, height): (usize, usize),
+        at: impl Fn(f64, f64) -> Option<(f32, f32)>,
+    ) -> StrokeRaster {
+        let bx0 = (((c.x - reach) * k).floor().max(0.0) as usize).min(width);
+        let by0 = (((c.y - reach) * k).floor().max(0.0) as usize).min(height);
+        let bx1 = ((((c.x + reach) * k).ceil().max(0.0)) as usize + 1).min(width);
+        let by1 = ((((c.y + reach) * k).ceil().max(0.0)) as usize + 1).min(height);
+        let (bw, bh) = (bx1.saturating_sub(bx0), by1.saturating_sub(by0));
         let mut density = vec![0f32; bw * bh];
         let mut arrival = vec![f32::INFINITY; bw * bh];
         let px = 1.0 / k;
@@ -284,28 +319,10 @@ impl Stroke {
                     (bx0 + x) as f64 * px + px / 2.0,
                     (by0 + y) as f64 * px + px / 2.0,
                 );
-                let (dx, dy) = (mx - c.x, my - c.y);
-                let (u, v) = (cs * dx + sn * dy, -sn * dx + cs * dy);
-                // Distance inside the outline, mm (negative outside).
-                let inside = if round {
-                    half - u.hypot(v)
-                } else {
-                    half - u.abs().max(v.abs())
-                };
-                let coverage = (inside * k + 0.5).clamp(0.0, 1.0);
-                if coverage <= 0.0 {
-                    continue;
+                if let Some((d, a)) = at(mx, my) {
+                    density[y * bw + x] = d;
+                    arrival[y * bw + x] = a;
                 }
-                let cut = carved
-                    .iter()
-                    .map(|&(a, b)| segment_distance((u, v), a, b))
-                    .fold(f64::MAX, f64::min);
-                let carve = ((cut - cut_w / 2.0) * k + 0.5).clamp(0.0, 1.0);
-                let thin = mottle.get([mx / 1.3, my / 1.3]) * 0.5 + 0.5;
-                let v = self.density * (1.0 - 0.22 * thin) * coverage * carve;
-                let i = y * bw + x;
-                density[i] = v as f32;
-                arrival[i] = ((u / self.width_mm + 0.5).clamp(0.0, 1.0)) as f32;
             }
         }
         StrokeRaster {
@@ -326,45 +343,22 @@ impl Stroke {
     fn blot(&self, k: f64, width: usize, height: usize) -> StrokeRaster {
         let c = self.bezier(0.5);
         let r = self.width_mm / 2.0;
-        let reach = r * 1.25 + 1.0 / k + 0.5;
-        let bx0 = (((c.x - reach) * k).floor().max(0.0) as usize).min(width);
-        let by0 = (((c.y - reach) * k).floor().max(0.0) as usize).min(height);
-        let bx1 = ((((c.x + reach) * k).ceil().max(0.0)) as usize + 1).min(width);
-        let by1 = ((((c.y + reach) * k).ceil().max(0.0)) as usize + 1).min(height);
-        let (bw, bh) = (bx1.saturating_sub(bx0), by1.saturating_sub(by0));
         let edge = Perlin::new(self.seed);
-        let mut density = vec![0f32; bw * bh];
-        let mut arrival = vec![f32::INFINITY; bw * bh];
-        let px = 1.0 / k;
-        for y in 0..bh {
-            for x in 0..bw {
-                let (mx, my) = (
-                    (bx0 + x) as f64 * px + px / 2.0,
-                    (by0 + y) as f64 * px + px / 2.0,
-                );
-                let (dx, dy) = (mx - c.x, my - c.y);
-                let angle = dy.atan2(dx);
-                let ragged = r * (1.0 + 0.2 * edge.get([angle.cos() * 1.7, angle.sin() * 1.7]));
-                let d = dx.hypot(dy);
-                let coverage = ((ragged - d) * k + 0.5).clamp(0.0, 1.0);
-                if coverage <= 0.0 {
-                    continue;
-                }
-                let rho = (d / ragged).min(1.0);
-                let i = y * bw + x;
-                density[i] = (self.density * (0.88 + 0.12 * rho * rho) * coverage) as f32;
-                arrival[i] = 0.0;
+        self.stamp(c, r * 1.25 + 1.0 / k + 0.5, k, (width, height), |mx, my| {
+            let (dx, dy) = (mx - c.x, my - c.y);
+            let angle = dy.atan2(dx);
+            let ragged = r * (1.0 + 0.2 * edge.get([angle.cos() * 1.7, angle.sin() * 1.7]));
+            let d = dx.hypot(dy);
+            let coverage = ((ragged - d) * k + 0.5).clamp(0.0, 1.0);
+            if coverage <= 0.0 {
+                return None;
             }
-        }
-        StrokeRaster {
-            x0: bx0,
-            y0: by0,
-            width: bw,
-            height: bh,
-            density,
-            arrival,
-            tint: self.tint,
-        }
+            let rho = (d / ragged).min(1.0);
+            Some((
+                (self.density * (0.88 + 0.12 * rho * rho) * coverage) as f32,
+                0.0,
+            ))
+        })
     }
 
     /// How far `p` lies outside the stroke's ink, mm (negative inside): near enough for
