@@ -399,6 +399,12 @@ pub struct SynthArgs {
     #[arg(long)]
     pub signed: bool,
 
+    /// Paint in wet ink: it lands darker and lightens by 10–35 % over 2–12 s as it dries, and
+    /// its edge bleeds 1–3 mm into the paper over its first 0.3–1.5 s (drawn per seed; the
+    /// `wet` preset always is).
+    #[arg(long)]
+    pub wet: bool,
+
     /// Also write a contact sheet (frames + scan) to this PNG file.
     #[arg(long, value_name = "FILE")]
     pub contact_sheet: Option<PathBuf>,

@@ -158,6 +158,7 @@ fn write_truth(dir: &Path) {
         ],
         anchor: Point { x: 100.0, y: 140.0 },
         elements,
+        wet: None,
     };
     fs::write(
         dir.join("truth.json"),

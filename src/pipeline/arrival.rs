@@ -94,6 +94,16 @@ pub struct ArrivalParams {
     /// a stroke of its own when it holds at least this many cells (a cell is about 1.3 mm),
     /// timed by its own cells; smaller pieces stay out of the elements.
     pub lone_min_cells: usize,
+    /// Ink arrives once. A cell first read dark this many unoccluded readings in a row has
+    /// arrived…
+    pub first_run: u8,
+    /// …and keeps that arrival when, until the step fit's later (trusted) one, it stayed on
+    /// average this share darker than its bare paper (0–1) and did not darken at that later
+    /// one: drying ink lightens (by up to a third) but stays ink. Measured on the stage
+    /// harness's wet-3: the cells this moves read 0.022–0.082 darker (their dark test is
+    /// 0.03–0.086), so 0.02 keeps them all; end to end it takes wet-3 from 12 elements to 11
+    /// (precision 0.833 → 0.909).
+    pub keep_dark: f32,
 }
 
 impl Default for ArrivalParams {
@@ -129,6 +139,8 @@ impl Default for ArrivalParams {
             crossing_max_run: 24,
             keyframe_alternatives: 6,
             lone_min_cells: 6,
+            first_run: 3,
+            keep_dark: 0.02,
         }
     }
 }
@@ -212,6 +224,15 @@ pub struct Arrival {
     /// Per ink cell: the first frame after `at` it was read dark (0: not yet), where the
     /// interval ends: the ink first seen.
     seen: Vec<u32>,
+    /// Per ink cell: the first dark run ([`ArrivalParams::first_run`]) as `(at, since, seen)`
+    /// of the step fit had it ended there (0: none yet), the dark readings in a row, the last
+    /// frame read light, and the darkening summed over the readings since that run (running,
+    /// and as it stood when `at` was last set).
+    first: Vec<(u32, u32, u32)>,
+    run: Vec<u8>,
+    last_light: Vec<u32>,
+    first_dark: Vec<(f32, u32)>,
+    first_dark_at_best: Vec<(f32, u32)>,
     /// Non-ink cells, for occlusion counting.
     bare: Vec<u32>,
     occlusion: Occlusion,
@@ -273,6 +294,11 @@ impl Arrival {
             clear: vec![0; n],
             since: vec![0; n],
             seen: vec![0; n],
+            first: vec![(0, 0, 0); n],
+            run: vec![0; n],
+            last_light: vec![0; n],
+            first_dark: vec![(0.0, 0); n],
+            first_dark_at_best: vec![(0.0, 0); n],
             bare,
             occlusion,
             frames: 0,
@@ -323,8 +349,8 @@ impl Arrival {
                 f32::from(*v.select_nth_unstable(mid).1)
             }
         };
-        for (j, &i) in self.cells.iter().enumerate() {
-            let i = i as usize;
+        for j in 0..self.cells.len() {
+            let i = self.cells[j] as usize;
             if grey[i] == 0 || paper[i] == 0 {
                 continue;
             }
@@ -364,6 +390,7 @@ impl Arrival {
             if !d && !hidden {
                 self.clear[j] = t;
             }
+            self.first_run(j, d, ratio, t);
             self.sum[j] += if d { 1 } else { -1 };
             self.counted[j] += 1;
             if self.sum[j] < self.best[j] {
@@ -374,6 +401,7 @@ impl Arrival {
                 self.since[j] = self.clear[j];
                 self.seen[j] = 0;
                 self.counted_at_best[j] = self.counted[j];
+                self.first_dark_at_best[j] = self.first_dark[j];
             } else if d && self.seen[j] == 0 {
                 self.seen[j] = t;
             }
@@ -394,9 +422,70 @@ impl Arrival {
         self.frames += 1;
     }
 
+    /// One counted reading of ink cell `j` (`dark` or not, `ratio` of the paper's light) in
+    /// frame `t`: the first dark run, and the darkening since it.
+    fn first_run(&mut self, j: usize, dark: bool, ratio: f32, t: u32) {
+        if self.first[j].0 != 0 {
+            let base = self.base[j].max(1e-3);
+            let fd = &mut self.first_dark[j];
+            fd.0 += 1.0 - ratio / base;
+            fd.1 += 1;
+            return;
+        }
+        if !dark {
+            self.run[j] = 0;
+            self.last_light[j] = t;
+            return;
+        }
+        self.run[j] += 1;
+        if self.run[j] == 1 {
+            // Where the interval would be, had the step fit ended at this run.
+            self.first[j] = (0, self.clear[j], t);
+        }
+        if self.run[j] >= self.params.first_run.max(1) {
+            self.first[j].0 = self.last_light[j].max(1);
+        }
+    }
+
+    /// Ink arrives once: a cell whose step fit dates its arrival after its first dark run,
+    /// while it stayed darker than its paper between ([`ArrivalParams::keep_dark`]), only
+    /// dried lighter after it (or spread there): its arrival is that first run.
+    fn keep_first_arrivals(&mut self) {
+        for j in 0..self.cells.len() {
+            let (at, since, seen) = self.first[j];
+            let (sum, n) = self.first_dark_at_best[j];
+            // Only a step fit that is trusted dates ink late; an untrusted one is filled from
+            // its neighbours.
+            let after_n = f64::from(self.counted[j] - self.counted_at_best[j]).max(1.0);
+            let trusted =
+                f64::from(self.sum[j] - self.best[j]) / after_n > self.params.reliable_margin;
+            if at == 0 || at >= self.at[j] || n == 0 || !trusted {
+                continue;
+            }
+            let before = sum / n as f32;
+            let (all, all_n) = self.first_dark[j];
+            let after = if all_n > n {
+                (all - sum) / (all_n - n) as f32
+            } else {
+                before
+            };
+            // It did not darken where the step fit dates it (by half its dark test): that
+            // step is drying or noise about the threshold, not ink landing.
+            if before >= self.params.keep_dark && after - before < self.drop[j] * 0.5 {
+                self.at[j] = at;
+                self.since[j] = since;
+                self.seen[j] = seen;
+                // Reliable: it has been ink from then on.
+                self.sum[j] = self.best[j] + self.counted[j] as i32;
+                self.counted_at_best[j] = 0;
+            }
+        }
+    }
+
     /// Ends the stream: strokes, grouped into elements, with keyframes.
     #[must_use]
     pub fn finish_stream(mut self, fps: f64) -> Outcome {
+        self.keep_first_arrivals();
         let n = self.cells.len();
         let frames = self.frames as usize;
         // A cell that never settles dark (margin ≤ 0) has no trustworthy arrival.

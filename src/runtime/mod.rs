@@ -111,6 +111,7 @@ fn synth(a: SynthArgs) -> Result<ExitCode> {
         size: a.size,
         fps: a.fps,
         signed: a.signed,
+        wet: a.wet,
     };
     let truth = crate::synth::synthesize_with(
         &preset,

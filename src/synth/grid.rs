@@ -78,12 +78,7 @@ impl GridCapture {
             (PAPER_MM.0 * k).round() as usize,
             (PAPER_MM.1 * k).round() as usize,
         );
-        let rasters: Vec<StrokeRaster> = plan
-            .elements
-            .iter()
-            .flat_map(|e| &e.strokes)
-            .map(|s| s.rasterise(k, cw, ch))
-            .collect();
+        let rasters = super::wet::rasterise(&plan, &timeline.stroke_times, k, cw, ch);
         // The grid the pipeline would choose: the scan scaled to the sheet's size in the video,
         // as a 640×480 camera sees it whatever this camera's size (the harness tests the ink
         // stages, which the frame size does not change, at the speed of the small grid).

@@ -14,6 +14,7 @@ pub mod stroke;
 pub mod timeline;
 pub mod truth;
 pub mod video;
+pub mod wet;
 
 use std::path::{Path, PathBuf};
 
@@ -118,6 +119,9 @@ pub struct Knobs {
     /// Sign and seal the painting after its last element ([`preset::sign`]); the `signed`
     /// preset always is.
     pub signed: bool,
+    /// Paint in wet ink that dries lighter and bleeds ([`wet::soak`]); the `wet` preset
+    /// always does.
+    pub wet: bool,
 }
 
 /// [`synthesize`] with the scan stored as `format` (`None`: as the preset chooses), and the capture stretched to at least
@@ -165,6 +169,9 @@ pub fn synthesize_with(
     {
         preset::sign(&mut plan);
     }
+    if knobs.wet && plan.wet.is_none() {
+        wet::soak(&mut plan);
+    }
     let mut timeline = Timeline::new(&plan);
     if let Some(d) = knobs.duration.filter(|d| *d > timeline.duration) {
         let travel = plan.timing.travel * 2.0;
@@ -174,7 +181,6 @@ pub fn synthesize_with(
     }
     std::fs::create_dir_all(out.join("truth")).map_err(io(out))?;
 
-    let strokes: Vec<&stroke::Stroke> = plan.elements.iter().flat_map(|e| &e.strokes).collect();
     let (vw, vh) = (
         (PAPER_MM.0 * video::VIDEO_PX_PER_MM).round() as usize,
         (PAPER_MM.1 * video::VIDEO_PX_PER_MM).round() as usize,
@@ -182,16 +188,9 @@ pub fn synthesize_with(
     let (sw, sh) = scan::canvas_size(&plan);
     let (video_rasters, scan_rasters): (Vec<StrokeRaster>, Vec<StrokeRaster>) =
         std::thread::scope(|s| {
-            let v = s.spawn(|| {
-                strokes
-                    .iter()
-                    .map(|st| st.rasterise(video::VIDEO_PX_PER_MM, vw, vh))
-                    .collect()
-            });
-            let sc = strokes
-                .iter()
-                .map(|st| st.rasterise(plan.scan.px_per_mm, sw, sh))
-                .collect();
+            let times = &timeline.stroke_times;
+            let v = s.spawn(|| wet::rasterise(&plan, times, video::VIDEO_PX_PER_MM, vw, vh));
+            let sc = wet::rasterise(&plan, times, plan.scan.px_per_mm, sw, sh);
             (v.join().expect("rasterising does not panic"), sc)
         });
 
@@ -287,7 +286,9 @@ pub(crate) fn element_windows(
         .zip(&timeline.stroke_element)
     {
         for (_, _, _, a) in r.inked(0.01) {
-            let t = t0 + f64::from(a) * (t1 - t0);
+            // Wet ink's bleed arrives after the stroke's end (a fraction past 1): spreading
+            // is not painting.
+            let t = t0 + f64::from(a.min(1.0)) * (t1 - t0);
             ink_times[e].0 = ink_times[e].0.min(t);
             ink_times[e].1 = ink_times[e].1.max(t);
         }
@@ -407,6 +408,7 @@ fn build_truth(
             },
         ),
         elements,
+        wet: plan.wet,
     })
 }
 

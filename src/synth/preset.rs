@@ -64,6 +64,10 @@ pub const PRESETS: &[PresetInfo] = &[
         name: "signed",
         about: "an orchid or a bamboo, signed with 2–5 small strokes in a column near a free corner and sealed in red paste (square or round, 10–20 mm; colour, size and place drawn per seed)",
     },
+    PresetInfo {
+        name: "wet",
+        about: "an orchid or a bamboo in wet ink: it lands 10–35 % denser and dries lighter over 2–12 s, its edge bleeding 1–3 mm into the paper over 0.3–1.5 s (drawn per seed)",
+    },
 ];
 
 /// One element to paint: one or more strokes laid one right after the other.
@@ -262,6 +266,8 @@ pub struct Plan {
     pub texture_seed: u32,
     /// The sheet's texture, in the video and the scan.
     pub paper: super::paper::PaperPlan,
+    /// Wet ink that dries lighter and bleeds ([`super::wet`]); `None`: ink lands as it dries.
+    pub wet: Option<super::wet::Wet>,
 }
 
 impl Plan {
@@ -353,6 +359,7 @@ pub fn plan(name: &str, seed: u64) -> Option<Plan> {
         },
         texture_seed: (seed as u32).wrapping_mul(2_654_435_761) ^ 0x5EED,
         paper: super::paper::PaperPlan::smooth(),
+        wet: None,
     };
     plan.poses[0].corners = b.camera();
     // Every capture's paper is drawn from the whole range, smooth to heavily grained, from a
@@ -468,6 +475,14 @@ pub fn plan(name: &str, seed: u64) -> Option<Plan> {
             }
             sign(&mut plan);
         }
+        "wet" => {
+            if b.rng.random_bool(0.5) {
+                b.orchid(&mut plan);
+            } else {
+                b.bamboo(&mut plan);
+            }
+            super::wet::soak(&mut plan);
+        }
         _ => b.calligraphy(&mut plan),
     }
     // Poses are drawn for a 640×480 frame; other cameras see the same framing.
@@ -487,7 +502,8 @@ pub fn sign(plan: &mut Plan) {
     b.inscription(plan);
 }
 
-fn hash(s: &str) -> u64 {
+/// A stable hash of a preset's name, to seed its streams.
+pub(crate) fn hash(s: &str) -> u64 {
     // FNV-1a: stable across builds, unlike std's hasher.
     s.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| {
         (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)

@@ -121,6 +121,10 @@ pub struct Truth {
     /// The plant's root in scan pixels.
     pub anchor: Point,
     pub elements: Vec<TruthElement>,
+    /// How wet the ink was, when it was ([`super::wet`]): truth files of dry captures, and
+    /// those written before sumie painted wet ink, have none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wet: Option<super::wet::Wet>,
 }
 
 impl Truth {

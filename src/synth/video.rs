@@ -481,15 +481,11 @@ pub fn composite(
         .collect();
 
     // Every inked pixel of every stroke, in the order the brush reaches it.
+    // Wet ink lands darker and lightens as it dries: later events of its own.
     let mut events: Vec<(f64, u32, [f32; 3])> = Vec::new();
-    for (r, &(t0, t1)) in rasters.iter().zip(&timeline.stroke_times) {
-        for (x, y, d, a) in r.inked(0.01) {
-            events.push((
-                t0 + f64::from(a) * (t1 - t0),
-                (y * canvas.width + x) as u32,
-                r.transmits(d),
-            ));
-        }
+    let strokes = plan.elements.iter().flat_map(|e| &e.strokes);
+    for ((r, &times), s) in rasters.iter().zip(&timeline.stroke_times).zip(strokes) {
+        super::wet::events(plan.wet.as_ref(), s, r, times, canvas.width, &mut events);
     }
     events.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
 
