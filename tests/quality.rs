@@ -238,6 +238,38 @@ fn signatures_and_seals_are_found_with_their_roles_and_kept_out_of_the_plant() {
     assert!(failures.is_empty(), "{}", failures.join("; "));
 }
 
+/// Wet ink (issue 12, item 1): drying lighter and a bleeding edge are not new strokes and join
+/// no elements. The `wet` runs are held to the issue's bars, each run on its own. Measured
+/// (`sumie --auto` + `sumie score` on `sumie synth --preset wet --seed N`): recall 1.0, 1.0,
+/// 1.0; precision 0.938, 1.0, 0.909; mean IoU 0.908, 0.905, 0.891; keyframes and order 1.0.
+/// Before the first arrival was kept, wet-3 had 0.833 and 0.863 (a late fragment of dried
+/// bleed across the plant).
+#[test]
+fn wet_ink_holds_the_issues_bars_on_every_run() {
+    let rows = arrival_rows();
+    let wet: Vec<&Row> = rows
+        .iter()
+        .filter(|r| preset_of(&r.name) == "wet")
+        .collect();
+    assert_eq!(wet.len(), SEEDS.len());
+    let mut failures = Vec::new();
+    for r in &wet {
+        let s = &r.s;
+        for (what, v, bar) in [
+            ("recall", s.recall, 0.9),
+            ("precision", s.precision, 0.9),
+            ("mean IoU", s.mean_iou, 0.85),
+            ("keyframe-in-window", s.keyframe_in_window, 0.9),
+            ("order", s.order_accuracy, 0.95),
+        ] {
+            if v < bar {
+                failures.push(format!("{} {what} {v:.3} < {bar}", r.name));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("; "));
+}
+
 #[test]
 fn the_papers_method_runs_on_every_preset_and_is_tabled() {
     let rows = table(Method::Paper);

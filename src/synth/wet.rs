@@ -185,10 +185,10 @@ fn nearest(arrival: &[f32], w: usize, h: usize) -> Vec<Option<u32>> {
         dx * dx + dy * dy
     };
     let relax = |i: usize, j: usize, src: &mut Vec<Option<u32>>| {
-        if let Some(s) = src[j] {
-            if src[i].is_none_or(|c| d2(i, s) < d2(i, c)) {
-                src[i] = Some(s);
-            }
+        if let Some(s) = src[j]
+            && src[i].is_none_or(|c| d2(i, s) < d2(i, c))
+        {
+            src[i] = Some(s);
         }
     };
     for y in 0..h {
@@ -328,10 +328,16 @@ mod tests {
         assert_eq!(core, at(&r, 60, 40), "the footprint is unchanged");
         let (near, a_near) = at(&b, 60, 50);
         let (far, _) = at(&b, 60, 62);
-        assert!(at(&r, 60, 50).0 < 0.01, "outside the stroke before the bleed");
+        assert!(
+            at(&r, 60, 50).0 < 0.01,
+            "outside the stroke before the bleed"
+        );
         assert!(near > 0.05 && near < core.0 * 0.6, "{near} vs {}", core.0);
         assert!(far < near, "{far} {near}");
-        assert!(a_near > at(&b, 60, 46).1, "the bleed arrives after the ink beside it");
+        assert!(
+            a_near > at(&b, 60, 46).1,
+            "the bleed arrives after the ink beside it"
+        );
         // Nothing beyond the widest reach (2 mm · 1.25 past the footprint).
         assert!(at(&b, 60, 47 + 11).0 < 0.01);
     }
