@@ -404,6 +404,11 @@ pub struct SynthArgs {
     /// always is).
     #[arg(long)]
     pub drops: bool,
+    /// Paint in wet ink: it lands darker and lightens by 10–35 % over 2–12 s as it dries, and
+    /// its edge bleeds 1–3 mm into the paper over its first 0.3–1.5 s (drawn per seed; the
+    /// `wet` preset always is).
+    #[arg(long)]
+    pub wet: bool,
 
     /// Also write a contact sheet (frames + scan) to this PNG file.
     #[arg(long, value_name = "FILE")]

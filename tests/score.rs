@@ -159,6 +159,7 @@ fn write_truth(dir: &Path) {
         anchor: Point { x: 100.0, y: 140.0 },
         elements,
         specks: Vec::new(),
+        wet: None,
     };
     fs::write(
         dir.join("truth.json"),

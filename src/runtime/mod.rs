@@ -112,6 +112,7 @@ fn synth(a: SynthArgs) -> Result<ExitCode> {
         fps: a.fps,
         signed: a.signed,
         drops: a.drops,
+        wet: a.wet,
     };
     let truth = crate::synth::synthesize_with(
         &preset,

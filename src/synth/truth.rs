@@ -136,6 +136,10 @@ pub struct Truth {
     /// Drops on bare paper; truth files written before sumie spattered have none.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub specks: Vec<TruthSpeck>,
+    /// How wet the ink was, when it was ([`super::wet`]): truth files of dry captures, and
+    /// those written before sumie painted wet ink, have none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wet: Option<super::wet::Wet>,
 }
 
 impl Truth {
