@@ -94,6 +94,13 @@ pub struct ArrivalParams {
     /// a stroke of its own when it holds at least this many cells (a cell is about 1.3 mm),
     /// timed by its own cells; smaller pieces stay out of the elements.
     pub lone_min_cells: usize,
+    /// Keep a cell's first arrival when the step fit dates it later only because the ink dried
+    /// lighter (`first_run`, `keep_dark`). Off: on wet-3 it removes a late fragment of dried
+    /// bleed (precision 0.833 → 0.909), but under bump's strong light drift it dates ink 100
+    /// frames and more before it was painted, which joins bump-1's leaves three to an element
+    /// at a 0.9 s stroke gap (5 elements without it, for 7 leaves) and leaves the review no
+    /// frame to split them at.
+    pub keep_first: bool,
     /// Ink arrives once. A cell first read dark this many unoccluded readings in a row has
     /// arrived…
     pub first_run: u8,
@@ -139,6 +146,7 @@ impl Default for ArrivalParams {
             crossing_max_run: 24,
             keyframe_alternatives: 6,
             lone_min_cells: 6,
+            keep_first: false,
             first_run: 3,
             keep_dark: 0.02,
         }
@@ -451,6 +459,9 @@ impl Arrival {
     /// while it stayed darker than its paper between ([`ArrivalParams::keep_dark`]), only
     /// dried lighter after it (or spread there): its arrival is that first run.
     fn keep_first_arrivals(&mut self) {
+        if !self.params.keep_first {
+            return;
+        }
         for j in 0..self.cells.len() {
             let (at, since, seen) = self.first[j];
             let (sum, n) = self.first_dark_at_best[j];

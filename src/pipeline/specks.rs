@@ -248,6 +248,13 @@ pub fn sort_out(
             largest.get(&p.element) != Some(&k) && extent <= params.max_extent_share * sheet_w
         })
         .collect();
+    // Seals are not cut into pieces, but a drop touching one is still touching ink.
+    let seals: Vec<Piece> = elements
+        .iter()
+        .enumerate()
+        .filter(|(_, e)| e.role == Role::Seal)
+        .flat_map(|(i, e)| pieces(i, e, cell))
+        .collect();
     // Where each drop goes: the element of the nearest other ink it touches, or nowhere.
     let mut moves: Vec<(usize, Option<usize>)> = Vec::new();
     for (k, p) in all.iter().enumerate().filter(|(k, _)| drop[*k]) {
@@ -256,15 +263,7 @@ pub fn sort_out(
             .enumerate()
             .filter(|(j, q)| *j != k && !drop[*j] && !fleck[*j] && !whole[q.element])
             .map(|(_, q)| (q.element, gap(&p.cells, &q.cells)))
-            .chain(
-                // Seals are not cut into pieces; a drop touching one is still touching ink.
-                elements
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, e)| e.role == Role::Seal)
-                    .flat_map(|(i, e)| pieces(i, e, cell))
-                    .map(|q| (q.element, gap(&p.cells, &q.cells))),
-            )
+            .chain(seals.iter().map(|q| (q.element, gap(&p.cells, &q.cells))))
             .min_by(|a, b| a.1.total_cmp(&b.1));
         match nearest {
             Some((e, d)) if d <= touch => {
