@@ -362,6 +362,7 @@ fn parse_size(s: &str) -> Result<(usize, usize), String> {
 }
 
 #[derive(Debug, Args)]
+#[allow(clippy::struct_excessive_bools)] // independent command-line switches
 pub struct SynthArgs {
     /// The scenario to paint (see --list).
     #[arg(long, required_unless_present = "list")]

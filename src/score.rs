@@ -595,7 +595,7 @@ impl Mask {
     /// Whether the pixel holding scan point `p` is on.
     fn holds(&self, p: Point) -> bool {
         let (x, y) = (p.x.floor(), p.y.floor());
-        if x < f64::from(self.x) || y < f64::from(self.y) {
+        if !(x >= f64::from(self.x) && y >= f64::from(self.y) && x.is_finite() && y.is_finite()) {
             return false;
         }
         let (i, j) = ((x as u32 - self.x) as usize, (y as u32 - self.y) as usize);

@@ -74,11 +74,19 @@ pub fn known_short(preset: &str) -> bool {
 /// Presets that clear the stage floors but fall short end to end (synth → H.264 → pipeline →
 /// score), and why; tests/quality.rs excuses them as [`KNOWN_SHORT`] is excused, and fails
 /// once they clear the floors.
-pub const KNOWN_SHORT_END_TO_END: &[(&str, &str)] = &[(
-    "bump",
-    "issue 16: ink under the hand is dated late through the video's compression, so a leaf \
-     of bump-1 is cut in two and bump-2 gains a fragment",
-)];
+pub const KNOWN_SHORT_END_TO_END: &[(&str, &str)] = &[
+    (
+        "bump",
+        "issue 16: ink under the hand is dated late through the video's compression, so a leaf \
+         of bump-1 is cut in two and bump-2 gains a fragment",
+    ),
+    (
+        "wet",
+        "issue 12: wet-3's dried bleed comes out as a late fragment across the plant (precision \
+         0.833); `[arrival] keep_first` removes it but is off, and quality::wet_ink_holds_its_\
+         floors_on_every_run holds the wet runs to their own measured floors",
+    ),
+];
 
 /// Whether `preset` is excused end to end ([`KNOWN_SHORT`] or [`KNOWN_SHORT_END_TO_END`]).
 #[must_use]

@@ -559,20 +559,31 @@ fn a_curator_lassos_ink_with_the_mouse_and_gives_it_to_a_new_element() {
         assert!(start.elapsed() < Duration::from_secs(10), "{}", t.screen());
         std::thread::sleep(Duration::from_millis(50));
     }
-    // A rectangle dragged over the middle of the scan.
-    mouse(&t, "down", 20, 10);
-    for (c, r) in [
-        (30, 10),
-        (45, 10),
-        (45, 18),
-        (45, 26),
-        (30, 26),
-        (20, 26),
-        (20, 18),
-    ] {
-        mouse(&t, "drag", c, r);
+    // A rectangle dragged over the middle of the scan; dragged again if the review was still
+    // reading the arrival cells the lasso takes ink from (a loaded machine).
+    let lasso = || {
+        mouse(&t, "down", 20, 10);
+        for (c, r) in [
+            (30, 10),
+            (45, 10),
+            (45, 18),
+            (45, 26),
+            (30, 26),
+            (20, 26),
+            (20, 18),
+        ] {
+            mouse(&t, "drag", c, r);
+        }
+        mouse(&t, "up", 20, 18);
+    };
+    lasso();
+    let start = Instant::now();
+    while !t.screen().contains("REGION") && start.elapsed() < Duration::from_secs(20) {
+        std::thread::sleep(Duration::from_secs(2));
+        if !t.screen().contains("REGION") {
+            lasso();
+        }
     }
-    mouse(&t, "up", 20, 18);
     let s = t.wait_for("REGION");
     assert!(s.contains("lasso of") && s.contains("ink px"), "{s}");
     t.keys(&["n"]);
