@@ -614,8 +614,10 @@ fn watch_status_says_when_a_settling_capture_will_be_ready() {
         t.contains("watcher: running")
     });
     place.drop_capture("slow");
+    // Once both files are written (a status read while slow.jpg is still being copied says
+    // so instead, and gives no time yet).
     let text = wait_status(&place.root(), "slow to be settling", |t| {
-        line_starting(t, "settling: slow").is_some()
+        line_starting(t, "settling: slow").is_some_and(|l| l.contains("ready in ~"))
     });
     let line = line_starting(&text, "settling: slow").unwrap();
     assert!(
