@@ -498,27 +498,15 @@ pub fn plan(name: &str, seed: u64) -> Option<Plan> {
             b.drift(&mut plan);
         }
         "splatter" => {
-            if b.rng.random_bool(0.5) {
-                b.orchid(&mut plan);
-            } else {
-                b.bamboo(&mut plan);
-            }
+            b.orchid_or_bamboo(&mut plan);
             splatter(&mut plan);
         }
         "signed" => {
-            if b.rng.random_bool(0.5) {
-                b.orchid(&mut plan);
-            } else {
-                b.bamboo(&mut plan);
-            }
+            b.orchid_or_bamboo(&mut plan);
             sign(&mut plan);
         }
         "wet" => {
-            if b.rng.random_bool(0.5) {
-                b.orchid(&mut plan);
-            } else {
-                b.bamboo(&mut plan);
-            }
+            b.orchid_or_bamboo(&mut plan);
             super::wet::soak(&mut plan);
         }
         _ => b.calligraphy(&mut plan),
@@ -574,6 +562,15 @@ impl Builder<'_> {
     }
     fn near(&mut self, p: Mm, amp: f64) -> Mm {
         Mm::new(p.x + self.jitter(amp), p.y + self.jitter(amp))
+    }
+
+    /// An orchid or a bamboo, by a coin the seed tosses.
+    fn orchid_or_bamboo(&mut self, plan: &mut Plan) {
+        if self.rng.random_bool(0.5) {
+            self.orchid(plan);
+        } else {
+            self.bamboo(plan);
+        }
     }
 
     /// The sheet seen from the near side, in perspective: the far edge is narrower.
