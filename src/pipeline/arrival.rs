@@ -602,7 +602,13 @@ impl Arrival {
             .collect();
         // Each element's quiet window: complete, and the next not yet begun.
         let mut windows = Vec::with_capacity(grouped.len());
-        for ((mut e, done), next) in grouped.into_iter().zip(next_first) {
+        for ((mut e, complete), next) in grouped.into_iter().zip(next_first) {
+            // Strictly after the tip's last cell when there is room before the next element.
+            let done = if complete < next {
+                complete
+            } else {
+                e.last_frame
+            };
             let window = self.occlusion_near(&e.mask, done, next);
             windows.push((done, next.max(done + 1) - 1));
             let (kf, cands) = pick_keyframe(&window, next, done, self.params.keyframe_alternatives);
@@ -981,6 +987,9 @@ struct Stroke {
     mask: GridMask,
     first: u64,
     last: u64,
+    /// The latest arrival among its own cells (within the tail slack), past `last`'s quantile:
+    /// the tip's last cells. The element is complete only after it.
+    latest: u64,
     /// Centroids of its earliest and latest 15 % of cells.
     start: (f64, f64),
     end: (f64, f64),
@@ -1046,6 +1055,7 @@ impl Stroke {
             .map(|t| u64::from(t.0))
             .filter(|t| (first..=last + slack).contains(t))
             .collect();
+        let latest = own.last().copied().unwrap_or(last).max(last);
         let last = own
             .get((own.len().saturating_sub(1) as f64 * p.tail_quantile) as usize)
             .copied()
@@ -1058,6 +1068,7 @@ impl Stroke {
             mask,
             first,
             last,
+            latest,
         }
     }
 }
@@ -1099,7 +1110,8 @@ fn group(strokes: &[Stroke], hand_stayed: &[f64], p: &ArrivalParams, fps: f64) -
 type Window = Vec<(u64, u32)>;
 
 impl Group {
-    /// The element and the frame in which its last stroke was complete.
+    /// The element, and the first frame after its strokes' latest own ink: the element is
+    /// complete from there (its `last_frame` is earlier, the tail quantile's).
     fn into_element(self, grid: Grid) -> (GridElement, u64) {
         let mut mask = GridMask::empty(grid);
         for s in &self.strokes {
@@ -1107,6 +1119,7 @@ impl Group {
         }
         let first = self.strokes.first().map_or(0, |s| s.first);
         let done = self.strokes.last().map_or(0, |s| s.last);
+        let complete = self.strokes.iter().map(|s| s.latest + 1).max().unwrap_or(0);
         let parts = if self.strokes.len() > 1 {
             self.strokes
                 .iter()
@@ -1128,7 +1141,7 @@ impl Group {
                 last_frame: done,
                 parts,
             },
-            done,
+            complete.max(done),
         )
     }
 }
@@ -1334,6 +1347,46 @@ mod tests {
         assert!(out.elements[0].first_frame < out.elements[1].first_frame);
         assert_eq!(out.elements[0].mask.count(), 10);
         assert!(out.elements[1].keyframe >= 64);
+    }
+
+    #[test]
+    fn the_keyframe_comes_after_the_tips_last_cell_not_the_strokes_tail_quantile() {
+        // A 60-cell stroke painted two cells a frame over frames 10..38 whose last two cells,
+        // the tapering tip, arrive one at a time at frames 45 and 47 (too few for a burst);
+        // another element at frame 100 (30 fps).
+        let g = grid(64, 3);
+        let ink = mask(g, |x, y| y == 1 && x != 60);
+        let sheet = mask(g, |_, _| true);
+        let mut a = Arrival::new(g, &sure(&ink), &sheet, ArrivalParams::default());
+        let arrives = |x: usize| match x {
+            0..=57 => 10 + x as u32 / 2,
+            58 => 45,
+            59 => 47,
+            _ => 100,
+        };
+        for t in 0..160u32 {
+            let grey: Vec<u8> = (0..g.len())
+                .map(|i| {
+                    let (x, y) = (i % g.width, i / g.width);
+                    if ink.data[i] != 0 && y == 1 && t >= arrives(x) {
+                        50
+                    } else {
+                        200
+                    }
+                })
+                .collect();
+            a.push_cells(&grey, &vec![200; g.len()]);
+        }
+        let out = a.finish_stream(30.0);
+        assert_eq!(out.elements.len(), 2);
+        // The tail quantile ends the stroke before its tip…
+        assert!(out.elements[0].last_frame < 47, "{}", out.elements[0].last_frame);
+        // …but the element is complete only once the tip is there.
+        assert!(
+            (48..100).contains(&out.elements[0].keyframe),
+            "keyframe {}",
+            out.elements[0].keyframe
+        );
     }
 
     #[test]
