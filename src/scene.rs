@@ -12,6 +12,9 @@ pub const ELEMENTS_DIR: &str = "elements";
 pub const PROPOSAL_DIR: &str = "proposal";
 /// When each bit of ink arrived: a 16-bit grey PNG aligned with the scan ([`crate::timing`]).
 pub const ARRIVAL_PNG: &str = "timing/arrival.png";
+/// When each bit of ink was last seen bare, in the same format: with [`ARRIVAL_PNG`], the
+/// interval in which its ink arrived (the hand hid it in between).
+pub const BARE_PNG: &str = "timing/bare.png";
 
 /// A 3×3 matrix, row-major, as the JSON files store it.
 pub type Mat3 = [[f64; 3]; 3];

@@ -145,6 +145,60 @@ fn splitting_at_the_cursors_frame_gives_the_later_ink_to_a_new_element() {
 }
 
 #[test]
+fn a_split_at_a_frame_where_the_hand_hid_ink_says_how_much_may_be_earlier() {
+    // Element 1 (frames 60–90): the ink dated 80–85 was under the hand from frame 71 on (its
+    // paper last seen bare at 70), so at frame 75 it may already have been there.
+    let r = review();
+    let a = arrival(&r.session);
+    let mut bare = ArrivalMap::empty(a.width * CELL, a.height * CELL, CELL);
+    let mut hidden = 0;
+    for (i, &v) in a.cells.iter().enumerate() {
+        if (81..=86).contains(&v) {
+            bare.set(i, 70);
+            hidden += 1;
+        }
+    }
+    assert!(hidden > 0);
+    let k = ink(&r.session).with_bare(bare);
+    let mut r = r;
+    r.set_ink(Some(Arc::new(k.clone())));
+    // With the ink overlay on, the frame pane says what the magenta is.
+    r.display.images = true;
+    pictures(&mut r);
+    keys(&mut r, "nng75<ret>");
+    let title = "magenta: ink hidden until later";
+    assert!(!screen(&r, 120, 36).contains(title));
+    keys(&mut r, "1");
+    assert!(
+        screen(&r, 120, 36).contains(title),
+        "{}",
+        screen(&r, 120, 36)
+    );
+    keys(&mut r, "g87<ret>");
+    assert!(
+        !screen(&r, 120, 36).contains(title),
+        "nothing is hidden at frame 87"
+    );
+    keys(&mut r, "g75<ret>S");
+    assert!(
+        r.status.contains("split element 1 at frame 75")
+            && r.status.contains(
+                "of 6's was hidden at frame 75 (bare until frame 70, ink seen by 85) and may be 1's"
+            ),
+        "{}",
+        r.status
+    );
+    // After the hidden span nothing is in doubt; without the map the review says nothing.
+    let mut r = review();
+    r.set_ink(Some(Arc::new(k)));
+    keys(&mut r, "nng87<ret>S");
+    assert!(!r.status.contains("hidden"), "{}", r.status);
+    let mut r = inked();
+    keys(&mut r, "nng75<ret>S");
+    assert!(!r.status.contains("hidden"), "{}", r.status);
+}
+
+#[test]
 fn a_split_by_time_of_a_merge_or_off_its_painting_says_so() {
     // From the cold trial: a split by time of a merge keeps the merge, and a cursor past the
     // element's painting cuts off a sliver; both are made, and the message says so.

@@ -158,6 +158,35 @@ fn the_bundled_fixture_makes_a_session_folder_in_the_contract() {
             );
         }
     }
+    // timing/bare.png gives the arrival intervals: a cell with a bare frame has ink dated
+    // after it, and the hand hid some of the orchid's ink for a while.
+    let (w, h) = (session.inputs.scan_width, session.inputs.scan_height);
+    let arrival = sumie::timing::ArrivalMap::read(&out.join("timing/arrival.png"), w, h).unwrap();
+    let bare = sumie::timing::ArrivalMap::read(&out.join("timing/bare.png"), w, h).unwrap();
+    let known: Vec<(u16, u16)> = bare
+        .cells
+        .iter()
+        .zip(&arrival.cells)
+        .filter(|(b, _)| **b != 0)
+        .map(|(b, a)| (*b, *a))
+        .collect();
+    assert!(known.iter().all(|(b, a)| b < a), "bare before ink");
+    let inked = arrival.cells.iter().filter(|a| **a != 0).count();
+    let hidden = known.iter().filter(|(b, a)| a - b > 5).count();
+    assert!(
+        known.len() * 2 > inked && hidden > 0,
+        "{} of {inked} ink cells have a bare frame, {hidden} hidden over 5 frames",
+        known.len()
+    );
+    let opts = sumie::runtime::tui::Options::default();
+    let (mut r, mut assets) =
+        sumie::runtime::tui::load(&out, &opts, sumie::review::Colours::True).unwrap();
+    sumie::runtime::tui::poll_background(&mut r, &mut assets, true);
+    assert!(
+        r.ink.as_ref().is_some_and(|k| k.bare.is_some()),
+        "the review reads the intervals: {}",
+        r.status
+    );
     // Running again over the same folder keeps the first session as .previous.
     let again = auto(
         &fixture("orchid/capture.mp4"),

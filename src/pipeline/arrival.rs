@@ -1380,7 +1380,11 @@ mod tests {
         let out = a.finish_stream(30.0);
         assert_eq!(out.elements.len(), 2);
         // The tail quantile ends the stroke before its tip…
-        assert!(out.elements[0].last_frame < 47, "{}", out.elements[0].last_frame);
+        assert!(
+            out.elements[0].last_frame < 47,
+            "{}",
+            out.elements[0].last_frame
+        );
         // …but the element is complete only once the tip is there.
         assert!(
             (48..100).contains(&out.elements[0].keyframe),

@@ -101,8 +101,11 @@ pub struct Proposal {
     pub agreement: f64,
     /// Median distance (video px) between the sheet's edges and the registered outline.
     pub residual_px: f64,
-    /// When each bit of the elements' ink arrived, on the grid.
+    /// When each bit of the elements' ink arrived, on the grid…
     pub arrival: crate::timing::ArrivalMap,
+    /// …and the last frame its paper was seen bare before that, where the method knows (the
+    /// frames between were hidden by the hand, the arm or a shadow).
+    pub bare: crate::timing::ArrivalMap,
     /// The lens distortion the registration undoes, if any.
     pub lens: Option<crate::scene::Lens>,
     /// Ink drops on bare paper, not elements.
@@ -275,9 +278,15 @@ fn run_on(
     );
     let mut arrival =
         crate::timing::ArrivalMap::empty(scan.width as u32, scan.height as u32, grid.scale as u32);
+    let mut bare = arrival.clone();
     for (i, t) in found.arrival.iter().enumerate() {
         if let Some(t) = t {
             arrival.set(i, *t);
+            if let Some(Some((since, _))) = found.intervals.get(i)
+                && since < t
+            {
+                bare.set(i, *since);
+            }
         }
     }
     // Drops from the brush: specks on bare paper, or the ink of the element they touch.
@@ -313,6 +322,7 @@ fn run_on(
         agreement,
         residual_px,
         arrival,
+        bare,
         lens,
         specks,
         warnings,

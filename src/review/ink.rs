@@ -20,6 +20,9 @@ pub struct Ink {
     pub cells: HashMap<u32, Vec<u32>>,
     /// Per cell, the most crop pixels any proposed element has in it (for area estimates).
     pub coverage: Vec<u16>,
+    /// `timing/bare.png`, when the session has it: per cell, the last frame its paper was seen
+    /// bare before its ink arrived (the same cells as `arrival`).
+    pub bare: Option<ArrivalMap>,
 }
 
 impl Ink {
@@ -68,7 +71,44 @@ impl Ink {
             scan,
             cells,
             coverage,
+            bare: None,
         }
+    }
+
+    /// With the cells' bare-paper frames (`timing/bare.png`); a map of another size is left
+    /// out, as if the session had none.
+    #[must_use]
+    pub fn with_bare(mut self, bare: ArrivalMap) -> Self {
+        let same = (bare.width, bare.height, bare.scale)
+            == (self.arrival.width, self.arrival.height, self.arrival.scale);
+        self.bare = same.then_some(bare);
+        self
+    }
+
+    /// The interval in which cell `c`'s ink arrived, when something hid it: the last frame its
+    /// paper was seen bare, and the frame its ink was first dated (later).
+    #[must_use]
+    pub fn interval(&self, c: u32) -> Option<(u64, u64)> {
+        let b = match self.bare.as_ref()?.cells.get(c as usize).copied()? {
+            0 => return None,
+            v => u64::from(v) - 1,
+        };
+        let a = self.arrived(c)?;
+        (b < a).then_some((b, a))
+    }
+
+    /// Of `cells`, those hidden at `frame`: seen bare before it, their ink first dated at it or
+    /// later. Their ink may have arrived on either side of `frame`.
+    #[must_use]
+    pub fn hidden_at(&self, cells: &[u32], frame: u64) -> Vec<u32> {
+        cells
+            .iter()
+            .copied()
+            .filter(|&c| {
+                self.interval(c)
+                    .is_some_and(|(b, a)| b < frame && frame <= a)
+            })
+            .collect()
     }
 
     /// The cell holding scan point `p`.
@@ -275,6 +315,29 @@ mod tests {
         assert_eq!(k.cells[&7], vec![4, 5]);
         assert_eq!((k.coverage[4], k.coverage[5]), (25, 50));
         assert_eq!(k.area(&[4, 5, 0]), 25 + 50 + 50);
+    }
+
+    #[test]
+    fn a_cell_hidden_between_bare_paper_and_its_ink_has_an_interval() {
+        // Cell 1 was seen bare until frame 0 and its ink first at 1: no gap, no interval. Cell 2
+        // was hidden from frame 1 to its ink at 2; cell 3 from frame 0 to its ink at 3.
+        let mut bare = ArrivalMap::empty(40, 20, 10);
+        bare.set(1, 1);
+        bare.set(2, 1);
+        bare.set(3, 0);
+        let k = ink().with_bare(bare);
+        assert_eq!(k.interval(0), None, "no bare frame known");
+        assert_eq!(k.interval(1), None, "seen bare at its own arrival");
+        assert_eq!(k.interval(2), Some((1, 2)));
+        assert_eq!(k.interval(3), Some((0, 3)));
+        assert_eq!(k.hidden_at(&[0, 1, 2, 3], 2), vec![2, 3]);
+        assert_eq!(k.hidden_at(&[0, 1, 2, 3], 3), vec![3]);
+        assert_eq!(k.hidden_at(&[0, 1, 2, 3], 4), Vec::<u32>::new());
+        assert_eq!(k.hidden_at(&[0, 1, 2, 3], 0), Vec::<u32>::new());
+        // A bare map for another grid is left out.
+        let k = ink().with_bare(ArrivalMap::empty(40, 20, 5));
+        assert!(k.bare.is_none());
+        assert_eq!(k.hidden_at(&[0, 1, 2, 3], 2), Vec::<u32>::new());
     }
 
     #[test]

@@ -16,7 +16,8 @@ use crate::scene::{
 };
 
 pub use crate::scene::{
-    ARRIVAL_PNG, ELEMENTS_DIR, ELEMENTS_JSON, PROPOSAL_DIR, REGISTRATION_JSON, SESSION_JSON,
+    ARRIVAL_PNG, BARE_PNG, ELEMENTS_DIR, ELEMENTS_JSON, PROPOSAL_DIR, REGISTRATION_JSON,
+    SESSION_JSON,
 };
 
 fn json<T: serde::Serialize>(v: &T) -> Vec<u8> {
@@ -293,6 +294,25 @@ fn fill(
         image::ImageBuffer::from_raw(p.arrival.width, p.arrival.height, p.arrival.cells.clone())
             .context("the arrival map has the wrong size")?;
     publish::write_png(&arrival, &map)?;
+    // The intervals, where the method gave any (the paper's method gives none).
+    if p.bare.cells.iter().any(|&c| c != 0) {
+        let bare: image::ImageBuffer<image::Luma<u16>, Vec<u16>> =
+            image::ImageBuffer::from_raw(p.bare.width, p.bare.height, p.bare.cells.clone())
+                .context("the bare-paper map has the wrong size")?;
+        publish::write_png(&dir.join(BARE_PNG), &bare)?;
+    } else {
+        // A session written again must not keep another run's intervals.
+        match fs::remove_file(dir.join(BARE_PNG)) {
+            Err(io) if io.kind() != std::io::ErrorKind::NotFound => {
+                return Err(WriteError {
+                    path: dir.join(BARE_PNG),
+                    io,
+                }
+                .into());
+            }
+            _ => {}
+        }
+    }
     publish::write_file(&dir.join(REGISTRATION_JSON), &json(&registration))?;
     publish::write_file(&dir.join(ELEMENTS_JSON), &json(&elements))?;
     publish::write_file(&dir.join(SESSION_JSON), &json(&session))?;

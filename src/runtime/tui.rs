@@ -20,7 +20,7 @@ use image::RgbaImage;
 use notify::Watcher;
 
 use super::frames::Frames;
-use super::session::{self, ARRIVAL_PNG, SESSION_JSON};
+use super::session::{self, ARRIVAL_PNG, BARE_PNG, SESSION_JSON};
 use crate::budget::{Kind, open_image};
 use crate::review::keymap::{Code, Key, Keymap};
 use crate::review::{
@@ -271,8 +271,9 @@ pub fn load(dir: &Path, opts: &Options, colours: Colours) -> Result<(Review, Ass
     Ok((review, assets))
 }
 
-/// The ink cells of timing/arrival.png and the proposal's crops; `None` for a session made
-/// before sumie wrote the map, an error (in words) when it is there but unusable.
+/// The ink cells of timing/arrival.png and the proposal's crops, with timing/bare.png's
+/// intervals where the session has a usable one; `None` for a session made before sumie wrote
+/// the arrival map, an error (in words) when it is there but unusable.
 fn read_ink(
     dir: &Path,
     session: &crate::scene::SessionFile,
@@ -289,7 +290,13 @@ fn read_ink(
         .elements
         .iter()
         .filter_map(|e| crops.get(&e.id).map(|img| (e.id, e.bbox_px, img.as_ref())));
-    Ok(Some(Ink::new(arrival, (w, h), crops)))
+    let ink = Ink::new(arrival, (w, h), crops);
+    // The intervals only add to what the review says: without them it works as before.
+    let bare = dir.join(BARE_PNG);
+    Ok(Some(match crate::timing::ArrivalMap::read(&bare, w, h) {
+        Ok(b) if bare.is_file() => ink.with_bare(b),
+        _ => ink,
+    }))
 }
 
 /// The proposal's crops that can be read, by id.

@@ -596,6 +596,19 @@ fn split_at_frame(r: &mut Review) -> Vec<Effect> {
             ": {id} keeps ≈{a} px painted before it, {into} has ≈{b} px"
         );
         let undo = r.key_name(Table::Normal, Action::Undo);
+        // Ink the hand hid at the cursor's frame went to the later part, but may be earlier.
+        let hidden = ink.hidden_at(&after, frame);
+        if let Some((b0, a1)) = hidden
+            .iter()
+            .filter_map(|&c| ink.interval(c))
+            .reduce(|(b, a), (b2, a2)| (b.min(b2), a.max(a2)))
+        {
+            let _ = write!(
+                r.status,
+                "; ≈{} px of {into}'s was hidden at frame {frame} (bare until frame {b0}, ink seen by {a1}) and may be {id}'s",
+                ink.area(&hidden)
+            );
+        }
         // A sliver on one side: the cursor was likely not where the second part began.
         if a.min(b) * 20 < a + b {
             let share = (a.min(b) * 100).div_ceil((a + b).max(1));

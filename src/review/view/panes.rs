@@ -9,6 +9,7 @@ use ratatui::widgets::{Block, Borders, Paragraph, Widget, Wrap};
 
 use super::picture::{Fit, Raster, Rgb, checker, luma, over, sample, sample_area};
 use crate::review::derive::{ElementState, union};
+use crate::review::ink::Ink;
 use crate::review::{BigView, Mode, Review};
 use crate::scene::{BoxPx, Mat3, Point, apply, invert};
 
@@ -157,6 +158,9 @@ pub fn small(r: &Review, pane: Pane, area: Rect, buf: &mut Buffer) {
 
 fn draw(r: &Review, pane: Pane, area: Rect, buf: &mut Buffer) {
     let title = match pane {
+        Pane::Frame if !hidden_now(r).is_empty() => {
+            format!(" frame {} · magenta: ink hidden until later ", r.frame)
+        }
         Pane::Frame => format!(" frame {} ", r.frame),
         Pane::Paper => " paper ".into(),
         Pane::Scan => " scan ".into(),
@@ -250,20 +254,8 @@ fn overlays(r: &Review, pane: Pane, raster: &mut Raster) {
     let Mode::Region(edit) = &r.mode else { return };
     let polygon = edit.polygon();
     if let Some(ink) = &r.ink {
-        let cells = ink.inside(&polygon);
-        if !cells.is_empty() {
-            for y in 0..raster.height {
-                for x in 0..raster.width {
-                    let p = map.to_scan(fit.to_image(x, y));
-                    if ink
-                        .cell_at(p)
-                        .is_some_and(|c| cells.binary_search(&c).is_ok())
-                    {
-                        raster.blend(x as i64, y as i64, CYAN, 0.55);
-                    }
-                }
-            }
-        }
+        let to_scan = |x, y| map.to_scan(fit.to_image(x, y));
+        tint(raster, to_scan, ink, &ink.inside(&polygon), (CYAN, 0.55));
     }
     // Red is what is being drawn; yellow stays the selected element's box.
     let pts: Vec<Point> = polygon.iter().filter_map(|p| to_raster(*p)).collect();
@@ -300,6 +292,10 @@ fn frame(r: &Review, raster: &mut Raster) -> bool {
         && let Some(q) = quad
     {
         ink(raster, &q);
+    }
+    if let (Some(h), Some(k)) = (&h, &r.ink) {
+        let to_scan = |x, y| apply(h, fit.to_image(x, y));
+        tint(raster, to_scan, k, &hidden_now(r), (MAGENTA, 0.6));
     }
     let editing = matches!(r.mode, Mode::Registration(_));
     if editing && let (Some(h), Some(scan)) = (h, &r.pictures.scan) {
@@ -380,6 +376,39 @@ fn ink(raster: &mut Raster, quad: &[Point; 4]) {
     for (x, y, l) in lum {
         if l < paper * crate::review::measure::DARK {
             raster.blend(x as i64, y as i64, RED, 0.7);
+        }
+    }
+}
+
+/// With the ink overlay on, the selected element's ink the hand (or arm, or a shadow) hides at
+/// the cursor's frame: its paper was last seen bare before it, its ink is seen only later.
+fn hidden_now(r: &Review) -> Vec<u32> {
+    match (&r.ink, r.element()) {
+        (Some(k), Some(e)) if r.overlays.ink => k.hidden_at(&e.cells_in(k), r.frame),
+        _ => Vec::new(),
+    }
+}
+
+/// Tints the raster's pixels over ink `cells` (sorted) with `(colour, alpha)`; `to_scan`
+/// takes a raster pixel to the scan.
+fn tint(
+    raster: &mut Raster,
+    to_scan: impl Fn(usize, usize) -> Point,
+    ink: &Ink,
+    cells: &[u32],
+    (colour, alpha): (Rgb, f64),
+) {
+    if cells.is_empty() {
+        return;
+    }
+    for y in 0..raster.height {
+        for x in 0..raster.width {
+            if ink
+                .cell_at(to_scan(x, y))
+                .is_some_and(|c| cells.binary_search(&c).is_ok())
+            {
+                raster.blend(x as i64, y as i64, colour, alpha);
+            }
         }
     }
 }
