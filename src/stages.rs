@@ -100,7 +100,7 @@ pub fn run(
     if let Some(e) = failed {
         return Err(e.into());
     }
-    let out = method.finish(capture.truth.fps)?;
+    let out = method.finish(&crate::pipeline::clock::Clock::constant(capture.truth.fps))?;
     Ok((measure(capture, &out, params), out))
 }
 

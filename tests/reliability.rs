@@ -788,10 +788,10 @@ fn a_variable_frame_rate_video_gives_each_frame_its_own_time() {
     assert_eq!(frames.finish().unwrap(), 910);
     assert_eq!(n, 910);
     let score = auto_score(&vfr, &tmp.path().join("vfr.sumie"));
-    // Works, but the pipeline still times strokes by the average rate (22.5 fps here): the
-    // same frames at a constant rate score 1.0 and 1.0, this 0.9 and 0.75 (two strokes of one
-    // leaf kept apart). Using `Frame::ms` for time lifts it; then tighten these.
-    assert!(score.recall >= 0.85 && score.precision >= 0.7, "{score:?}");
+    // Strokes are timed by the frames' own timestamps (`pipeline::clock`): 1.0 and 0.909 (one
+    // element more than the truth's ten); timed by the average rate (22.5 fps here) it was 0.9 and 0.75, with
+    // two strokes of one leaf kept apart. The same frames at a constant rate score 1.0 and 1.0.
+    assert!(score.recall >= 0.95 && score.precision >= 0.9, "{score:?}");
 }
 
 #[test]

@@ -6,6 +6,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::clock::Clock;
 use super::grid::{Grid, GridElement, GridMask, GridStroke};
 use super::scan::InkCells;
 
@@ -495,7 +496,7 @@ impl Arrival {
 
     /// Ends the stream: strokes, grouped into elements, with keyframes.
     #[must_use]
-    pub fn finish_stream(mut self, fps: f64) -> Outcome {
+    pub fn finish_stream(mut self, clock: &Clock) -> Outcome {
         self.keep_first_arrivals();
         let n = self.cells.len();
         let frames = self.frames as usize;
@@ -522,11 +523,11 @@ impl Arrival {
         let total = reliable.iter().filter(|r| **r).count().max(1);
         let min_count = ((total as f64 * self.params.min_burst_fraction) as usize)
             .max(self.params.min_burst_cells);
-        let gap = (self.params.stroke_gap_s * fps).round().max(1.0) as usize;
+        let gap = (self.params.stroke_gap_s * clock.fps).round().max(1.0) as usize;
         let bursts = bursts(
             &hist,
             min_count,
-            gap,
+            (gap, |a, b| clock.span(a as u64, b as u64)),
             (total as f64 * self.params.min_stroke_fraction) as usize,
         );
 
@@ -562,7 +563,7 @@ impl Arrival {
                     b as u32,
                     self.grid,
                     (s as u64, e as u64),
-                    slack,
+                    (slack, clock),
                     &self.params,
                 )
             })
@@ -575,7 +576,7 @@ impl Arrival {
             .windows(2)
             .map(|w| self.hand_near(w[0].end, w[0].last + 1, w[1].first))
             .collect();
-        let elements = group(&strokes, &hand_stayed, &self.params, fps);
+        let elements = group(&strokes, &hand_stayed, &self.params, clock);
         let grouped: Vec<(GridElement, u64)> = elements
             .into_iter()
             .map(|g| g.into_element(self.grid))
@@ -922,13 +923,14 @@ pub struct Outcome {
     pub intervals: Vec<Option<(u64, u64)>>,
 }
 
-/// Runs of frames with arrivals: `(first, last)` frame, splitting at gaps longer than `gap`.
-/// Runs holding fewer than `min_cells` cells in all are dropped as noise.
+/// Runs of frames with arrivals: `(first, last)` frame, splitting at gaps longer than `gap`
+/// frames at the video's nominal rate, as `span(a, b)` measures the time between frames (see
+/// [`Clock::span`]). Runs holding fewer than `min_cells` cells in all are dropped as noise.
 #[must_use]
 pub fn bursts(
     hist: &[usize],
     min_count: usize,
-    gap: usize,
+    (gap, span): (usize, impl Fn(usize, usize) -> f64),
     min_cells: usize,
 ) -> Vec<(usize, usize)> {
     let mut out = Vec::new();
@@ -938,7 +940,7 @@ pub fn bursts(
             continue;
         }
         cur = match cur {
-            Some((s, e, n)) if t - e <= gap => Some((s, t, n + c)),
+            Some((s, e, n)) if span(e, t) <= gap as f64 => Some((s, t, n + c)),
             Some(run) => {
                 out.push(run);
                 Some((t, t, c))
@@ -1014,7 +1016,7 @@ impl Stroke {
         b: u32,
         grid: Grid,
         span: (u64, u64),
-        slack: u64,
+        (slack, clock): (u64, &Clock),
         p: &ArrivalParams,
     ) -> Self {
         let (first, last) = span;
@@ -1053,7 +1055,7 @@ impl Stroke {
         let own: Vec<u64> = timed
             .iter()
             .map(|t| u64::from(t.0))
-            .filter(|t| (first..=last + slack).contains(t))
+            .filter(|&t| t >= first && clock.span(last, t) <= slack as f64)
             .collect();
         let latest = own.last().copied().unwrap_or(last).max(last);
         let last = own
@@ -1082,7 +1084,7 @@ struct Group {
 /// one ended, while the hand stayed there, is its continuation (a turning leaf painted in two
 /// strokes). `hand_stayed[k]` is the share of the gap before stroke `k + 1` in which the hand
 /// was near the end of stroke `k`: between elements the hand goes to the ink dish.
-fn group(strokes: &[Stroke], hand_stayed: &[f64], p: &ArrivalParams, fps: f64) -> Vec<Group> {
+fn group(strokes: &[Stroke], hand_stayed: &[f64], p: &ArrivalParams, clock: &Clock) -> Vec<Group> {
     let mut out: Vec<Group> = Vec::new();
     for (k, s) in strokes.iter().enumerate() {
         if let Some(g) = out.last_mut() {
@@ -1091,7 +1093,8 @@ fn group(strokes: &[Stroke], hand_stayed: &[f64], p: &ArrivalParams, fps: f64) -
                 .checked_sub(1)
                 .and_then(|k| hand_stayed.get(k))
                 .is_some_and(|h| *h >= p.merge_hand_share);
-            let soon = (s.first.saturating_sub(prev.last) as f64) <= p.merge_gap_s * fps && stayed;
+            let soon =
+                clock.span(prev.last, s.first).max(0.0) <= p.merge_gap_s * clock.fps && stayed;
             let reach = p.merge_reach * 2.0 * prev.half_width.max(s.half_width);
             let near = (s.start.0 - prev.end.0).hypot(s.start.1 - prev.end.1) <= reach;
             if p.merge && soon && near && prev.mask.touches(&s.mask) {
@@ -1291,7 +1294,11 @@ mod tests {
     #[test]
     fn bursts_split_at_quiet_gaps_and_drop_noise() {
         let hist = [0, 5, 6, 0, 4, 0, 0, 0, 0, 7, 8, 0, 0, 0, 0, 0, 1, 0];
-        assert_eq!(bursts(&hist, 2, 2, 3), vec![(1, 4), (9, 10)]);
+        let frames = |a: usize, b: usize| b as f64 - a as f64;
+        assert_eq!(bursts(&hist, 2, (2, frames), 3), vec![(1, 4), (9, 10)]);
+        // Timed by a clock on which frames 4 to 9 are a moment apart, they are one burst.
+        let squeezed = |a: usize, b: usize| if a == 4 && b == 9 { 1.0 } else { frames(a, b) };
+        assert_eq!(bursts(&hist, 2, (2, squeezed), 3), vec![(1, 10)]);
     }
 
     #[test]
@@ -1342,7 +1349,7 @@ mod tests {
                 .collect();
             a.push_cells(&grey, &vec![200; g.len()]);
         }
-        let out = a.finish_stream(30.0);
+        let out = a.finish_stream(&Clock::constant(30.0));
         assert_eq!(out.elements.len(), 2);
         assert!(out.elements[0].first_frame < out.elements[1].first_frame);
         assert_eq!(out.elements[0].mask.count(), 10);
@@ -1377,7 +1384,7 @@ mod tests {
                 .collect();
             a.push_cells(&grey, &vec![200; g.len()]);
         }
-        let out = a.finish_stream(30.0);
+        let out = a.finish_stream(&Clock::constant(30.0));
         assert_eq!(out.elements.len(), 2);
         // The tail quantile ends the stroke before its tip…
         assert!(

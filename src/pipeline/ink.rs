@@ -7,6 +7,7 @@ use opencv::core::{Mat, Scalar, Size};
 use opencv::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use super::clock::Clock;
 use super::grid::{Grid, GridElement, GridMask, GridStroke};
 use super::scan::InkCells;
 use super::{Method, Params, PipelineError};
@@ -179,8 +180,9 @@ pub struct MethodOutcome {
 pub trait InkMethod: Send {
     /// One frame, in order.
     fn push(&mut self, frame: &GridFrame) -> Result<(), PipelineError>;
-    /// Ends the stream. `fps` turns the method's times in seconds into frames.
-    fn finish(self: Box<Self>, fps: f64) -> Result<MethodOutcome, PipelineError>;
+    /// Ends the stream. `clock` says when each frame was shown, turning the method's times in
+    /// seconds into frames.
+    fn finish(self: Box<Self>, clock: &Clock) -> Result<MethodOutcome, PipelineError>;
 }
 
 /// The method `params` names, over `grid`, knowing the scan's `ink` and the `sheet`.
@@ -253,8 +255,8 @@ impl InkMethod for super::arrival::Arrival {
         Ok(())
     }
 
-    fn finish(self: Box<Self>, fps: f64) -> Result<MethodOutcome, PipelineError> {
-        let out = (*self).finish_stream(fps);
+    fn finish(self: Box<Self>, clock: &Clock) -> Result<MethodOutcome, PipelineError> {
+        let out = (*self).finish_stream(clock);
         Ok(MethodOutcome {
             elements: out.elements,
             candidates: out.candidates,
@@ -275,7 +277,7 @@ impl InkMethod for super::paper::PaperMethod {
             .map_err(|e| PipelineError::cv("detecting ink (paper method)", e))
     }
 
-    fn finish(self: Box<Self>, _fps: f64) -> Result<MethodOutcome, PipelineError> {
+    fn finish(self: Box<Self>, _clock: &Clock) -> Result<MethodOutcome, PipelineError> {
         let out = (*self)
             .finish_stream()
             .map_err(|e| PipelineError::cv("finishing the paper method", e))?;

@@ -4,6 +4,7 @@
 
 pub mod arrival;
 pub mod check;
+pub mod clock;
 pub mod grid;
 pub mod ink;
 pub mod lens;
@@ -24,6 +25,7 @@ use std::path::{Path, PathBuf};
 use opencv::core::Mat;
 
 use crate::scene::{KeyframeCandidate, Point, RegistrationSegment};
+use clock::Clock;
 use grid::Grid;
 use ink::{GridFrame, InkMethod};
 pub use params::{Method, Params, ParamsError};
@@ -168,12 +170,12 @@ fn run_on(
     let cv = |what| move |e| PipelineError::cv(what, e);
     let info = video::probe(video_path)?;
     let mut frames = video::Frames::start(video_path)?;
-    let Some((_, first)) = frames.next_frame() else {
+    let Some(first) = frames.next_timed() else {
         frames.finish()?;
         return Err(PipelineError::EmptyVideo(video_path.to_owned()));
     };
     let tracker = Tracker::start(
-        &first,
+        &first.grey,
         scan.sheet,
         &params.register,
         &params.track,
@@ -198,7 +200,7 @@ fn run_on(
     let rectifier = Rectifier::new(grid, params.light, lens);
 
     let total = info.frames.max(1);
-    let streamed = stream(&mut frames, first, tracker, rectifier, method, &mut |i| {
+    let mut streamed = stream(&mut frames, first, tracker, rectifier, method, &mut |i| {
         progress("frames", i + 1, total);
     })?;
     let decoded = frames.finish()?;
@@ -259,7 +261,9 @@ fn run_on(
         params.check.fallback_fps
     };
     progress("elements", 0, 1);
-    let found = streamed.method.finish(fps)?;
+    // A variable frame rate is timed by the frames' own timestamps.
+    let clock = Clock::from_timestamps(fps, std::mem::take(&mut streamed.ms));
+    let found = streamed.method.finish(&clock)?;
     progress("project", 0, found.elements.len() as u64);
     let how = match params.method {
         Method::Paper => project::Inflate::Interpolate,
@@ -291,7 +295,7 @@ fn run_on(
     }
     // Drops from the brush: specks on bare paper, or the ink of the element they touch.
     let (elements, specks) =
-        specks::sort_out(elements, &scan.sheet.0, &arrival, fps, &params.specks);
+        specks::sort_out(elements, &scan.sheet.0, &arrival, &clock, &params.specks);
     // The plant's root, from the plant alone: a signature or seal may lie lower on the sheet.
     let anchor = project::anchor(
         elements
@@ -350,13 +354,15 @@ struct Streamed {
     finals: Vec<Option<(crate::scene::Mat3, Mat)>>,
     /// The last frame on the grid.
     last: Option<GridFrame>,
+    /// Each frame's timestamp (ms), by index.
+    ms: Vec<f64>,
 }
 
 /// One pass over the video. Tracking runs here, beside the decoder's thread; rectifying and
 /// the method's per-frame work run on a thread of their own, so both cores stay busy.
 fn stream(
     frames: &mut video::Frames,
-    first: Mat,
+    first: video::Frame,
     mut tracker: Tracker,
     mut rectifier: Rectifier,
     mut method: Box<dyn InkMethod>,
@@ -373,12 +379,18 @@ fn stream(
         }
         Ok((method, rectifier, last))
     });
-    let mut pending = Some((0u64, first));
+    let mut pending = Some(first);
     let mut worker_gone = false;
+    let mut ms = Vec::new();
     'frames: loop {
-        let Some((index, grey)) = pending.take().or_else(|| frames.next_frame()) else {
+        let Some(video::Frame { index, ms: t, grey }) =
+            pending.take().or_else(|| frames.next_timed())
+        else {
             break;
         };
+        if index as usize == ms.len() {
+            ms.push(t);
+        }
         for r in tracker.push(index, grey)? {
             if to_worker.send(r).is_err() {
                 // The worker stopped on an error; joining it below reports it.
@@ -407,6 +419,7 @@ fn stream(
         method,
         finals: rectifier.finals(),
         last,
+        ms,
     })
 }
 

@@ -10,6 +10,7 @@
 
 use std::collections::{BTreeMap, HashMap};
 
+use super::clock::Clock;
 use super::project::ScanElement;
 use crate::scene::{BoxPx, Point, Role, Speck};
 use crate::timing::ArrivalMap;
@@ -74,8 +75,14 @@ impl Piece {
         )
     }
 
-    /// Whether it looks like a drop on a sheet `sheet_w` px wide, in a video at `fps`.
-    fn is_drop(&self, sheet_w: f64, fps: f64, arrival: &ArrivalMap, params: &SpeckParams) -> bool {
+    /// Whether it looks like a drop on a sheet `sheet_w` px wide, in a video timed by `clock`.
+    fn is_drop(
+        &self,
+        sheet_w: f64,
+        clock: &Clock,
+        arrival: &ArrivalMap,
+        params: &SpeckParams,
+    ) -> bool {
         let (x0, y0, x1, y1) = self.bounds();
         let extent = f64::from((x1 - x0 + 1).max(y1 - y0 + 1));
         let roundness = self.pixels.len() as f64 / (std::f64::consts::FRAC_PI_4 * extent * extent);
@@ -87,15 +94,15 @@ impl Piece {
         frames.sort_unstable();
         // Untimed ink (the paper's method keeps no arrival map): its shape decides.
         let spread = if frames.is_empty() {
-            0
+            0.0
         } else {
             let at = |q: f64| frames[((frames.len() - 1) as f64 * q).round() as usize];
-            at(0.9) - at(0.1)
+            clock.span(at(0.1), at(0.9))
         };
         extent <= params.max_extent_share * sheet_w
             && extent >= params.min_extent_share * sheet_w
             && roundness >= params.min_roundness
-            && spread as f64 <= params.max_seconds * fps
+            && spread <= params.max_seconds * clock.fps
     }
 
     fn speck(&self, arrival: &ArrivalMap, fallback_frame: u64) -> Speck {
@@ -184,7 +191,7 @@ fn gap(a: &[(i64, i64)], b: &[(i64, i64)]) -> f64 {
 }
 
 /// Takes the drops out of `elements` on a sheet with corners `sheet` in the scan, their ink's
-/// arrival in `arrival` (frames of a video at `fps`): a drop apart from all other ink becomes
+/// arrival in `arrival` (frames of a video timed by `clock`): a drop apart from all other ink becomes
 /// a speck; one touching ink goes to the element whose ink it touches. An element whose
 /// largest piece is a drop is that drop, and goes whole; an element left with no ink is
 /// dropped.
@@ -193,7 +200,7 @@ pub fn sort_out(
     mut elements: Vec<ScanElement>,
     sheet: &[Point; 4],
     arrival: &ArrivalMap,
-    fps: f64,
+    clock: &Clock,
     params: &SpeckParams,
 ) -> (Vec<ScanElement>, Vec<Speck>) {
     let xs = sheet.map(|p| p.x);
@@ -220,7 +227,7 @@ pub fn sort_out(
     // An element whose largest piece is a drop is a drop (with whatever flecks came with it).
     let drop: Vec<bool> = all
         .iter()
-        .map(|p| p.is_drop(sheet_w, fps, arrival, params))
+        .map(|p| p.is_drop(sheet_w, clock, arrival, params))
         .collect();
     let whole: Vec<bool> = (0..elements.len())
         .map(|i| largest.get(&i).is_some_and(|&k| drop[k]))
@@ -476,7 +483,7 @@ mod tests {
             vec![leaf_with_a_drop()],
             &SHEET,
             &no_timing(),
-            30.0,
+            &Clock::constant(30.0),
             &SpeckParams::default(),
         );
         assert_eq!(els.len(), 1);
@@ -511,7 +518,7 @@ mod tests {
             vec![stalk, leaf],
             &SHEET,
             &no_timing(),
-            30.0,
+            &Clock::constant(30.0),
             &SpeckParams::default(),
         );
         assert!(specks.is_empty(), "{specks:?}");
@@ -535,7 +542,13 @@ mod tests {
                 || in_disc(650.0, 450.0, 1.5)(i, j)
         });
         let before = ink(&shapes);
-        let (els, specks) = sort_out(vec![shapes], &SHEET, &no_timing(), 30.0, &p);
+        let (els, specks) = sort_out(
+            vec![shapes],
+            &SHEET,
+            &no_timing(),
+            &Clock::constant(30.0),
+            &p,
+        );
         assert!(specks.is_empty(), "{specks:?}");
         assert_eq!(ink(&els[0]), before);
         // A drop-sized disc whose cells arrived over 80 frames (2.7 s) was painted, not dropped.
@@ -548,12 +561,18 @@ mod tests {
                 );
             }
         }
-        let (_, specks) = sort_out(vec![leaf_with_a_drop()], &SHEET, &slow, 30.0, &p);
+        let (_, specks) = sort_out(
+            vec![leaf_with_a_drop()],
+            &SHEET,
+            &slow,
+            &Clock::constant(30.0),
+            &p,
+        );
         assert!(specks.is_empty(), "{specks:?}");
         // A red seal is never cut.
         let mut seal = leaf_with_a_drop();
         seal.role = Role::Seal;
-        let (els, specks) = sort_out(vec![seal], &SHEET, &no_timing(), 30.0, &p);
+        let (els, specks) = sort_out(vec![seal], &SHEET, &no_timing(), &Clock::constant(30.0), &p);
         assert!(specks.is_empty() && ink(&els[0]) == ink(&leaf_with_a_drop()));
     }
 
@@ -570,7 +589,7 @@ mod tests {
             vec![leaf, later, rest],
             &SHEET,
             &no_timing(),
-            30.0,
+            &Clock::constant(30.0),
             &SpeckParams::default(),
         );
         assert_eq!(
@@ -596,7 +615,7 @@ mod tests {
             vec![leaf, drop],
             &SHEET,
             &arrival,
-            30.0,
+            &Clock::constant(30.0),
             &SpeckParams::default(),
         );
         assert_eq!(els.len(), 1);
