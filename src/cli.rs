@@ -410,6 +410,11 @@ pub struct SynthArgs {
     /// `wet` preset always is).
     #[arg(long)]
     pub wet: bool,
+    /// Paint one or two more leaves last, each over a dry earlier leaf from near its base, so
+    /// that 50–90 % of the later leaf's ink lies on the earlier one's (drawn per seed; leaf
+    /// presets: orchid, bamboo and what is painted from them; the `overlap` preset always is).
+    #[arg(long)]
+    pub overlap: bool,
 
     /// Also write a contact sheet (frames + scan) to this PNG file.
     #[arg(long, value_name = "FILE")]

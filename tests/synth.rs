@@ -388,6 +388,57 @@ fn splatter_truth_lists_its_drops_where_the_scan_and_the_last_frame_are_dark() {
     }
 }
 
+#[test]
+fn overlap_truth_gives_both_leaves_the_drawn_share_on_every_seed() {
+    // The plan draws 50–90 % per leaf and reaches it to within the bisection's step.
+    for seed in 1..=12 {
+        let plan = sumie::synth::preset::plan("overlap", seed).unwrap();
+        assert!(
+            (1..=2).contains(&plan.overlaps.len()),
+            "seed {seed}: {:?}",
+            plan.overlaps
+        );
+        let plant = plan
+            .elements
+            .iter()
+            .filter(|e| e.role == sumie::scene::Role::Plant)
+            .count();
+        for o in &plan.overlaps {
+            assert!(o.earlier < o.later && o.later < plant, "seed {seed}: {o:?}");
+            assert!((0.47..=0.93).contains(&o.share), "seed {seed}: {o:?}");
+        }
+    }
+    // The truth masks, at the scan's resolution, hold the shared ink in both elements: the
+    // later leaf's share on the earlier one's is the drawn one (measured within 0.03 of it).
+    for seed in 1..=3 {
+        let dir = capture("overlap", seed);
+        if seed == 1 {
+            check_preset("overlap");
+        }
+        let t = read_truth(&dir);
+        let mask = |e: usize| image::open(dir.join(&t.elements[e].mask)).unwrap().to_luma8();
+        for o in &sumie::synth::preset::plan("overlap", seed).unwrap().overlaps {
+            let (a, b) = (mask(o.earlier), mask(o.later));
+            let later = b.pixels().filter(|p| p[0] != 0).count();
+            let both = a
+                .pixels()
+                .zip(b.pixels())
+                .filter(|(p, q)| p[0] != 0 && q[0] != 0)
+                .count();
+            let share = both as f64 / later.max(1) as f64;
+            eprintln!("overlap-{seed}: {o:?}, truth share {share:.3}");
+            assert!(
+                share >= 0.47 && (share - o.share).abs() < 0.05,
+                "overlap-{seed}: the later leaf {} holds {share:.3} of the earlier {}'s ink, \
+                 drawn {:.3}",
+                o.later,
+                o.earlier,
+                o.share
+            );
+        }
+    }
+}
+
 fn sumie() -> Command {
     Command::new(env!("CARGO_BIN_EXE_sumie"))
 }

@@ -126,6 +126,9 @@ pub struct Knobs {
     /// Paint in wet ink that dries lighter and bleeds ([`wet::soak`]); the `wet` preset
     /// always does.
     pub wet: bool,
+    /// Paint leaves largely over earlier ones ([`preset::overlap`]); the `overlap` preset
+    /// always does.
+    pub overlap: bool,
 }
 
 /// [`synthesize`] with the scan stored as `format` (`None`: as the preset chooses), and the capture stretched to at least
@@ -164,6 +167,9 @@ pub fn synthesize_with(
     }
     if let Some(fps) = knobs.fps {
         plan.fps = fps;
+    }
+    if knobs.overlap && plan.overlaps.is_empty() {
+        preset::overlap(&mut plan);
     }
     if knobs.signed
         && !plan

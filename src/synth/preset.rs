@@ -72,6 +72,10 @@ pub const PRESETS: &[PresetInfo] = &[
         name: "wet",
         about: "an orchid or a bamboo in wet ink: it lands 10–35 % denser and dries lighter over 2–12 s, its edge bleeding 1–3 mm into the paper over 0.3–1.5 s (drawn per seed)",
     },
+    PresetInfo {
+        name: "overlap",
+        about: "an orchid or a bamboo with one or two leaves painted last, over a dry earlier leaf: 50–90 % of the later leaf's ink (drawn per seed) lies on the earlier one's",
+    },
 ];
 
 /// One element to paint: one or more strokes laid one right after the other.
@@ -96,6 +100,18 @@ pub struct DropPlan {
     pub at: f64,
     /// The element whose ink it lands on, or `None` on bare paper.
     pub touches: Option<usize>,
+}
+
+/// A leaf painted largely over an earlier, dry one ([`overlap`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct OverlapPlan {
+    /// The earlier leaf's element…
+    pub earlier: usize,
+    /// …and the later one's, painted over it.
+    pub later: usize,
+    /// The share (0–1) of the later leaf's truth mask that lies on the earlier leaf's, as the
+    /// plan's rasters give it (drawn 0.5–0.9, reached to within a few percent).
+    pub share: f64,
 }
 
 /// A BGR colour, 0–255.
@@ -288,6 +304,8 @@ pub struct Plan {
     pub drops: Vec<DropPlan>,
     /// Wet ink that dries lighter and bleeds ([`super::wet`]); `None`: ink lands as it dries.
     pub wet: Option<super::wet::Wet>,
+    /// Leaves painted largely over earlier ones ([`overlap`]).
+    pub overlaps: Vec<OverlapPlan>,
 }
 
 impl Plan {
@@ -390,6 +408,7 @@ pub fn plan(name: &str, seed: u64) -> Option<Plan> {
         paper: super::paper::PaperPlan::smooth(),
         drops: Vec::new(),
         wet: None,
+        overlaps: Vec::new(),
     };
     plan.poses[0].corners = b.camera();
     // Every capture's paper is drawn from the whole range, smooth to heavily grained, from a
@@ -509,6 +528,10 @@ pub fn plan(name: &str, seed: u64) -> Option<Plan> {
             b.orchid_or_bamboo(&mut plan);
             super::wet::soak(&mut plan);
         }
+        "overlap" => {
+            b.orchid_or_bamboo(&mut plan);
+            overlap(&mut plan);
+        }
         _ => b.calligraphy(&mut plan),
     }
     // Poses are drawn for a 640×480 frame; other cameras see the same framing.
@@ -536,6 +559,40 @@ pub fn splatter(plan: &mut Plan) {
     let mut rng = ChaCha8Rng::seed_from_u64(plan.seed ^ hash(plan.preset) ^ 0xD2_0B5E);
     let mut b = Builder { rng: &mut rng };
     b.drops(plan);
+}
+
+/// Paints one or two more leaves after the plant's last element, each laid over an earlier
+/// dark single-stroke leaf from near its base, so that 50–90 % of the later leaf's ink (drawn
+/// per leaf) lies on the earlier one's: a copy of the earlier leaf's path, a little shorter and
+/// narrower, turned about its base until that share is reached. The earlier leaf is dry by
+/// then (every element is painted in between). Drawn from a stream of its own, so the
+/// painting stays what the preset made it; signature, seal and drops keep their places.
+pub fn overlap(plan: &mut Plan) {
+    let mut rng = ChaCha8Rng::seed_from_u64(plan.seed ^ hash(plan.preset) ^ 0x0E_7A_11A9);
+    let mut b = Builder { rng: &mut rng };
+    b.overlaps(plan);
+}
+
+/// The share of `later`'s truth mask (density ≥ [`super::scan::MASK_DENSITY`]) that lies on
+/// `earlier`'s, rasterised at 2 px/mm.
+#[must_use]
+pub fn shared_share(earlier: &Stroke, later: &Stroke) -> f64 {
+    const K: f64 = 2.0;
+    let (w, h) = (
+        (PAPER_MM.0 * K).round() as usize,
+        (PAPER_MM.1 * K).round() as usize,
+    );
+    let cut = super::scan::MASK_DENSITY;
+    let mut inked = vec![false; w * h];
+    for (x, y, _, _) in earlier.rasterise(K, w, h).inked(cut) {
+        inked[y * w + x] = true;
+    }
+    let (mut all, mut shared) = (0usize, 0usize);
+    for (x, y, _, _) in later.rasterise(K, w, h).inked(cut) {
+        all += 1;
+        shared += usize::from(inked[y * w + x]);
+    }
+    shared as f64 / all.max(1) as f64
 }
 
 /// A stable hash of a preset's name, to seed its streams.
@@ -647,6 +704,103 @@ impl Builder<'_> {
             strokes: vec![s],
             pale,
             role: Role::Plant,
+        }
+    }
+
+    /// The leaves of [`overlap`].
+    fn overlaps(&mut self, plan: &mut Plan) {
+        let at = plan
+            .elements
+            .iter()
+            .position(|e| e.role != Role::Plant)
+            .unwrap_or(plan.elements.len());
+        let mut leaves: Vec<usize> = (0..at)
+            .filter(|&e| {
+                let el = &plan.elements[e];
+                el.kind == "leaf" && !el.pale && el.strokes.len() == 1
+            })
+            .collect();
+        let n = self.rng.random_range(1..=2usize).min(leaves.len());
+        for k in 0..n {
+            let earlier = leaves.swap_remove(self.rng.random_range(0..leaves.len()));
+            let old = plan.elements[earlier].strokes[0].clone();
+            let target = self.uniform(0.5, 0.9);
+            // The earlier leaf's own curve up to `shorter` of the way (de Casteljau), from a
+            // point beside its base.
+            let shorter = self.uniform(0.8, 0.95);
+            let [p0, p1, p2, p3] = old.path;
+            let (a, b, c) = (p0.lerp(p1, shorter), p1.lerp(p2, shorter), p2.lerp(p3, shorter));
+            let (ab, bc) = (a.lerp(b, shorter), b.lerp(c, shorter));
+            let tip = ab.lerp(bc, shorter);
+            let from = self.near(p0, 1.5);
+            let width = old.width_mm * self.uniform(0.8, 0.95);
+            let density = self.uniform(0.84, 0.92);
+            let mut s = self.stroke(from, tip, 0.0, width, Profile::Leaf, density);
+            let path = [from, a, ab, tip];
+            let side = self.sign();
+            let m = s.width_mm / 2.0 + 6.0;
+            let turned = |ang: f64| {
+                let (sn, cs) = (ang * side).sin_cos();
+                let o = path[0];
+                path.map(|p| {
+                    let (dx, dy) = (p.x - o.x, p.y - o.y);
+                    Mm::new(
+                        (o.x + cs * dx - sn * dy).clamp(m, PAPER_MM.0 - m),
+                        (o.y + sn * dx + cs * dy).clamp(m, PAPER_MM.1 - m),
+                    )
+                })
+            };
+            // The share falls as the leaf turns away from the earlier one: bisect for it.
+            let (mut lo, mut hi) = (0.0f64, 0.8f64);
+            for _ in 0..16 {
+                let mid = (lo + hi) / 2.0;
+                s.path = turned(mid);
+                if shared_share(&old, &s) > target {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            s.path = turned(lo);
+            let share = shared_share(&old, &s);
+            let later = at + k;
+            plan.elements.insert(
+                later,
+                ElementPlan {
+                    kind: "leaf",
+                    strokes: vec![s],
+                    pale: false,
+                    role: Role::Plant,
+                },
+            );
+            for d in &mut plan.drops {
+                if d.element >= later {
+                    d.element += 1;
+                }
+                if let Some(t) = d.touches.as_mut().filter(|t| **t >= later) {
+                    *t += 1;
+                }
+            }
+            for h in &mut plan.timing.hovers {
+                if h.0 >= later {
+                    h.0 += 1;
+                }
+            }
+            for p in &mut plan.poses {
+                if let Some(e) = p.after_element.as_mut().filter(|e| **e >= later) {
+                    *e += 1;
+                }
+            }
+            for d in &mut plan.camera.drift {
+                if d.element >= later {
+                    d.element += 1;
+                }
+            }
+            plan.overlaps.push(OverlapPlan {
+                earlier,
+                later,
+                share,
+            });
         }
     }
 

@@ -17,7 +17,7 @@ impl Mm {
     pub const fn new(x: f64, y: f64) -> Self {
         Self { x, y }
     }
-    fn lerp(self, o: Self, t: f64) -> Self {
+    pub(crate) fn lerp(self, o: Self, t: f64) -> Self {
         Self::new(self.x + (o.x - self.x) * t, self.y + (o.y - self.y) * t)
     }
     #[must_use]
