@@ -314,6 +314,39 @@ fn wet_ink_holds_its_floors_on_every_run() {
     assert!(failures.is_empty(), "{}", failures.join("; "));
 }
 
+/// Leaves painted largely over earlier ones (issue 12, item 3): both come out whole, the later
+/// one found by the older ink darkening again as it passes. The `overlap` runs are held, each
+/// on its own, to the issue's bars. Measured (`sumie --auto` + `sumie score` on `sumie synth
+/// --preset overlap --seed N`): recall and precision 1.0 on all three; mean IoU 0.898, 0.910,
+/// 0.918; keyframes and order 1.0. Without the rule (`[arrival] redarken_min_cells = 0`):
+/// overlap-2's later leaf IoU 0.68 (mean 0.892), overlap-3 both later leaves lost (recall
+/// 0.882, mean IoU 0.808).
+#[test]
+fn leaves_painted_over_older_ones_come_out_whole_on_every_run() {
+    let rows = arrival_rows();
+    let runs: Vec<&Row> = rows
+        .iter()
+        .filter(|r| preset_of(&r.name) == "overlap")
+        .collect();
+    assert_eq!(runs.len(), SEEDS.len());
+    let mut failures = Vec::new();
+    for r in &runs {
+        let s = &r.s;
+        for (what, v, bar) in [
+            ("recall", s.recall, 0.9),
+            ("precision", s.precision, 0.9),
+            ("mean IoU", s.mean_iou, 0.85),
+            ("keyframe-in-window", s.keyframe_in_window, 0.9),
+            ("order", s.order_accuracy, 0.95),
+        ] {
+            if v < bar {
+                failures.push(format!("{} {what} {v:.3} < {bar}", r.name));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("; "));
+}
+
 #[test]
 fn the_papers_method_runs_on_every_preset_and_is_tabled() {
     let rows = table(Method::Paper);

@@ -127,6 +127,28 @@ fn stage_overlaps_belong_to_both_elements() {
     floor(arrival_runs(), "overlaps", 0.75, |f| f.overlap);
 }
 
+/// Issue 12, item 3: a leaf painted largely (50–90 % of its ink) over an earlier one comes out
+/// whole, holding the overlap, found by the older ink darkening again as it passes. The
+/// overlap runs are held, each on its own, to the issue's bars, and their overlaps to 0.85.
+/// Measured (`sumie stages --preset overlap`): recall and precision 1.0 on all three, mean IoU
+/// 0.957, 0.954, 0.956, overlaps 0.902, 0.880, 0.889, keyframes and order 1.0; without the
+/// rule (`[arrival] redarken_min_cells = 0`) overlap-3 loses a leaf (recall 0.941, IoU 0.906).
+#[test]
+fn stage_leaves_painted_over_older_ones_come_out_whole() {
+    let runs: Vec<StageFigures> = arrival_runs()
+        .iter()
+        .filter(|r| r.preset == "overlap")
+        .cloned()
+        .collect();
+    assert_eq!(runs.len(), SEEDS.len());
+    floor(&runs, "overlap: elements (recall)", 0.9, |f| f.recall);
+    floor(&runs, "overlap: elements (precision)", 0.9, |f| f.precision);
+    floor(&runs, "overlap: elements (mean IoU)", 0.85, |f| f.mean_iou);
+    floor(&runs, "overlap: overlaps", 0.85, |f| f.overlap);
+    floor(&runs, "overlap: keyframes", 0.9, |f| f.keyframe_in_window);
+    floor(&runs, "overlap: order", 0.95, |f| f.order);
+}
+
 #[test]
 fn stage_keyframes_lie_in_their_windows() {
     floor(arrival_runs(), "keyframes", 0.9, |f| f.keyframe_in_window);

@@ -111,6 +111,18 @@ pub struct ArrivalParams {
     /// 0.03–0.086), so 0.02 keeps them all; end to end it takes wet-3 from 12 elements to 11
     /// (precision 0.833 → 0.909).
     pub keep_dark: f32,
+    /// A leaf painted largely over an older one arrives, over the older ink, only as that ink
+    /// darkening again when it passes (by [`Self::darken_ratio`] and [`Self::darken_levels`],
+    /// a cell's settled ink against its readings after, in a step fit of its own). A burst of
+    /// such second darkenings holding at least this many cells is a stroke's ink over older
+    /// ink: the element painted then holds it, or, when none was (the leaf's own ink outside
+    /// the older one too little for a stroke), it is an element of its own with that ink
+    /// (0: off). Measured on the stage harness (every preset, seeds 1–3): the overlap preset's
+    /// later leaves re-darken 134–580 cells (overlap-3's leaf of 134 had no stroke of its own);
+    /// the only other burst no element was painting in is drift-1's leaf laid over an older
+    /// one (226 cells, a leaf found that was lost before). A leaf crossing another re-darkens
+    /// fewer than this, and `add_darkened` gives it that ink as before.
+    pub redarken_min_cells: usize,
 }
 
 impl Default for ArrivalParams {
@@ -149,6 +161,7 @@ impl Default for ArrivalParams {
             keep_first: false,
             first_run: 3,
             keep_dark: 0.02,
+            redarken_min_cells: 40,
         }
     }
 }
@@ -576,10 +589,11 @@ impl Arrival {
             .map(|w| self.hand_near(w[0].end, w[0].last + 1, w[1].first))
             .collect();
         let elements = group(&strokes, &hand_stayed, &self.params, fps);
-        let grouped: Vec<(GridElement, u64)> = elements
+        let mut grouped: Vec<(GridElement, u64)> = elements
             .into_iter()
             .map(|g| g.into_element(self.grid))
             .collect();
+        let painted_over = self.add_redarkened(&mut grouped, &reliable, (min_count, gap, slack));
         let mut out = Outcome {
             elements: Vec::new(),
             candidates: Vec::new(),
@@ -592,6 +606,7 @@ impl Arrival {
                     first_frame: s.first,
                     last_frame: s.last,
                 })
+                .chain(painted_over)
                 .collect(),
         };
         let next_first: Vec<u64> = grouped
@@ -821,6 +836,150 @@ impl Arrival {
             }
             before = after;
         }
+    }
+}
+
+impl Arrival {
+    /// Per ink cell, when its settled ink darkened again for good (0: it did not): a step fit
+    /// like the arrival's over its unoccluded readings from `settle` frames after its ink was
+    /// first seen, against the mean of its first [`ArrivalParams::base_frames`] of them, a
+    /// reading darker by [`ArrivalParams::darken_ratio`] and [`ArrivalParams::darken_levels`]
+    /// counting +1 and any other −1; trusted by [`ArrivalParams::reliable_margin`] as arrivals
+    /// are, with at least `base_frames` readings before it and after it.
+    fn redarkening(&mut self, reliable: &[bool], settle: u32) -> Vec<u32> {
+        let n = self.cells.len();
+        let (ratio, levels) = (self.params.darken_ratio, self.params.darken_levels);
+        let base_frames = self.params.base_frames.max(1);
+        let from: Vec<u32> = (0..n)
+            .map(|j| self.at[j].max(self.seen[j]) + settle)
+            .collect();
+        let mut level = vec![(0.0f32, 0u8); n];
+        // Running sum, its minimum, where it was, and the readings counted then and in all.
+        let mut fit = vec![(0i32, 0i32, 0u32, 0u32, 0u32); n];
+        for f in 0..self.frames {
+            let Some((cells, occ)) = self.log.read(u64::from(f)) else {
+                break;
+            };
+            let t = f + 1;
+            for j in 0..n {
+                if !reliable[j]
+                    || cells[j] == 0
+                    || t < from[j]
+                    || self.occlusion.blocked(&occ, self.cells[j] as usize)
+                {
+                    continue;
+                }
+                let r = f32::from(cells[j]);
+                let (l, ln) = &mut level[j];
+                if *ln < base_frames {
+                    *l = (*l * f32::from(*ln) + r) / f32::from(*ln + 1);
+                    *ln += 1;
+                    continue;
+                }
+                let darker = r < *l * ratio && *l - r >= levels;
+                let (sum, best, at, at_n, counted) = &mut fit[j];
+                *sum += if darker { 1 } else { -1 };
+                *counted += 1;
+                if *sum < *best {
+                    *best = *sum;
+                    *at = t;
+                    *at_n = *counted;
+                }
+            }
+        }
+        fit.iter()
+            .map(|&(sum, best, at, at_n, counted)| {
+                // Settled first (so ink still darkening as it lands is not painted over), then
+                // darker for good.
+                let after = counted - at_n;
+                let trusted = at_n >= u32::from(base_frames)
+                    && after >= u32::from(base_frames)
+                    && f64::from(sum - best) / f64::from(after) > self.params.reliable_margin;
+                if trusted { at + 1 } else { 0 }
+            })
+            .collect()
+    }
+
+    /// Older ink a stroke painted over, as the video shows it: bursts of second darkenings
+    /// ([`Self::redarkening`], [`ArrivalParams::redarken_min_cells`]) go to the element
+    /// painted in their frames (within `slack`), or become an element of their own with the
+    /// ink that arrived in them (taken from the elements it was filled into). `burst` is the
+    /// arrival bursts' `(min_count, gap, slack)`. Returns the new elements' strokes.
+    fn add_redarkened(
+        &mut self,
+        grouped: &mut Vec<(GridElement, u64)>,
+        reliable: &[bool],
+        (min_count, gap, slack): (usize, usize, u64),
+    ) -> Vec<GridStroke> {
+        let min_cells = self.params.redarken_min_cells;
+        if min_cells == 0 {
+            return Vec::new();
+        }
+        let again = self.redarkening(reliable, gap as u32);
+        let mut hist = vec![0usize; self.frames as usize + 2];
+        for &t in again.iter().filter(|t| **t > 0) {
+            hist[t as usize] += 1;
+        }
+        let mut out = Vec::new();
+        for (s, e) in bursts(&hist, min_count, gap, min_cells) {
+            let (s, e) = (s as u64, e as u64);
+            let mut mask = GridMask::empty(self.grid);
+            for (j, &i) in self.cells.iter().enumerate() {
+                if (s..=e).contains(&u64::from(again[j])) {
+                    mask.set(i as usize);
+                }
+            }
+            let during = |el: &GridElement| {
+                let (a, b) = (el.first_frame.saturating_sub(slack), el.last_frame + slack);
+                b.min(e).saturating_sub(a.max(s)) + u64::from(a <= e && s <= b)
+            };
+            let painting = (0..grouped.len())
+                .filter(|&k| during(&grouped[k].0) > 0)
+                .max_by_key(|&k| during(&grouped[k].0));
+            if let Some(k) = painting {
+                grouped[k].0.mask.union_with(&mask);
+                continue;
+            }
+            // No element was painted then: its own ink is what arrived in these frames.
+            let (a, b) = (s.saturating_sub(slack), e + slack);
+            let mut own = GridMask::empty(self.grid);
+            for (j, &i) in self.cells.iter().enumerate() {
+                if reliable[j] && (a..=b).contains(&u64::from(self.at[j])) {
+                    own.set(i as usize);
+                }
+            }
+            for (el, _) in grouped.iter_mut() {
+                el.mask = el.mask.minus(&own);
+            }
+            mask.union_with(&own);
+            let first = own
+                .cells()
+                .filter_map(|i| self.cells.binary_search(&(i as u32)).ok())
+                .map(|j| u64::from(self.at[j]))
+                .min()
+                .map_or(s, |f| f.min(s));
+            let at = grouped.partition_point(|(el, _)| el.first_frame <= first);
+            out.push(GridStroke {
+                mask: mask.clone(),
+                first_frame: first,
+                last_frame: e,
+            });
+            grouped.insert(
+                at,
+                (
+                    GridElement {
+                        mask,
+                        keyframe: e,
+                        strokes: 1,
+                        first_frame: first,
+                        last_frame: e,
+                        parts: Vec::new(),
+                    },
+                    e,
+                ),
+            );
+        }
+        out
     }
 }
 
@@ -1334,6 +1493,56 @@ mod tests {
         assert!(out.elements[0].first_frame < out.elements[1].first_frame);
         assert_eq!(out.elements[0].mask.count(), 10);
         assert!(out.elements[1].keyframe >= 64);
+    }
+
+    #[test]
+    fn a_leaf_painted_over_an_older_one_holds_the_ink_it_darkened() {
+        // Leaf A (rows 2..=6, x 2..=25) painted over frames 10..22; a second later, leaf B lies
+        // on A (rows 3..=6, x 4..=22: 76 cells) with 3 cells of its own below (row 7), too few
+        // for a stroke: over A it is only A's ink darkening again (60 → 20 of 200).
+        let g = grid(30, 10);
+        let a_ink = mask(g, |x, y| (2..=6).contains(&y) && (2..=25).contains(&x));
+        let b_over = mask(g, |x, y| (3..=6).contains(&y) && (4..=22).contains(&x));
+        let b_own = mask(g, |x, y| y == 7 && (10..=12).contains(&x));
+        let mut ink = a_ink.clone();
+        ink.union_with(&b_own);
+        let sheet = mask(g, |_, _| true);
+        let run = |redarken_min_cells: usize| {
+            let params = ArrivalParams {
+                min_burst_cells: 1,
+                min_stroke_fraction: 0.05,
+                redarken_min_cells,
+                ..ArrivalParams::default()
+            };
+            let mut a = Arrival::new(g, &sure(&ink), &sheet, params);
+            for t in 0..200u32 {
+                let grey: Vec<u8> = (0..g.len())
+                    .map(|i| {
+                        let x = (i % 30) as u32;
+                        let (a_on, b_on) = (t >= 10 + x / 2, t >= 100 + x / 2);
+                        let over = b_over.is_set(i) && b_on;
+                        match (a_ink.is_set(i) && a_on, over || (b_own.is_set(i) && b_on)) {
+                            (true, true) => 20,
+                            (true, false) | (false, true) => 60,
+                            (false, false) => 200,
+                        }
+                    })
+                    .collect();
+                a.push_cells(&grey, &vec![200; g.len()]);
+            }
+            a.finish_stream(30.0)
+        };
+        // Without the rule B is hidden in A.
+        assert_eq!(run(0).elements.len(), 1);
+        let out = run(10);
+        assert_eq!(out.elements.len(), 2, "B is found");
+        let (a, b) = (&out.elements[0], &out.elements[1]);
+        assert!(a.first_frame < 30 && b.first_frame >= 100, "{a:?} {b:?}");
+        // B holds the overlap and its own ink; A keeps all of its own, overlap included.
+        assert_eq!(b.mask.intersection(&b_over).count(), b_over.count());
+        assert_eq!(b.mask.intersection(&b_own).count(), b_own.count());
+        assert_eq!(a.mask.intersection(&a_ink).count(), a_ink.count());
+        assert_eq!(a.mask.intersection(&b_own).count(), 0);
     }
 
     #[test]
