@@ -288,29 +288,9 @@ fn signatures_and_seals_are_found_with_their_roles_and_kept_out_of_the_plant() {
 /// order 1.0. With `[arrival] keep_first = true`, wet-3 reaches 0.909 and 0.891.
 #[test]
 fn wet_ink_holds_its_floors_on_every_run() {
-    let rows = arrival_rows();
-    let wet: Vec<&Row> = rows
-        .iter()
-        .filter(|r| preset_of(&r.name) == "wet")
-        .collect();
-    assert_eq!(wet.len(), SEEDS.len());
-    let mut failures = Vec::new();
-    for r in &wet {
-        let s = &r.s;
-        for (what, v, bar) in [
-            ("recall", s.recall, 0.9),
-            // The bar is 0.9; measured 0.938, 1.0 and 0.833: wet-3 keeps a late
-            // fragment of dried bleed ([arrival] keep_first removes it but is off, see there).
-            ("precision", s.precision, 0.8),
-            ("mean IoU", s.mean_iou, 0.85),
-            ("keyframe-in-window", s.keyframe_in_window, 0.9),
-            ("order", s.order_accuracy, 0.95),
-        ] {
-            if v < bar {
-                failures.push(format!("{} {what} {v:.3} < {bar}", r.name));
-            }
-        }
-    }
+    // The precision bar is 0.9; measured 0.938, 1.0 and 0.833: wet-3 keeps a late
+    // fragment of dried bleed ([arrival] keep_first removes it but is off, see there).
+    let failures = below_the_bars(arrival_rows(), "wet", 0.8);
     assert!(failures.is_empty(), "{}", failures.join("; "));
 }
 
@@ -323,18 +303,24 @@ fn wet_ink_holds_its_floors_on_every_run() {
 /// 0.882, mean IoU 0.808).
 #[test]
 fn leaves_painted_over_older_ones_come_out_whole_on_every_run() {
-    let rows = arrival_rows();
+    let failures = below_the_bars(arrival_rows(), "overlap", 0.9);
+    assert!(failures.is_empty(), "{}", failures.join("; "));
+}
+
+/// Each of `preset`'s runs against the bars on its own (precision's is `precision`):
+/// recall 0.9, mean IoU 0.85, keyframe-in-window 0.9, order 0.95; the figures below them.
+fn below_the_bars(rows: &[Row], preset: &str, precision: f64) -> Vec<String> {
     let runs: Vec<&Row> = rows
         .iter()
-        .filter(|r| preset_of(&r.name) == "overlap")
+        .filter(|r| preset_of(&r.name) == preset)
         .collect();
-    assert_eq!(runs.len(), SEEDS.len());
+    assert_eq!(runs.len(), SEEDS.len(), "{preset}");
     let mut failures = Vec::new();
     for r in &runs {
         let s = &r.s;
         for (what, v, bar) in [
             ("recall", s.recall, 0.9),
-            ("precision", s.precision, 0.9),
+            ("precision", s.precision, precision),
             ("mean IoU", s.mean_iou, 0.85),
             ("keyframe-in-window", s.keyframe_in_window, 0.9),
             ("order", s.order_accuracy, 0.95),
@@ -344,7 +330,7 @@ fn leaves_painted_over_older_ones_come_out_whole_on_every_run() {
             }
         }
     }
-    assert!(failures.is_empty(), "{}", failures.join("; "));
+    failures
 }
 
 #[test]

@@ -568,7 +568,7 @@ pub fn splatter(plan: &mut Plan) {
 /// then (every element is painted in between). Drawn from a stream of its own, so the
 /// painting stays what the preset made it; signature, seal and drops keep their places.
 pub fn overlap(plan: &mut Plan) {
-    let mut rng = ChaCha8Rng::seed_from_u64(plan.seed ^ hash(plan.preset) ^ 0x0E_7A_11A9);
+    let mut rng = ChaCha8Rng::seed_from_u64(plan.seed ^ hash(plan.preset) ^ 0x0E7A_11A9);
     let mut b = Builder { rng: &mut rng };
     b.overlaps(plan);
 }
@@ -753,7 +753,7 @@ impl Builder<'_> {
             // The share falls as the leaf turns away from the earlier one: bisect for it.
             let (mut lo, mut hi) = (0.0f64, 0.8f64);
             for _ in 0..16 {
-                let mid = (lo + hi) / 2.0;
+                let mid = f64::midpoint(lo, hi);
                 s.path = turned(mid);
                 if shared_share(&old, &s) > target {
                     lo = mid;
