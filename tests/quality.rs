@@ -288,20 +288,39 @@ fn signatures_and_seals_are_found_with_their_roles_and_kept_out_of_the_plant() {
 /// order 1.0. With `[arrival] keep_first = true`, wet-3 reaches 0.909 and 0.891.
 #[test]
 fn wet_ink_holds_its_floors_on_every_run() {
-    let rows = arrival_rows();
-    let wet: Vec<&Row> = rows
+    // The issue's precision bar is 0.9; measured 0.938, 1.0 and 0.833: wet-3 keeps a late
+    // fragment of dried bleed ([arrival] keep_first removes it but is off, see there).
+    let failures = below_the_bars(arrival_rows(), "wet", 0.8);
+    assert!(failures.is_empty(), "{}", failures.join("; "));
+}
+
+/// Leaves painted largely over earlier ones (issue 12, item 3): both come out whole, the later
+/// one found by the older ink darkening again as it passes. The `overlap` runs are held, each
+/// on its own, to the issue's bars. Measured (`sumie --auto` + `sumie score` on `sumie synth
+/// --preset overlap --seed N`): recall and precision 1.0 on all three; mean IoU 0.898, 0.910,
+/// 0.918; keyframes and order 1.0. Without the rule (`[arrival] redarken_min_cells = 0`):
+/// overlap-2's later leaf IoU 0.68 (mean 0.892), overlap-3 both later leaves lost (recall
+/// 0.882, mean IoU 0.808).
+#[test]
+fn leaves_painted_over_older_ones_come_out_whole_on_every_run() {
+    let failures = below_the_bars(arrival_rows(), "overlap", 0.9);
+    assert!(failures.is_empty(), "{}", failures.join("; "));
+}
+
+/// Each of `preset`'s runs against the issue's bars on its own (precision's is `precision`):
+/// recall 0.9, mean IoU 0.85, keyframe-in-window 0.9, order 0.95; the figures below them.
+fn below_the_bars(rows: &[Row], preset: &str, precision: f64) -> Vec<String> {
+    let runs: Vec<&Row> = rows
         .iter()
-        .filter(|r| preset_of(&r.name) == "wet")
+        .filter(|r| preset_of(&r.name) == preset)
         .collect();
-    assert_eq!(wet.len(), SEEDS.len());
+    assert_eq!(runs.len(), SEEDS.len(), "{preset}");
     let mut failures = Vec::new();
-    for r in &wet {
+    for r in &runs {
         let s = &r.s;
         for (what, v, bar) in [
             ("recall", s.recall, 0.9),
-            // The issue's bar is 0.9; measured 0.938, 1.0 and 0.833: wet-3 keeps a late
-            // fragment of dried bleed ([arrival] keep_first removes it but is off, see there).
-            ("precision", s.precision, 0.8),
+            ("precision", s.precision, precision),
             ("mean IoU", s.mean_iou, 0.85),
             ("keyframe-in-window", s.keyframe_in_window, 0.9),
             ("order", s.order_accuracy, 0.95),
@@ -311,7 +330,7 @@ fn wet_ink_holds_its_floors_on_every_run() {
             }
         }
     }
-    assert!(failures.is_empty(), "{}", failures.join("; "));
+    failures
 }
 
 #[test]

@@ -110,6 +110,7 @@ pub fn synthesize(
 
 /// What a capture can be told beyond its preset and seed.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[allow(clippy::struct_excessive_bools)] // independent switches of `sumie synth`
 pub struct Knobs {
     /// Stretch the capture to at least this many seconds by rests between elements.
     pub duration: Option<f64>,
@@ -126,6 +127,9 @@ pub struct Knobs {
     /// Paint in wet ink that dries lighter and bleeds ([`wet::soak`]); the `wet` preset
     /// always does.
     pub wet: bool,
+    /// Paint leaves largely over earlier ones ([`preset::overlap`]); the `overlap` preset
+    /// always does.
+    pub overlap: bool,
 }
 
 /// [`synthesize`] with the scan stored as `format` (`None`: as the preset chooses), and the capture stretched to at least
@@ -164,6 +168,9 @@ pub fn synthesize_with(
     }
     if let Some(fps) = knobs.fps {
         plan.fps = fps;
+    }
+    if knobs.overlap && plan.overlaps.is_empty() {
+        preset::overlap(&mut plan);
     }
     if knobs.signed
         && !plan
