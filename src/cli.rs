@@ -163,7 +163,7 @@ pub enum Command {
     /// keyframes in their window, and painting order. Without --preset, every preset at seeds
     /// 1-3.
     #[command(
-        after_help = "Examples:\n  sumie stages\n  sumie stages --preset bamboo --seed 2 --method paper\n  sumie stages --params mine.toml --json"
+        after_help = "Examples:\n  sumie stages\n  sumie stages --preset bamboo --seed 2 --method paper\n  sumie stages --preset calligraphy --seed 1,2,3 --arm\n  sumie stages --params mine.toml --json"
     )]
     Stages(StagesArgs),
 
@@ -411,6 +411,13 @@ pub struct SynthArgs {
     #[arg(long)]
     pub wet: bool,
 
+    /// Rest the painter's forearm and sleeve low over the paper while each stroke is painted,
+    /// over the lower right of the brush and turned toward the stroke's start, so fresh ink is
+    /// hidden until the arm lifts 0.05–1.5 s after the stroke; the shadow comes and goes (all
+    /// drawn per seed; the `arm` preset always does).
+    #[arg(long)]
+    pub arm: bool,
+
     /// Also write a contact sheet (frames + scan) to this PNG file.
     #[arg(long, value_name = "FILE")]
     pub contact_sheet: Option<PathBuf>,
@@ -434,6 +441,10 @@ pub struct StagesArgs {
     pub seed: Vec<u64>,
     #[command(flatten)]
     pub pipeline: PipelineArgs,
+    /// Rest the painter's arm on the paper, as `sumie synth --arm` does (rows read
+    /// PRESET+arm).
+    #[arg(long)]
+    pub arm: bool,
     /// Print the figures as JSON lines instead of a table.
     #[arg(long)]
     pub json: bool,

@@ -74,6 +74,15 @@ pub fn capture(preset: &str, seed: u64) -> Result<GridCapture, StageError> {
     Ok(GridCapture::new(preset, seed)?)
 }
 
+/// Renders `preset` at `seed`, changed by `knobs` (`sumie stages --arm`), onto the grid once.
+pub fn capture_with(
+    preset: &str,
+    seed: u64,
+    knobs: &crate::synth::Knobs,
+) -> Result<GridCapture, StageError> {
+    Ok(GridCapture::with_knobs(preset, seed, knobs)?)
+}
+
 /// Runs the method `params` names on `capture`, and measures every stage of what it found.
 pub fn run(
     capture: &GridCapture,

@@ -59,11 +59,20 @@ pub fn decode_frame_gray(video: &Path, frame: u64) -> image::GrayImage {
 /// Presets the pipeline is known to fall short on, and why: their runs are printed with the
 /// others but not held to the floors, and `known_short_presets_are_still_short` fails once one
 /// clears them, so it is moved back under the floors instead of staying excused.
-pub const KNOWN_SHORT: &[(&str, &str)] = &[(
-    "drift",
-    "issue 11: auto exposure clips the paper white, and a leaf painted over an older one is \
-     timed as the older one",
-)];
+pub const KNOWN_SHORT: &[(&str, &str)] = &[
+    (
+        "drift",
+        "issue 11: auto exposure clips the paper white, and a leaf painted over an older one is \
+         timed as the older one",
+    ),
+    (
+        "arm",
+        "issue 16: ink hidden under the resting arm and sleeve is seen when the arm lifts and \
+         comes out as its own element: in the stage harness arm-1 (the character) gives 7 \
+         elements for 5 strokes (precision 0.571, recall 0.8, a stroke 0.398 whole, truth in \
+         its interval for 0.843 of the cells), arm-2 (the orchid) a leaf 0.544 whole",
+    ),
+];
 
 /// Whether `preset` is one of [`KNOWN_SHORT`].
 #[must_use]

@@ -160,6 +160,7 @@ fn write_truth(dir: &Path) {
         elements,
         specks: Vec::new(),
         wet: None,
+        arm: None,
     };
     fs::write(
         dir.join("truth.json"),

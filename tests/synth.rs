@@ -388,6 +388,24 @@ fn splatter_truth_lists_its_drops_where_the_scan_and_the_last_frame_are_dark() {
     }
 }
 
+#[test]
+fn arm_truth_agrees_with_its_pictures_and_records_the_arm() {
+    check_preset("arm");
+    let t = read_truth(&capture("arm", 1));
+    // Seed 1 is the five-stroke character; its truth is when the brush laid the ink, not
+    // when the camera first saw it (the masks and windows above are checked the same way).
+    assert_eq!(t.elements.len(), 5);
+    assert!(t.elements.iter().all(|e| e.strokes == 1));
+    let arm = t.arm.expect("truth.json records the resting arm");
+    assert!((0.05..1.5).contains(&arm.stay_s), "{arm:?}");
+    // The arm's stay after each stroke is rest, not painting: every element's frames end
+    // before the next one's begin by at least it.
+    let stay = (arm.stay_s * t.video.fps).floor() as u64;
+    for w in t.elements.windows(2) {
+        assert!(w[1].painted.first > w[0].painted.last + stay, "{w:?}");
+    }
+}
+
 fn sumie() -> Command {
     Command::new(env!("CARGO_BIN_EXE_sumie"))
 }

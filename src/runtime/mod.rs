@@ -113,6 +113,7 @@ fn synth(a: SynthArgs) -> Result<ExitCode> {
         signed: a.signed,
         drops: a.drops,
         wet: a.wet,
+        arm: a.arm,
     };
     let truth = crate::synth::synthesize_with(
         &preset,

@@ -30,12 +30,22 @@ pub fn command(a: &StagesArgs, params: &Params) -> Result<ExitCode> {
         std::fs::create_dir_all(dir)
             .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", dir.display()))?;
     }
-    let results = run_all(&jobs, params, a.pictures.as_deref());
+    let knobs = crate::synth::Knobs {
+        arm: a.arm,
+        ..crate::synth::Knobs::default()
+    };
+    let results = run_all(&jobs, params, &knobs, a.pictures.as_deref());
     if !a.json {
         outln!("{}", header());
     }
     let mut failed = false;
     for ((p, s), r) in jobs.iter().zip(results) {
+        let r = r.map(|mut f| {
+            if a.arm && !f.preset.ends_with("arm") {
+                f.preset.push_str("+arm");
+            }
+            f
+        });
         match r {
             Ok(f) if a.json => outln!("{}", serde_json::to_string(&f).expect("figures serialise")),
             Ok(f) => outln!("{}", row(&f)),
@@ -61,6 +71,7 @@ pub fn command(a: &StagesArgs, params: &Params) -> Result<ExitCode> {
 pub fn run_all(
     jobs: &[(&str, u64)],
     params: &Params,
+    knobs: &crate::synth::Knobs,
     pictures: Option<&std::path::Path>,
 ) -> Vec<Result<StageFigures, stages::StageError>> {
     let next = std::sync::atomic::AtomicUsize::new(0);
@@ -72,10 +83,12 @@ pub fn run_all(
                 loop {
                     let k = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
                     let Some(&(p, s)) = jobs.get(k) else { break };
-                    let r = stages::capture(p, s).and_then(|c| {
+                    let r = stages::capture_with(p, s, knobs).and_then(|c| {
                         let (f, out) = stages::run(&c, params)?;
                         if let Some(dir) = pictures {
-                            let path = dir.join(format!("{p}-{s}-{}.png", params.method.name()));
+                            let arm = if knobs.arm { "+arm" } else { "" };
+                            let path = dir
+                                .join(format!("{p}{arm}-{s}-{}.png", params.method.name()));
                             if let Err(e) = stages::picture(&c, &out, &path) {
                                 eprintln!("sumie stages: {e}");
                             }

@@ -6,13 +6,13 @@
 
 use opencv::prelude::*;
 
-use super::preset::{self, PAPER_MM, Plan};
+use super::preset::{PAPER_MM, Plan};
 use super::scan::{MASK_DENSITY, paper_to_scan};
 use super::stroke::StrokeRaster;
 use super::timeline::Timeline;
 use super::truth::FrameRange;
 use super::video::{self, VIDEO_PX_PER_MM, View};
-use super::{SynthError, element_windows, frame_at_or_after};
+use super::{Knobs, SynthError, element_windows, frame_at_or_after};
 use crate::pipeline::grid::{Grid, GridMask};
 use crate::scene::{Point, apply, mul};
 
@@ -70,9 +70,12 @@ pub struct GridCapture {
 impl GridCapture {
     /// The grid capture of `preset` at `seed`.
     pub fn new(preset: &str, seed: u64) -> Result<Self, SynthError> {
-        let plan = preset::plan(preset, seed)
-            .ok_or_else(|| SynthError::UnknownPreset(preset.to_owned()))?;
-        let timeline = Timeline::new(&plan);
+        Self::with_knobs(preset, seed, &Knobs::default())
+    }
+
+    /// The grid capture of `preset` at `seed` as `knobs` change it (as `sumie synth` would).
+    pub fn with_knobs(preset: &str, seed: u64, knobs: &Knobs) -> Result<Self, SynthError> {
+        let (plan, timeline) = super::plan_with(preset, seed, None, knobs)?;
         let k = VIDEO_PX_PER_MM;
         let (cw, ch) = (
             (PAPER_MM.0 * k).round() as usize,

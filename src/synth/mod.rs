@@ -3,6 +3,7 @@
 //! ([`stroke`]), and the video ([`video`]) and scan ([`scan`]) are rendered from the same
 //! rasters, so `truth.json` knows every pixel's element and every element's frames.
 
+pub mod arm;
 pub mod camera;
 pub mod contact;
 mod cv;
@@ -126,6 +127,9 @@ pub struct Knobs {
     /// Paint in wet ink that dries lighter and bleeds ([`wet::soak`]); the `wet` preset
     /// always does.
     pub wet: bool,
+    /// Rest the painter's forearm and sleeve on the paper over each stroke's lower right
+    /// ([`arm::rest`]); the `arm` preset always does.
+    pub arm: bool,
 }
 
 /// [`synthesize`] with the scan stored as `format` (`None`: as the preset chooses), and the capture stretched to at least
@@ -154,38 +158,7 @@ pub fn synthesize_with(
     out: &Path,
     progress: Progress,
 ) -> Result<Truth, SynthError> {
-    let mut plan =
-        preset::plan(preset, seed).ok_or_else(|| SynthError::UnknownPreset(preset.to_owned()))?;
-    if let Some(f) = format {
-        plan.scan.file = f.file();
-    }
-    if let Some(size) = knobs.size {
-        plan.resize_camera(size);
-    }
-    if let Some(fps) = knobs.fps {
-        plan.fps = fps;
-    }
-    if knobs.signed
-        && !plan
-            .elements
-            .iter()
-            .any(|e| e.role != crate::scene::Role::Plant)
-    {
-        preset::sign(&mut plan);
-    }
-    if knobs.drops && plan.drops.is_empty() {
-        preset::splatter(&mut plan);
-    }
-    if knobs.wet && plan.wet.is_none() {
-        wet::soak(&mut plan);
-    }
-    let mut timeline = Timeline::new(&plan);
-    if let Some(d) = knobs.duration.filter(|d| *d > timeline.duration) {
-        let travel = plan.timing.travel * 2.0;
-        plan.timing.rest_after_element =
-            ((d - timeline.duration) / plan.elements.len().max(1) as f64 - travel).max(0.0);
-        timeline = Timeline::new(&plan);
-    }
+    let (plan, timeline) = plan_with(preset, seed, format, knobs)?;
     std::fs::create_dir_all(out.join("truth")).map_err(io(out))?;
 
     let (vw, vh) = (
@@ -239,6 +212,51 @@ pub fn synthesize_with(
     let json = serde_json::to_string_pretty(&truth).expect("truth serialises");
     std::fs::write(&path, json + "\n").map_err(io(&path))?;
     Ok(truth)
+}
+
+/// The plan of `preset` at `seed` as `knobs` change it, and its timeline.
+pub fn plan_with(
+    preset: &str,
+    seed: u64,
+    format: Option<ScanFormat>,
+    knobs: &Knobs,
+) -> Result<(Plan, Timeline), SynthError> {
+    let mut plan =
+        preset::plan(preset, seed).ok_or_else(|| SynthError::UnknownPreset(preset.to_owned()))?;
+    if let Some(f) = format {
+        plan.scan.file = f.file();
+    }
+    if let Some(size) = knobs.size {
+        plan.resize_camera(size);
+    }
+    if let Some(fps) = knobs.fps {
+        plan.fps = fps;
+    }
+    if knobs.signed
+        && !plan
+            .elements
+            .iter()
+            .any(|e| e.role != crate::scene::Role::Plant)
+    {
+        preset::sign(&mut plan);
+    }
+    if knobs.drops && plan.drops.is_empty() {
+        preset::splatter(&mut plan);
+    }
+    if knobs.wet && plan.wet.is_none() {
+        wet::soak(&mut plan);
+    }
+    if knobs.arm && plan.arm.is_none() {
+        arm::rest(&mut plan);
+    }
+    let mut timeline = Timeline::new(&plan);
+    if let Some(d) = knobs.duration.filter(|d| *d > timeline.duration) {
+        let travel = plan.timing.travel * 2.0;
+        plan.timing.rest_after_element =
+            ((d - timeline.duration) / plan.elements.len().max(1) as f64 - travel).max(0.0);
+        timeline = Timeline::new(&plan);
+    }
+    Ok((plan, timeline))
 }
 
 /// Frames worth looking at: the empty sheet, a few elements mid-stroke and complete, the end.
@@ -431,6 +449,7 @@ fn build_truth(
             })
             .collect(),
         wet: plan.wet,
+        arm: plan.arm,
     })
 }
 

@@ -69,6 +69,10 @@ pub const PRESETS: &[PresetInfo] = &[
         about: "an orchid or a bamboo, signed with 2–5 small strokes in a column near a free corner and sealed in red paste (square or round, 10–20 mm; colour, size and place drawn per seed)",
     },
     PresetInfo {
+        name: "arm",
+        about: "the forearm and sleeve rest low over the lower right of the brush, turned toward the stroke's start, hiding fresh ink until they lift 0.05–1.5 s after the stroke; a five-stroke character like 永 (odd seeds) or an orchid (even), shadows that come and go (drawn per seed)",
+    },
+    PresetInfo {
         name: "wet",
         about: "an orchid or a bamboo in wet ink: it lands 10–35 % denser and dries lighter over 2–12 s, its edge bleeding 1–3 mm into the paper over 0.3–1.5 s (drawn per seed)",
     },
@@ -288,6 +292,9 @@ pub struct Plan {
     pub drops: Vec<DropPlan>,
     /// Wet ink that dries lighter and bleeds ([`super::wet`]); `None`: ink lands as it dries.
     pub wet: Option<super::wet::Wet>,
+    /// The forearm rests on the paper as each stroke is painted ([`super::arm`]); `None`: it
+    /// stays raised.
+    pub arm: Option<super::arm::Arm>,
 }
 
 impl Plan {
@@ -390,6 +397,7 @@ pub fn plan(name: &str, seed: u64) -> Option<Plan> {
         paper: super::paper::PaperPlan::smooth(),
         drops: Vec::new(),
         wet: None,
+        arm: None,
     };
     plan.poses[0].corners = b.camera();
     // Every capture's paper is drawn from the whole range, smooth to heavily grained, from a
@@ -508,6 +516,16 @@ pub fn plan(name: &str, seed: u64) -> Option<Plan> {
         "wet" => {
             b.orchid_or_bamboo(&mut plan);
             super::wet::soak(&mut plan);
+        }
+        "arm" => {
+            // 永 is where the failure was seen; an orchid's leaves painted from the base up to
+            // the left have their base under the forearm while the tip is painted.
+            if seed % 2 == 1 {
+                b.yong(&mut plan);
+            } else {
+                b.orchid(&mut plan);
+            }
+            super::arm::rest(&mut plan);
         }
         _ => b.calligraphy(&mut plan),
     }
@@ -1099,6 +1117,36 @@ impl Builder<'_> {
                 turn_deg: total_turn / episodes as f64 * self.uniform(0.5, 1.5),
             })
             .collect();
+    }
+
+    /// A large character of five strokes laid out like 永 and painted in its order: the dot,
+    /// the vertical with its hook flicked up to the left, the horizontal turning into a
+    /// left-falling sweep, the short left-falling stroke on the right and the long
+    /// right-falling one. Its size, place and every control point vary by seed.
+    fn yong(&mut self, plan: &mut Plan) {
+        plan.hand.sleeve = [70.0, 60.0, 55.0];
+        plan.timing.travel = 0.35;
+        plan.timing.dip = 0.25;
+        plan.timing.speed = 200.0;
+        let c = self.near(Mm::new(150.0, 195.0), 10.0);
+        let k = self.uniform(1.1, 1.5);
+        // Control points relative to the centre (before scaling), and width.
+        let strokes: [([(f64, f64); 4], f64); 5] = [
+            ([(-8.0, -92.0), (-3.0, -88.0), (2.0, -80.0), (6.0, -72.0)], 12.0),
+            ([(10.0, -66.0), (13.0, 20.0), (16.0, 94.0), (-14.0, 72.0)], 10.0),
+            ([(-66.0, -26.0), (-22.0, -30.0), (-16.0, -14.0), (-74.0, 44.0)], 9.0),
+            ([(64.0, -46.0), (48.0, -30.0), (34.0, -16.0), (20.0, -4.0)], 9.0),
+            ([(22.0, -2.0), (40.0, 26.0), (60.0, 58.0), (88.0, 78.0)], 11.0),
+        ];
+        let mut els = Vec::new();
+        for (pts, width) in strokes {
+            let path = pts.map(|(x, y)| self.near(Mm::new(c.x + k * x, c.y + k * y), 3.0));
+            let mut s = self.stroke(path[0], path[3], 0.0, width, Profile::Line, 0.9);
+            s.path = path;
+            els.push(Self::one("stroke", s));
+        }
+        plan.anchor = Mm::new(150.0, 380.0);
+        plan.elements = els;
     }
 
     fn calligraphy(&mut self, plan: &mut Plan) {

@@ -40,6 +40,15 @@ struct Span {
     motion: Motion,
 }
 
+/// A stroke the painter's arm rests for ([`super::arm`]): from its start to the end of the
+/// stay after it, seconds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Rest {
+    pub stroke: usize,
+    pub from: f64,
+    pub to: f64,
+}
+
 /// When each stroke is painted, and the tip's path through the whole capture.
 #[derive(Clone, Debug)]
 pub struct Timeline {
@@ -53,6 +62,8 @@ pub struct Timeline {
     pub pose_changes: Vec<(f64, usize)>,
     /// Total length, seconds.
     pub duration: f64,
+    /// With a resting arm ([`Plan::arm`]), each brush stroke's rest; empty without.
+    pub rests: Vec<Rest>,
     paths: Vec<Vec<Mm>>,
 }
 
@@ -67,6 +78,7 @@ impl Timeline {
             stroke_element: Vec::new(),
             pose_changes: Vec::new(),
             duration: 0.0,
+            rests: Vec::new(),
             paths: Vec::new(),
         };
         let mut t = 0.0;
@@ -121,8 +133,23 @@ impl Timeline {
                     .push(s.samples(256).into_iter().map(|(p, _)| p).collect());
                 tl.stroke_times.push((t, t + paint));
                 tl.stroke_element.push(e);
+                let from = t;
                 push(&mut tl, &mut t, paint, Motion::Paint { stroke: idx });
                 at = (s.path[3], 0.0);
+                // A resting arm stays on the paper a while, the brush just lifted.
+                if let Some(arm) = plan
+                    .arm
+                    .as_ref()
+                    .filter(|_| s.tool == super::stroke::Tool::Brush)
+                {
+                    at = (s.path[3], super::arm::LIFTED_MM);
+                    push(&mut tl, &mut t, arm.stay_s, Motion::Hold(at.0, at.1));
+                    tl.rests.push(Rest {
+                        stroke: idx,
+                        from,
+                        to: t,
+                    });
+                }
             }
             for &(_, secs, over) in tm.hovers.iter().filter(|h| h.0 == e) {
                 let hover = (over, 55.0);
@@ -264,6 +291,13 @@ impl Timeline {
                 }
             }
         }
+    }
+
+    /// Where painted stroke `k` (an index of `stroke_times`, not a drop) starts and ends.
+    #[must_use]
+    pub fn stroke_ends(&self, k: usize) -> (Mm, Mm) {
+        let p = &self.paths[k];
+        (p[0], p[p.len() - 1])
     }
 
     /// The camera pose in force at time `t`.

@@ -140,6 +140,10 @@ pub struct Truth {
     /// those written before sumie painted wet ink, have none.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub wet: Option<super::wet::Wet>,
+    /// How the painter's arm rested on the paper, when it did ([`super::arm`]; `angle` and
+    /// `swing` in radians): other captures' truth files have none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub arm: Option<super::arm::Arm>,
 }
 
 impl Truth {

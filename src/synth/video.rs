@@ -280,20 +280,24 @@ impl PoseRender {
 }
 
 /// A limb or tool piece: a tapered capsule between two 3D points, widths in mm.
-struct Piece {
-    a: [f64; 3],
-    b: [f64; 3],
-    wa: f64,
-    wb: f64,
-    colour: [f64; 3],
+pub(crate) struct Piece {
+    pub(crate) a: [f64; 3],
+    pub(crate) b: [f64; 3],
+    pub(crate) wa: f64,
+    pub(crate) wb: f64,
+    pub(crate) colour: [f64; 3],
 }
 
-fn add(p: [f64; 3], d: [f64; 3], s: f64) -> [f64; 3] {
+/// The brush's bamboo handle and its hair, BGR.
+pub(crate) const BAMBOO: [f64; 3] = [105.0, 160.0, 196.0];
+pub(crate) const HAIR: [f64; 3] = [18.0, 18.0, 20.0];
+
+pub(crate) fn add(p: [f64; 3], d: [f64; 3], s: f64) -> [f64; 3] {
     [p[0] + d[0] * s, p[1] + d[1] * s, p[2] + d[2] * s]
 }
 
 /// The painter's right arm, hand and brush for a tip position, back to front.
-fn body(tip: Tip, plan: &Plan) -> Vec<Piece> {
+pub(crate) fn body(tip: Tip, plan: &Plan) -> Vec<Piece> {
     let t = [tip.at.x, tip.at.y, tip.z];
     let dir = {
         let d: [f64; 3] = [0.24, 0.42, 1.0];
@@ -305,7 +309,6 @@ fn body(tip: Tip, plan: &Plan) -> Vec<Piece> {
     let elbow = add(wrist, [0.35, 0.9, 0.3], 300.0);
     let skin = plan.hand.skin;
     let sleeve = plan.hand.sleeve;
-    let bamboo = [105.0, 160.0, 196.0];
     vec![
         Piece {
             a: wrist,
@@ -319,7 +322,7 @@ fn body(tip: Tip, plan: &Plan) -> Vec<Piece> {
             b: add(t, dir, 200.0),
             wa: 8.0,
             wb: 9.0,
-            colour: bamboo,
+            colour: BAMBOO,
         },
         Piece {
             a: add(hand, [0.4, 0.7, 0.2], 28.0),
@@ -340,7 +343,7 @@ fn body(tip: Tip, plan: &Plan) -> Vec<Piece> {
             b: add(t, dir, 24.0),
             wa: 1.0,
             wb: 9.5,
-            colour: [18.0, 18.0, 20.0],
+            colour: HAIR,
         },
     ]
 }
@@ -385,7 +388,7 @@ fn scale_at(pose: &View, p: [f64; 3], shadow: Option<(f64, f64)>) -> f64 {
 }
 
 /// Draws the body (or, with `shadow`, its shadow in white on a mask).
-fn draw_body(
+pub(crate) fn draw_body(
     img: &mut Mat,
     pose: &View,
     pieces: &[Piece],
@@ -525,9 +528,10 @@ pub fn composite(
         let (frame, mask, noise) = buffers[pi].as_mut().expect("just made");
         frame.data_bytes_mut()?.copy_from_slice(&pose.base);
         let tip = timeline.tip(t);
-        let pieces = body(tip, plan);
+        let pieces = super::arm::body_at(plan, timeline, t, tip);
+        let (shadow_strength, shadow_dir) = super::arm::shadow_at(plan, t);
         mask.set_to(&Scalar::all(0.0), &opencv::core::no_array())?;
-        draw_body(mask, &pose.view, &pieces, Some(plan.hand.shadow_dir))?;
+        draw_body(mask, &pose.view, &pieces, Some(shadow_dir))?;
         // The shadow covers a small part of the view, or none: blur only around it.
         let sigma = 3.0 + tip.z.min(200.0) / 40.0;
         let drawn = opencv::imgproc::bounding_rect(&*mask)?;
@@ -541,7 +545,7 @@ pub fn composite(
             let soft = cv::blur(&Mat::roi(mask, roi)?.try_clone()?, sigma)?;
             let out = frame.data_bytes_mut()?;
             let m = soft.data_bytes()?;
-            let s = plan.hand.shadow_strength as f32 / 255.0;
+            let s = shadow_strength as f32 / 255.0;
             let rw = roi.width as usize;
             for (k, &v) in m.iter().enumerate() {
                 if v > 0 {
