@@ -111,6 +111,7 @@ pub fn synthesize(
 
 /// What a capture can be told beyond its preset and seed.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[allow(clippy::struct_excessive_bools)] // independent switches, as `sumie synth` takes them
 pub struct Knobs {
     /// Stretch the capture to at least this many seconds by rests between elements.
     pub duration: Option<f64>,
