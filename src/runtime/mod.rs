@@ -114,6 +114,7 @@ fn synth(a: SynthArgs) -> Result<ExitCode> {
         drops: a.drops,
         wet: a.wet,
         overlap: a.overlap,
+        arm: a.arm,
     };
     let truth = crate::synth::synthesize_with(
         &preset,

@@ -3,6 +3,7 @@
 //! ([`stroke`]), and the video ([`video`]) and scan ([`scan`]) are rendered from the same
 //! rasters, so `truth.json` knows every pixel's element and every element's frames.
 
+pub mod arm;
 pub mod camera;
 pub mod contact;
 mod cv;
@@ -110,7 +111,7 @@ pub fn synthesize(
 
 /// What a capture can be told beyond its preset and seed.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-#[allow(clippy::struct_excessive_bools)] // independent switches of `sumie synth`
+#[allow(clippy::struct_excessive_bools)] // independent switches, as `sumie synth` takes them
 pub struct Knobs {
     /// Stretch the capture to at least this many seconds by rests between elements.
     pub duration: Option<f64>,
@@ -130,6 +131,9 @@ pub struct Knobs {
     /// Paint leaves largely over earlier ones ([`preset::overlap`]); the `overlap` preset
     /// always does.
     pub overlap: bool,
+    /// Rest the painter's forearm and sleeve on the paper over each stroke's lower right
+    /// ([`arm::rest`]); the `arm` preset always does.
+    pub arm: bool,
 }
 
 /// [`synthesize`] with the scan stored as `format` (`None`: as the preset chooses), and the capture stretched to at least
@@ -158,41 +162,7 @@ pub fn synthesize_with(
     out: &Path,
     progress: Progress,
 ) -> Result<Truth, SynthError> {
-    let mut plan =
-        preset::plan(preset, seed).ok_or_else(|| SynthError::UnknownPreset(preset.to_owned()))?;
-    if let Some(f) = format {
-        plan.scan.file = f.file();
-    }
-    if let Some(size) = knobs.size {
-        plan.resize_camera(size);
-    }
-    if let Some(fps) = knobs.fps {
-        plan.fps = fps;
-    }
-    if knobs.overlap && plan.overlaps.is_empty() {
-        preset::overlap(&mut plan);
-    }
-    if knobs.signed
-        && !plan
-            .elements
-            .iter()
-            .any(|e| e.role != crate::scene::Role::Plant)
-    {
-        preset::sign(&mut plan);
-    }
-    if knobs.drops && plan.drops.is_empty() {
-        preset::splatter(&mut plan);
-    }
-    if knobs.wet && plan.wet.is_none() {
-        wet::soak(&mut plan);
-    }
-    let mut timeline = Timeline::new(&plan);
-    if let Some(d) = knobs.duration.filter(|d| *d > timeline.duration) {
-        let travel = plan.timing.travel * 2.0;
-        plan.timing.rest_after_element =
-            ((d - timeline.duration) / plan.elements.len().max(1) as f64 - travel).max(0.0);
-        timeline = Timeline::new(&plan);
-    }
+    let (plan, timeline) = plan_with(preset, seed, format, knobs)?;
     std::fs::create_dir_all(out.join("truth")).map_err(io(out))?;
 
     let (vw, vh) = (
@@ -246,6 +216,54 @@ pub fn synthesize_with(
     let json = serde_json::to_string_pretty(&truth).expect("truth serialises");
     std::fs::write(&path, json + "\n").map_err(io(&path))?;
     Ok(truth)
+}
+
+/// The plan of `preset` at `seed` as `knobs` change it, and its timeline.
+pub fn plan_with(
+    preset: &str,
+    seed: u64,
+    format: Option<ScanFormat>,
+    knobs: &Knobs,
+) -> Result<(Plan, Timeline), SynthError> {
+    let mut plan =
+        preset::plan(preset, seed).ok_or_else(|| SynthError::UnknownPreset(preset.to_owned()))?;
+    if let Some(f) = format {
+        plan.scan.file = f.file();
+    }
+    if let Some(size) = knobs.size {
+        plan.resize_camera(size);
+    }
+    if let Some(fps) = knobs.fps {
+        plan.fps = fps;
+    }
+    if knobs.overlap && plan.overlaps.is_empty() {
+        preset::overlap(&mut plan);
+    }
+    if knobs.signed
+        && !plan
+            .elements
+            .iter()
+            .any(|e| e.role != crate::scene::Role::Plant)
+    {
+        preset::sign(&mut plan);
+    }
+    if knobs.drops && plan.drops.is_empty() {
+        preset::splatter(&mut plan);
+    }
+    if knobs.wet && plan.wet.is_none() {
+        wet::soak(&mut plan);
+    }
+    if knobs.arm && plan.arm.is_none() {
+        arm::rest(&mut plan);
+    }
+    let mut timeline = Timeline::new(&plan);
+    if let Some(d) = knobs.duration.filter(|d| *d > timeline.duration) {
+        let travel = plan.timing.travel * 2.0;
+        plan.timing.rest_after_element =
+            ((d - timeline.duration) / plan.elements.len().max(1) as f64 - travel).max(0.0);
+        timeline = Timeline::new(&plan);
+    }
+    Ok((plan, timeline))
 }
 
 /// Frames worth looking at: the empty sheet, a few elements mid-stroke and complete, the end.
@@ -438,6 +456,7 @@ fn build_truth(
             })
             .collect(),
         wet: plan.wet,
+        arm: plan.arm,
     })
 }
 
