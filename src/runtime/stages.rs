@@ -87,8 +87,8 @@ pub fn run_all(
                         let (f, out) = stages::run(&c, params)?;
                         if let Some(dir) = pictures {
                             let arm = if knobs.arm { "+arm" } else { "" };
-                            let path = dir
-                                .join(format!("{p}{arm}-{s}-{}.png", params.method.name()));
+                            let path =
+                                dir.join(format!("{p}{arm}-{s}-{}.png", params.method.name()));
                             if let Err(e) = stages::picture(&c, &out, &path) {
                                 eprintln!("sumie stages: {e}");
                             }

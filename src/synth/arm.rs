@@ -221,10 +221,11 @@ pub(crate) fn body_at(plan: &Plan, timeline: &Timeline, t: f64, tip: Tip) -> Vec
 /// The shadow's strength and direction at `t`: the hand's, or with an arm, swinging.
 #[must_use]
 pub fn shadow_at(plan: &Plan, t: f64) -> (f64, (f64, f64)) {
-    plan.arm.as_ref().map_or(
-        (plan.hand.shadow_strength, plan.hand.shadow_dir),
-        |a| a.shadow(plan, t),
-    )
+    plan.arm
+        .as_ref()
+        .map_or((plan.hand.shadow_strength, plan.hand.shadow_dir), |a| {
+            a.shadow(plan, t)
+        })
 }
 
 #[cfg(test)]
@@ -329,7 +330,10 @@ mod tests {
             }
             // Measured over seeds 1–8: the most hidden stroke of each has 44 % (arm-3, arm-5)
             // to 100 % of its ink hidden so; floor 30 %.
-            assert!(most >= 0.3, "arm-{seed}: at most {most:.2} of a stroke hidden");
+            assert!(
+                most >= 0.3,
+                "arm-{seed}: at most {most:.2} of a stroke hidden"
+            );
             if start_most >= 0.9 {
                 starts_hidden += 1;
             }
@@ -365,7 +369,9 @@ mod tests {
         }
         assert!(tl.duration > bare_tl.duration + strokes as f64 * arm.stay_s - 1e-6);
         // The amounts vary by seed over their ranges.
-        let arms: Vec<Arm> = (1..=8).map(|s| plan("arm", s).unwrap().arm.unwrap()).collect();
+        let arms: Vec<Arm> = (1..=8)
+            .map(|s| plan("arm", s).unwrap().arm.unwrap())
+            .collect();
         let spread = |f: fn(&Arm) -> f64| {
             let v: Vec<f64> = arms.iter().map(f).collect();
             v.iter().copied().fold(f64::MIN, f64::max) - v.iter().copied().fold(f64::MAX, f64::min)
@@ -378,7 +384,9 @@ mod tests {
     fn the_shadow_comes_and_goes() {
         let p = plan("arm", 3).unwrap();
         let arm = p.arm.unwrap();
-        let s: Vec<f64> = (0..600).map(|i| shadow_at(&p, f64::from(i) * 0.02).0).collect();
+        let s: Vec<f64> = (0..600)
+            .map(|i| shadow_at(&p, f64::from(i) * 0.02).0)
+            .collect();
         let (lo, hi) = (
             s.iter().copied().fold(f64::MAX, f64::min),
             s.iter().copied().fold(f64::MIN, f64::max),
