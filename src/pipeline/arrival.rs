@@ -1453,6 +1453,22 @@ mod tests {
         }
     }
 
+    /// `frames` frames of bare paper (200) on `g`, with ink (50) where `inked(x, y, frame)`.
+    fn paint(a: &mut Arrival, g: Grid, frames: u32, inked: impl Fn(usize, usize, u32) -> bool) {
+        for t in 0..frames {
+            let grey: Vec<u8> = (0..g.len())
+                .map(|i| {
+                    if inked(i % g.width, i / g.width, t) {
+                        50
+                    } else {
+                        200
+                    }
+                })
+                .collect();
+            a.push_cells(&grey, &vec![200; g.len()]);
+        }
+    }
+
     #[test]
     fn bursts_split_at_quiet_gaps_and_drop_noise() {
         let hist = [0, 5, 6, 0, 4, 0, 0, 0, 0, 7, 8, 0, 0, 0, 0, 0, 1, 0];
@@ -1493,24 +1509,14 @@ mod tests {
             },
         );
         // Left half painted over frames 10..14, right half over 60..64 (30 fps: 1.5 s apart).
-        for t in 0..100u32 {
-            let grey: Vec<u8> = (0..g.len())
-                .map(|i| {
-                    let (x, y) = (i % 20, i / 20);
-                    let arrives = if x < 10 {
-                        10 + x as u32 / 2
-                    } else {
-                        60 + (x as u32 - 10) / 2
-                    };
-                    if y == 2 && x != 10 && t >= arrives {
-                        50
-                    } else {
-                        200
-                    }
-                })
-                .collect();
-            a.push_cells(&grey, &vec![200; g.len()]);
-        }
+        paint(&mut a, g, 100, |x, y, t| {
+            let arrives = if x < 10 {
+                10 + x as u32 / 2
+            } else {
+                60 + (x as u32 - 10) / 2
+            };
+            y == 2 && x != 10 && t >= arrives
+        });
         let out = a.finish_stream(&Clock::constant(30.0));
         assert_eq!(out.elements.len(), 2);
         assert!(out.elements[0].first_frame < out.elements[1].first_frame);
@@ -1533,19 +1539,9 @@ mod tests {
             59 => 47,
             _ => 100,
         };
-        for t in 0..160u32 {
-            let grey: Vec<u8> = (0..g.len())
-                .map(|i| {
-                    let (x, y) = (i % g.width, i / g.width);
-                    if ink.data[i] != 0 && y == 1 && t >= arrives(x) {
-                        50
-                    } else {
-                        200
-                    }
-                })
-                .collect();
-            a.push_cells(&grey, &vec![200; g.len()]);
-        }
+        paint(&mut a, g, 160, |x, y, t| {
+            ink.data[y * g.width + x] != 0 && t >= arrives(x)
+        });
         let out = a.finish_stream(&Clock::constant(30.0));
         assert_eq!(out.elements.len(), 2);
         // The tail quantile ends the stroke before its tip…
