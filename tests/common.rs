@@ -62,8 +62,8 @@ pub fn decode_frame_gray(video: &Path, frame: u64) -> image::GrayImage {
 pub const KNOWN_SHORT: &[(&str, &str)] = &[
     (
         "drift",
-        "issue 11: auto exposure clips the paper white, and a leaf painted over an older one is \
-         timed as the older one",
+        "issue 11: auto exposure clips the paper white (stage precision 0.8 on drift-1 and \
+         drift-2; the overlap rule found drift-1's and drift-3's painted-over leaves)",
     ),
     (
         "arm",
@@ -86,8 +86,8 @@ pub fn known_short(preset: &str) -> bool {
 pub const KNOWN_SHORT_END_TO_END: &[(&str, &str)] = &[
     (
         "bump",
-        "issue 16: ink under the hand is dated late through the video's compression, so a leaf \
-         of bump-1 is cut in two and bump-2 gains a fragment",
+        "issue 16: ink under the hand is dated late through the video's compression, so bump-2 \
+         gains a fragment (precision 0.778; bump-1's cut leaf is whole since the overlap rule)",
     ),
     (
         "wet",
