@@ -282,6 +282,7 @@ fn run_on(
     );
     let mut arrival =
         crate::timing::ArrivalMap::empty(scan.width as u32, scan.height as u32, grid.scale as u32);
+    // Still empty: the bare-paper frames go on a map of the same size.
     let mut bare = arrival.clone();
     for (i, t) in found.arrival.iter().enumerate() {
         if let Some(t) = t {

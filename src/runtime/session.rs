@@ -290,16 +290,18 @@ fn fill(
         path: timing.to_owned(),
         io,
     })?;
-    let map: image::ImageBuffer<image::Luma<u16>, Vec<u16>> =
-        image::ImageBuffer::from_raw(p.arrival.width, p.arrival.height, p.arrival.cells.clone())
-            .context("the arrival map has the wrong size")?;
-    publish::write_png(&arrival, &map)?;
+    // Both timing maps are 16-bit grey PNGs of frame index + 1 (crate::timing).
+    let write_map = |path: &Path, m: &crate::timing::ArrivalMap| -> Result<()> {
+        let img: image::ImageBuffer<image::Luma<u16>, Vec<u16>> =
+            image::ImageBuffer::from_raw(m.width, m.height, m.cells.clone())
+                .with_context(|| format!("{} has the wrong size", path.display()))?;
+        publish::write_png(path, &img)?;
+        Ok(())
+    };
+    write_map(&arrival, &p.arrival)?;
     // The intervals, where the method gave any (the paper's method gives none).
     if p.bare.cells.iter().any(|&c| c != 0) {
-        let bare: image::ImageBuffer<image::Luma<u16>, Vec<u16>> =
-            image::ImageBuffer::from_raw(p.bare.width, p.bare.height, p.bare.cells.clone())
-                .context("the bare-paper map has the wrong size")?;
-        publish::write_png(&dir.join(BARE_PNG), &bare)?;
+        write_map(&dir.join(BARE_PNG), &p.bare)?;
     } else {
         // A session written again must not keep another run's intervals.
         match fs::remove_file(dir.join(BARE_PNG)) {
