@@ -994,6 +994,25 @@ fn probe_frames(s: &TruthSegment) -> BTreeSet<u64> {
     [s.first_frame, mid, s.last_frame].into_iter().collect()
 }
 
+/// The first frame of each run of `segment`'s frames over which the session segment covering
+/// a frame (the first of `session` to) stays the same and no frame is probed: the frames the
+/// error has to be worked out at, however many frames the truth claims.
+fn pieces(
+    segment: &TruthSegment,
+    session: &[RegistrationSegment],
+    probes: &BTreeSet<u64>,
+) -> BTreeSet<u64> {
+    let (first, last) = (segment.first_frame, segment.last_frame);
+    let cuts = session
+        .iter()
+        .flat_map(|s| [s.first_frame, s.last_frame.saturating_add(1)])
+        .chain(probes.iter().flat_map(|&p| [p, p.saturating_add(1)]));
+    std::iter::once(first)
+        .chain(cuts.filter(|&c| c > first && c <= last))
+        .filter(|_| first <= last)
+        .collect()
+}
+
 /// The registration's median round-trip error, and its worst frame's, in video pixels.
 ///
 /// Points `p` are the [`paper_grid`] of `truth.paper.corners_scan`. At a frame, the truth
@@ -1036,7 +1055,7 @@ fn registration_error(
         }
         let probes = probe_frames(segment);
         let mut last: Option<usize> = None;
-        for frame in segment.first_frame..=segment.last_frame {
+        for frame in pieces(segment, &registration.segments, &probes) {
             let probed = probes.contains(&frame);
             let Some((k, session)) = registration
                 .segments

@@ -811,3 +811,36 @@ fn drops_are_found_as_specks_by_their_box_or_counted_as_left_in_an_element() {
     assert_eq!((got.specks_found, got.session_specks), (0, 0));
     assert!(got.problems.is_empty(), "{:?}", got.problems);
 }
+
+#[test]
+fn a_truth_segment_claiming_trillions_of_frames_is_scored_at_once() {
+    // Found by the fuzzer: a truth.json whose segment ends at frame 4·10¹² had `sumie score`
+    // step through every frame. The error is worked out once per run of frames that one session
+    // segment covers, so it is the same figure, at once.
+    let huge: u64 = 4_000_000_000_000;
+    let truth = truth();
+    let path = truth.path().join("truth.json");
+    let mut t: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(&path).unwrap()).unwrap();
+    t["segments"][1]["last_frame"] = huge.into();
+    fs::write(&path, t.to_string()).unwrap();
+
+    let covered = registration_json(&[(0, 49, FRAME_TO_SCAN_A), (50, huge, FRAME_TO_SCAN_B)]);
+    let s = run(&session(&perfect(), Some(&covered)), &truth);
+    assert_eq!(s.registration_error_px, Some(0.0), "{:#?}", s.problems);
+    assert_eq!(s.registration_worst_px, Some(0.0));
+    assert!(s.problems.is_empty(), "{:#?}", s.problems);
+
+    // Covered only to frame 74: the worst frame is unknown, and the probed last frame is named.
+    let short = registration_json(&[(0, 49, FRAME_TO_SCAN_A), (50, 74, FRAME_TO_SCAN_B)]);
+    let s = run(&session(&perfect(), Some(&short)), &truth);
+    assert_eq!(s.registration_worst_px, None);
+    assert_problem(&s, &["registration.json", &format!("covers frame {huge};")]);
+    assert_problem(
+        &s,
+        &[
+            "registration.json",
+            &format!("covers frame {};", 50 + (huge - 50) / 2),
+        ],
+    );
+}
