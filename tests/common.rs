@@ -69,8 +69,9 @@ pub const KNOWN_SHORT: &[(&str, &str)] = &[
         "arm",
         "issue 16: ink hidden under the resting arm and sleeve is seen when the arm lifts and \
          comes out as its own element: in the stage harness arm-1 (the character) gives 7 \
-         elements for 5 strokes (precision 0.571, recall 0.8, a stroke 0.398 whole, truth in \
-         its interval for 0.843 of the cells), arm-2 (the orchid) a leaf 0.544 whole",
+         elements for 5 strokes (precision 0.714), arm-2 (the orchid) 6 for 5 (precision \
+         0.833); the light sleeve's ink is now timed (truth in its interval for 0.988 and \
+         0.975 of the cells; 0.843 and 0.969 before shade_ratio 0.9)",
     ),
 ];
 
@@ -83,19 +84,7 @@ pub fn known_short(preset: &str) -> bool {
 /// Presets that clear the stage floors but fall short end to end (synth → H.264 → pipeline →
 /// score), and why; tests/quality.rs excuses them as [`KNOWN_SHORT`] is excused, and fails
 /// once they clear the floors.
-pub const KNOWN_SHORT_END_TO_END: &[(&str, &str)] = &[
-    (
-        "bump",
-        "issue 16: ink under the hand is dated late through the video's compression, so bump-2 \
-         gains a fragment (precision 0.778; bump-1's cut leaf is whole since the overlap rule)",
-    ),
-    (
-        "wet",
-        "issue 12: wet-3's dried bleed comes out as a late fragment across the plant (precision \
-         0.833); `[arrival] keep_first` removes it but is off, and quality::wet_ink_holds_its_\
-         floors_on_every_run holds the wet runs to their own measured floors",
-    ),
-];
+pub const KNOWN_SHORT_END_TO_END: &[(&str, &str)] = &[];
 
 /// Whether `preset` is excused end to end ([`KNOWN_SHORT`] or [`KNOWN_SHORT_END_TO_END`]).
 #[must_use]

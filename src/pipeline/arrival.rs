@@ -26,9 +26,11 @@ pub struct ArrivalParams {
     pub base_frames: u8,
     /// A cell whose paper light (relative to the frame's) falls under this share of its own
     /// usual light is in deep shade, under the hand or the arm, and its reading says nothing
-    /// (0–1; 0: off). A hand over a cell measured 0.58. At 0.75 the stage harness times more
-    /// ink right (0.70 → 0.85 on the orchids) and the bundled orchid's two-stroke leaf is
-    /// found; end to end bump-1 loses a leaf with it (recall 1.0 → 0.857; issue 16).
+    /// (0–1; 0: off). A hand over a cell measured 0.58. A light sleeve wider than the light
+    /// estimate's window (issue 16's arm preset: a shirt up to 0.85 of the paper's grey, tinted
+    /// ±5 %) pulls the estimate down to itself, so the cells under it read as bare paper; at
+    /// 0.75 they did (arm-8: 0.27 of the truth arrivals in their interval; 0.96 at 0.9). Over
+    /// the stage harness's 50 runs 0.9 times the intervals better (mean 0.954 → 0.973).
     pub shade_ratio: f32,
     /// The frame's paper level is the median over every this-many-th bare cell: a few
     /// thousand of them, enough for a median and cheap per frame.
@@ -62,8 +64,15 @@ pub struct ArrivalParams {
     /// them (0–1): measured over the stage harness, 1.0 for every lift within an element and
     /// at most 0.57 between elements, where the hand goes to the dish…
     pub merge_hand_share: f64,
-    /// …where the first ended (within this many stroke widths).
+    /// …where the first ended (within this many stroke widths). Measured over the stage
+    /// harness's 50 runs (issue 16): strokes that continue one element, soon, touching and with
+    /// the hand staying, start up to 7 widths from the first's end once the hand's shade moves
+    /// the second's first cells into the first (22 of 26 within 3; with the shade at 0.9, stage
+    /// precision is 0.945 at 2 and 0.959 at 3); the one pair of distinct
+    /// elements meeting so lay 0.14 widths apart (arm-3), which no reach separates.
     pub merge_reach: f64,
+    /// An element merges at most this many strokes (0: any number).
+    pub merge_max_strokes: usize,
     /// Side of the square cells (grid px) over which occlusion is counted.
     pub occlusion_cell: usize,
     /// More dark bare-paper pixels than this in a cell (or its neighbours) hide the ink there.
@@ -133,7 +142,7 @@ impl Default for ArrivalParams {
             dark_share: 0.5,
             min_dark: 0.03,
             base_frames: 8,
-            shade_ratio: 0.75,
+            shade_ratio: 0.9,
             level_sample_step: 7,
             stroke_gap_s: 0.25,
             min_burst_fraction: 0.0005,
@@ -146,7 +155,8 @@ impl Default for ArrivalParams {
             merge: true,
             merge_gap_s: 1.5,
             merge_hand_share: 0.8,
-            merge_reach: 2.0,
+            merge_reach: 3.0,
+            merge_max_strokes: 0,
             occlusion_cell: 8,
             occluded_px: 2,
             bare_clear_ink: 2,
@@ -1259,7 +1269,8 @@ fn group(strokes: &[Stroke], hand_stayed: &[f64], p: &ArrivalParams, clock: &Clo
                 clock.span(prev.last, s.first).max(0.0) <= p.merge_gap_s * clock.fps && stayed;
             let reach = p.merge_reach * 2.0 * prev.half_width.max(s.half_width);
             let near = (s.start.0 - prev.end.0).hypot(s.start.1 - prev.end.1) <= reach;
-            if p.merge && soon && near && prev.mask.touches(&s.mask) {
+            let room = p.merge_max_strokes == 0 || g.strokes.len() < p.merge_max_strokes;
+            if p.merge && room && soon && near && prev.mask.touches(&s.mask) {
                 g.strokes.push(s.clone());
                 continue;
             }
