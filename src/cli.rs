@@ -423,6 +423,11 @@ pub struct SynthArgs {
     #[arg(long)]
     pub arm: bool,
 
+    /// Paint from a loaded brush: one dip in the ink dish for every 2–4 elements (drawn per
+    /// seed), the brush going straight on from one element's end to the next one's start.
+    #[arg(long)]
+    pub loaded: bool,
+
     /// Also write a contact sheet (frames + scan) to this PNG file.
     #[arg(long, value_name = "FILE")]
     pub contact_sheet: Option<PathBuf>,
@@ -450,6 +455,9 @@ pub struct StagesArgs {
     /// PRESET+arm).
     #[arg(long)]
     pub arm: bool,
+    /// Paint from a loaded brush, as `sumie synth --loaded` does (rows read PRESET+loaded).
+    #[arg(long)]
+    pub loaded: bool,
     /// Print the figures as JSON lines instead of a table.
     #[arg(long)]
     pub json: bool,

@@ -69,8 +69,8 @@ pub const KNOWN_SHORT: &[(&str, &str)] = &[
         "arm",
         "issue 16: ink hidden under the resting arm and sleeve is seen when the arm lifts and \
          comes out as its own element: in the stage harness arm-1 (the character) gives 7 \
-         elements for 5 strokes (precision 0.714), arm-2 (the orchid) 6 for 5 (precision \
-         0.833); the light sleeve's ink is now timed (truth in its interval for 0.988 and \
+         elements for 5 strokes (precision 0.714), arm-2 (the orchid) precision 0.833 \
+         (0.769 before); the light sleeve's ink is now timed (truth in its interval for 0.988 and \
          0.975 of the cells; 0.843 and 0.969 before shade_ratio 0.9)",
     ),
 ];

@@ -123,6 +123,14 @@ fn short(
         .collect()
 }
 
+/// Every run's floors, end to end: issue 12's bars for recall (0.9) and mean IoU (0.85), met
+/// by every run not excused (measured 2026-12-20: recall 1.0 on each, mean IoU 0.872 at
+/// least, wet-3's). Precision's bar is 0.9; bump-2 measures 0.875 (a fragment of ink dated
+/// late under the hand), so the floor stays 0.85 until it is met.
+const RECALL_FLOOR: f64 = 0.9;
+const PRECISION_FLOOR: f64 = 0.85;
+const MEAN_IOU_FLOOR: f64 = 0.85;
+
 #[test]
 fn the_arrival_method_holds_its_floors_on_every_run() {
     let rows = arrival_rows();
@@ -136,9 +144,19 @@ fn the_arrival_method_holds_its_floors_on_every_run() {
     );
     // Floors per run, not means: every capture must clear each one.
     let mut failures = Vec::new();
-    failures.extend(short(rows, "recall", |s| s.recall, |v| v >= 0.8));
-    failures.extend(short(rows, "precision", |s| s.precision, |v| v >= 0.85));
-    failures.extend(short(rows, "mean IoU", |s| s.mean_iou, |v| v >= 0.75));
+    failures.extend(short(rows, "recall", |s| s.recall, |v| v >= RECALL_FLOOR));
+    failures.extend(short(
+        rows,
+        "precision",
+        |s| s.precision,
+        |v| v >= PRECISION_FLOOR,
+    ));
+    failures.extend(short(
+        rows,
+        "mean IoU",
+        |s| s.mean_iou,
+        |v| v >= MEAN_IOU_FLOOR,
+    ));
     failures.extend(short(rows, "order", |s| s.order_accuracy, |v| v >= 0.95));
     failures.extend(short(
         rows,
@@ -162,7 +180,11 @@ fn the_arrival_method_holds_its_floors_on_every_run() {
         let short = rows
             .iter()
             .filter(|r| preset_of(&r.name) == *preset)
-            .any(|r| r.s.recall < 0.8 || r.s.precision < 0.85 || r.s.mean_iou < 0.75);
+            .any(|r| {
+                r.s.recall < RECALL_FLOOR
+                    || r.s.precision < PRECISION_FLOOR
+                    || r.s.mean_iou < MEAN_IOU_FLOOR
+            });
         assert!(
             short,
             "{preset} now clears the floors end to end: take it out of KNOWN_SHORT_END_TO_END \
@@ -282,15 +304,14 @@ fn signatures_and_seals_are_found_with_their_roles_and_kept_out_of_the_plant() {
 }
 
 /// Wet ink (issue 12, item 1): drying lighter and a bleeding edge are not new strokes and join
-/// no elements. The `wet` runs are held, each on its own, to the issue's bars but precision.
-/// Measured (`sumie --auto` + `sumie score` on `sumie synth --preset wet --seed N`): recall
-/// 1.0, 1.0, 1.0; precision 0.938, 0.938, 0.833; mean IoU 0.907, 0.901, 0.863; keyframes and
-/// order 1.0. With `[arrival] keep_first = true`, wet-3 reaches 0.909 and 0.891.
+/// no elements. The `wet` runs are held, each on its own, to the issue's bars. Measured
+/// 2026-12-20 (`sumie --auto` + `sumie score` on `sumie synth --preset wet --seed N`): recall
+/// 1.0, 1.0, 1.0; precision 0.938, 0.938, 0.909; mean IoU 0.908, 0.905, 0.872; keyframes and
+/// order 1.0. wet-3 was 0.833 / 0.865 before `[arrival] shade_ratio` 0.9 (a late fragment of
+/// dried bleed).
 #[test]
 fn wet_ink_holds_its_floors_on_every_run() {
-    // The issue's precision bar is 0.9; measured 0.938, 1.0 and 0.833: wet-3 keeps a late
-    // fragment of dried bleed ([arrival] keep_first removes it but is off, see there).
-    let failures = below_the_bars(arrival_rows(), "wet", 0.8);
+    let failures = below_the_bars(arrival_rows(), "wet", 0.9);
     assert!(failures.is_empty(), "{}", failures.join("; "));
 }
 

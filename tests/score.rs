@@ -161,6 +161,7 @@ fn write_truth(dir: &Path) {
         specks: Vec::new(),
         wet: None,
         arm: None,
+        dip_every: None,
     };
     fs::write(
         dir.join("truth.json"),

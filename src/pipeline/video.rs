@@ -239,7 +239,10 @@ impl Frames {
 }
 
 /// A frame's time in ms: the decoder's timestamp when it has a sane one (after the previous
-/// frame's), else the frame's place at the nominal rate.
+/// frame's), else one nominal period after the previous frame (the first frame: 0). OpenCV
+/// gives the last frames of a video with B-frames no timestamp; at a variable rate, their
+/// place at the nominal rate (`index / fps`) can lie a second or more from where the frames
+/// before them are.
 fn frame_ms(decoder: Option<f64>, last: f64, index: u64, fps: f64) -> f64 {
     match decoder {
         Some(ms) if ms.is_finite() && ms > last && (index == 0 || ms > 0.0) => ms,
@@ -249,7 +252,11 @@ fn frame_ms(decoder: Option<f64>, last: f64, index: u64, fps: f64) -> f64 {
             } else {
                 super::params::FALLBACK_FPS
             };
-            (index as f64 * 1000.0 / nominal).max(last + 1e-3)
+            if last.is_finite() {
+                last + 1000.0 / nominal
+            } else {
+                index as f64 * 1000.0 / nominal
+            }
         }
     }
 }
@@ -360,7 +367,7 @@ mod tests {
 
     #[test]
     #[allow(clippy::float_cmp)] // exact: the timestamps are given or whole multiples
-    fn a_frame_without_a_sane_timestamp_is_placed_at_the_nominal_rate() {
+    fn a_frame_without_a_sane_timestamp_is_placed_a_nominal_period_after_the_last() {
         assert_eq!(frame_ms(Some(0.0), f64::NEG_INFINITY, 0, 25.0), 0.0);
         assert_eq!(
             frame_ms(Some(120.0), 40.0, 2, 25.0),
@@ -379,6 +386,12 @@ mod tests {
             frame_ms(Some(0.0), 0.0, 1, 0.0),
             1000.0 / 30.0,
             "no rate: 30 fps"
+        );
+        // At a variable rate the frames before it set the pace, not the frame count: frame 702
+        // of 23 fps is at 30 522 ms by count, but follows its predecessor at 30 200 ms.
+        assert_eq!(
+            frame_ms(None, 30_200.0, 702, 23.0),
+            30_200.0 + 1000.0 / 23.0
         );
     }
 }

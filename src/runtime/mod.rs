@@ -115,6 +115,7 @@ fn synth(a: SynthArgs) -> Result<ExitCode> {
         wet: a.wet,
         overlap: a.overlap,
         arm: a.arm,
+        loaded: a.loaded,
     };
     let truth = crate::synth::synthesize_with(
         &preset,

@@ -32,6 +32,7 @@ pub fn command(a: &StagesArgs, params: &Params) -> Result<ExitCode> {
     }
     let knobs = crate::synth::Knobs {
         arm: a.arm,
+        loaded: a.loaded,
         ..crate::synth::Knobs::default()
     };
     let results = run_all(&jobs, params, &knobs, a.pictures.as_deref());
@@ -41,9 +42,7 @@ pub fn command(a: &StagesArgs, params: &Params) -> Result<ExitCode> {
     let mut failed = false;
     for ((p, s), r) in jobs.iter().zip(results) {
         let r = r.map(|mut f| {
-            if a.arm && !f.preset.ends_with("arm") {
-                f.preset.push_str("+arm");
-            }
+            f.preset.push_str(&knob_suffix(&knobs, &f.preset));
             f
         });
         match r {
@@ -86,9 +85,9 @@ pub fn run_all(
                     let r = stages::capture_with(p, s, knobs).and_then(|c| {
                         let (f, out) = stages::run(&c, params)?;
                         if let Some(dir) = pictures {
-                            let arm = if knobs.arm { "+arm" } else { "" };
+                            let knob = knob_suffix(knobs, p);
                             let path =
-                                dir.join(format!("{p}{arm}-{s}-{}.png", params.method.name()));
+                                dir.join(format!("{p}{knob}-{s}-{}.png", params.method.name()));
                             if let Err(e) = stages::picture(&c, &out, &path) {
                                 eprintln!("sumie stages: {e}");
                             }
@@ -157,4 +156,14 @@ pub fn default_params_toml() -> String {
          # field's unit and reason is documented in docs/method.md.\n{}",
         toml::to_string_pretty(&Params::default()).expect("params serialise")
     )
+}
+
+/// What a row's preset name gains from the knobs (`+arm`, `+loaded`), when its preset does not
+/// already do so.
+fn knob_suffix(knobs: &crate::synth::Knobs, preset: &str) -> String {
+    [(knobs.arm, "arm"), (knobs.loaded, "loaded")]
+        .iter()
+        .filter(|(on, name)| *on && !preset.ends_with(name))
+        .map(|(_, name)| format!("+{name}"))
+        .collect()
 }

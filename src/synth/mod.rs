@@ -134,6 +134,9 @@ pub struct Knobs {
     /// Rest the painter's forearm and sleeve on the paper over each stroke's lower right
     /// ([`arm::rest`]); the `arm` preset always does.
     pub arm: bool,
+    /// Paint 2–4 elements per dip of the brush, going straight on between them
+    /// ([`preset::load`]).
+    pub loaded: bool,
 }
 
 /// [`synthesize`] with the scan stored as `format` (`None`: as the preset chooses), and the capture stretched to at least
@@ -255,6 +258,9 @@ pub fn plan_with(
     }
     if knobs.arm && plan.arm.is_none() {
         arm::rest(&mut plan);
+    }
+    if knobs.loaded && plan.timing.dip_every == 1 {
+        preset::load(&mut plan);
     }
     let mut timeline = Timeline::new(&plan);
     if let Some(d) = knobs.duration.filter(|d| *d > timeline.duration) {
@@ -457,6 +463,7 @@ fn build_truth(
             .collect(),
         wet: plan.wet,
         arm: plan.arm,
+        dip_every: (plan.timing.dip_every > 1).then_some(plan.timing.dip_every),
     })
 }
 

@@ -279,6 +279,9 @@ pub struct Timing {
     /// Travel to and from the ink dish, and the dip itself, seconds.
     pub travel: f64,
     pub dip: f64,
+    /// The painter dips the brush before every this many elements (1: before each); between
+    /// the others of one dip the brush goes straight on to the next element ([`load`]).
+    pub dip_every: usize,
     /// After these elements the hand hovers (seconds) over the given point before the dish.
     pub hovers: Vec<(usize, f64, Mm)>,
     /// After each element the painter rests this long, hand out of frame (stretches a capture
@@ -408,6 +411,7 @@ pub fn plan(name: &str, seed: u64) -> Option<Plan> {
             between_strokes: 0.3,
             travel: 0.5,
             dip: 0.45,
+            dip_every: 1,
             hovers: Vec::new(),
             rest_after_element: 0.0,
         },
@@ -567,6 +571,17 @@ pub fn sign(plan: &mut Plan) {
     let mut rng = ChaCha8Rng::seed_from_u64(plan.seed ^ hash(plan.preset) ^ 0x5164_5EA1);
     let mut b = Builder { rng: &mut rng };
     b.inscription(plan);
+}
+
+/// Paints from a loaded brush: one dip in the ink dish for every 2–4 elements (drawn per seed
+/// from a stream of its own, so the painting stays as its preset made it), and between the
+/// elements of one dip the brush goes straight on from one element's end to the next one's
+/// start, as it does between the strokes of one element. With no trip to the dish between
+/// them, only what the elements are tells them apart: a stalk's next segment begins where the
+/// last one ended, with the hand still there.
+pub fn load(plan: &mut Plan) {
+    let mut rng = ChaCha8Rng::seed_from_u64(plan.seed ^ hash(plan.preset) ^ 0x10AD_ED);
+    plan.timing.dip_every = rng.random_range(2..=4);
 }
 
 /// Spatters a planned painting: 3–8 drops of 2–10 mm from the loaded brush, each falling while

@@ -94,18 +94,21 @@ impl Timeline {
         push(&mut tl, &mut t, 1.2, Motion::Hold(at.0, at.1));
         for (e, el) in plan.elements.iter().enumerate() {
             let dish = (DISH, 6.0);
-            push(
-                &mut tl,
-                &mut t,
-                tm.travel * 1.4,
-                Motion::Travel {
-                    from: at,
-                    to: dish,
-                    arc: 40.0,
-                },
-            );
-            push(&mut tl, &mut t, tm.dip, Motion::Hold(dish.0, dish.1));
-            at = dish;
+            // A loaded brush goes on to the next element without the dish.
+            if e % tm.dip_every.max(1) == 0 {
+                push(
+                    &mut tl,
+                    &mut t,
+                    tm.travel * 1.4,
+                    Motion::Travel {
+                        from: at,
+                        to: dish,
+                        arc: 40.0,
+                    },
+                );
+                push(&mut tl, &mut t, tm.dip, Motion::Hold(dish.0, dish.1));
+                at = dish;
+            }
             for (k, s) in el.strokes.iter().enumerate() {
                 let start = (s.path[0], 0.0);
                 let (dur, arc) = if k == 0 {

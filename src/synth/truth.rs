@@ -144,6 +144,10 @@ pub struct Truth {
     /// `swing` in radians): other captures' truth files have none.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub arm: Option<super::arm::Arm>,
+    /// With a loaded brush ([`super::preset::load`]), how many elements each dip paints:
+    /// other captures' truth files have none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dip_every: Option<usize>,
 }
 
 impl Truth {
