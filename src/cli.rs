@@ -423,6 +423,14 @@ pub struct SynthArgs {
     #[arg(long)]
     pub arm: bool,
 
+    /// Take the frames at a variable rate, as a webcam under load or in low light does: each
+    /// frame's duration varies from 0.5× to 1.5× the nominal period, with slow runs of
+    /// 0.4–3 s every 1–6 s where frames last 1.5–2× as long (±0.5× jitter); the container
+    /// stores each frame's own timestamp (whole ms) and truth.json lists them (drawn per
+    /// seed; the painting is the same as without; needs ffmpeg).
+    #[arg(long)]
+    pub vfr: bool,
+
     /// Also write a contact sheet (frames + scan) to this PNG file.
     #[arg(long, value_name = "FILE")]
     pub contact_sheet: Option<PathBuf>,

@@ -132,6 +132,7 @@ fn write_truth(dir: &Path) {
             fps: 30.0,
             frames: 100,
             lens: None,
+            timestamps_ms: None,
         },
         scan: TruthScan {
             file: "scan.png".into(),

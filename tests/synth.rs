@@ -496,3 +496,90 @@ fn an_unknown_preset_is_a_clear_error() {
         "{err}"
     );
 }
+
+/// `sumie synth --vfr`: the container carries each frame's own time, the decoder reads exactly
+/// the truth's frames at exactly the truth's timestamps, and the capture runs through `--auto`
+/// within the same bars as its constant-rate twin (the same painting, the same seed).
+///
+/// Measured (orchid seed 1, `sumie synth --preset orchid --seed 1 [--vfr] D; sumie --auto
+/// D/capture.mp4 D/scan.png --out S; sumie score S D`), constant → variable rate: recall
+/// 1.0 → 1.0, precision 0.909 → 0.909 (eleven elements for ten, both), mean IoU 0.908 → 0.910,
+/// keyframe-in-window 1.0 → 1.0, registration 0.136 → 0.121 px (worst frame 0.218 → 0.223).
+/// webcam seed 1 likewise: 1.0/1.0/0.930/1.0/0.133 px → 1.0/1.0/0.930/1.0/0.122 px.
+#[test]
+fn a_variable_frame_rate_capture_stamps_each_frame_and_scores_like_its_constant_twin() {
+    use sumie::pipeline::video::Frames;
+    let dir = tempfile::tempdir().unwrap();
+    let knobs = sumie::synth::Knobs {
+        vfr: true,
+        ..sumie::synth::Knobs::default()
+    };
+    let truth =
+        sumie::synth::synthesize_with("orchid", 1, None, &knobs, dir.path(), &mut |_, _, _| {})
+            .unwrap();
+    let cfr = read_truth(&capture("orchid", 1));
+    let ms = truth
+        .video
+        .timestamps_ms
+        .clone()
+        .expect("timestamps in truth.json");
+    assert_eq!(ms.len() as u64, truth.video.frames);
+    assert_eq!(cfr.video.timestamps_ms, None);
+    // The same painting in about the same time, at a rate that really varies.
+    assert_eq!(truth.elements.len(), cfr.elements.len());
+    let period = 1000.0 / truth.video.fps;
+    let gaps: Vec<f64> = ms
+        .windows(2)
+        .map(|w| (w[1] - w[0]) as f64 / period)
+        .collect();
+    let (lo, hi) = gaps
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(a, b), &g| (a.min(g), b.max(g)));
+    assert!(lo < 0.8 && hi > 2.0, "frame gaps {lo}–{hi} periods");
+    let length = |t: &Truth| t.video.frames as f64 / t.video.fps;
+    assert!(
+        (*ms.last().unwrap() as f64 / 1000.0 - length(&cfr)).abs() < 1.0,
+        "{} frames over {} ms vs {} s",
+        ms.len(),
+        ms.last().unwrap(),
+        length(&cfr)
+    );
+    // Every frame the decoder reads is the truth's, at the truth's time to the millisecond.
+    let video = dir.path().join(&truth.video.file);
+    let mut frames = Frames::start(&video).unwrap();
+    let mut n = 0usize;
+    let mut wrong = Vec::new();
+    while let Some(f) = frames.next_timed() {
+        let want = ms[f.index as usize] as f64;
+        if (f.ms - want).abs() >= 1e-6 {
+            wrong.push((f.index, f.ms, want));
+        }
+        n += 1;
+    }
+    // Known limit of the reader, not of the file: OpenCV gives the last frames it drains from
+    // the decoder's B-frame delay (two, `has_b_frames`) no timestamp of their own, and
+    // `pipeline::video` places them at the nominal rate (ffprobe reads them exact).
+    let tail = ms.len() as u64 - 2;
+    assert!(
+        wrong.iter().all(|w| w.0 >= tail),
+        "{} frames: {:?}",
+        wrong.len(),
+        &wrong[..wrong.len().min(12)]
+    );
+    assert_eq!(frames.finish().unwrap(), truth.video.frames);
+    assert_eq!(n, ms.len());
+    // Through --auto, within the quality bars its twin meets.
+    let out = dir.path().join("vfr.sumie");
+    sumie::runtime::auto::process(
+        &video,
+        &dir.path().join(&truth.scan.file),
+        &out,
+        &sumie::pipeline::Params::default(),
+        &mut |_, _, _| {},
+    )
+    .unwrap();
+    let s = sumie::score::score(&out, dir.path());
+    assert!(s.recall >= 0.9 && s.precision >= 0.9, "{s:?}");
+    assert!(s.mean_iou >= 0.85 && s.keyframe_in_window >= 0.9, "{s:?}");
+    assert!(s.registration_error_px.is_some_and(|e| e <= 0.3), "{s:?}");
+}

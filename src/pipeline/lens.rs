@@ -3,6 +3,13 @@
 //! crossings are sampled once; the radial coefficient that makes them straightest is the lens
 //! (OpenCV's model, focal max(w, h), centred: `scene::Lens`), and registration then works in
 //! undistorted pixels.
+//!
+//! Only k1 is estimated (k2 is recorded as 0). A k2 search after k1 (k2 over ±0.06 by 0.005,
+//! k1 refit at each) was measured end to end on `webcam` seeds 1–3 and on seed 1 drawn with
+//! k2 = +0.06 and −0.05 (three times the preset's largest): the edges' crookedness fell by
+//! under 0.5 %, the best k2 sat at the search's edge whatever the true sign, and registration
+//! error moved by −0.012 to +0.001 px (0.133/0.145/0.118/0.128/0.115 px with k1 alone). Four
+//! edges of one sheet do not tell k2 from k1; even the true (k1, k2) scored 0.132–0.167 px.
 
 use opencv::core::Mat;
 use serde::{Deserialize, Serialize};

@@ -115,6 +115,7 @@ fn synth(a: SynthArgs) -> Result<ExitCode> {
         wet: a.wet,
         overlap: a.overlap,
         arm: a.arm,
+        vfr: a.vfr,
     };
     let truth = crate::synth::synthesize_with(
         &preset,

@@ -5,6 +5,7 @@
 
 pub mod arm;
 pub mod camera;
+pub mod clock;
 pub mod contact;
 mod cv;
 pub mod grid;
@@ -70,6 +71,10 @@ pub enum SynthError {
     },
     #[error("OpenCV could not write {0}")]
     Write(PathBuf),
+    #[error(
+        "a variable frame rate (--vfr) needs ffmpeg to stamp each frame's time: {0} (install it: scripts/setup, or apt-get install ffmpeg)"
+    )]
+    Ffmpeg(String),
 }
 
 /// Long-running steps report `(step, done, total)` through this.
@@ -84,6 +89,43 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> SynthError + '_ {
 
 fn render(what: &'static str) -> impl FnOnce(opencv::Error) -> SynthError {
     move |source| SynthError::Render { what, source }
+}
+
+/// Where a variable-rate capture's video is written at the nominal rate before its frames are
+/// stamped with their own times (removed after).
+const CONSTANT_RATE_FILE: &str = "capture.constant-rate.mp4";
+
+/// Copies the video at `from` to `to` with each frame's timestamp set by the `setts` filter
+/// `setts` (no re-encoding: the frames are the constant-rate video's, bit for bit), then
+/// removes `from`. Two copies: ffmpeg 5 hands a stream copy's filter the packets in the input's
+/// time base only while the output keeps it, so the frames are stamped into a copy at the
+/// input's time base, whose copy at 1/1000 s rounds each back to its whole millisecond.
+fn stamp(from: &Path, setts: &str, to: &Path) -> Result<(), SynthError> {
+    let stamped = from.with_extension("stamped.mp4");
+    let copy = |input: &Path, filter: &[&str], output: &Path| {
+        let out = std::process::Command::new("ffmpeg")
+            .args(["-nostdin", "-y", "-v", "error", "-i"])
+            .arg(input)
+            .args(["-map", "0:v", "-c", "copy"])
+            .args(filter)
+            .args(["-f", "mp4"])
+            .arg(output)
+            .output()
+            .map_err(|e| SynthError::Ffmpeg(format!("cannot run ffmpeg ({e})")))?;
+        if out.status.success() {
+            Ok(())
+        } else {
+            Err(SynthError::Ffmpeg(format!(
+                "ffmpeg failed on {}: {}",
+                input.display(),
+                String::from_utf8_lossy(&out.stderr).trim()
+            )))
+        }
+    };
+    copy(from, &["-bsf:v", setts], &stamped)?;
+    copy(&stamped, &["-video_track_timescale", "1000"], to)?;
+    std::fs::remove_file(from).map_err(io(from))?;
+    std::fs::remove_file(&stamped).map_err(io(&stamped))
 }
 
 /// The first frame whose time `f / fps` is at or after `t` seconds.
@@ -134,6 +176,9 @@ pub struct Knobs {
     /// Rest the painter's forearm and sleeve on the paper over each stroke's lower right
     /// ([`arm::rest`]); the `arm` preset always does.
     pub arm: bool,
+    /// Take the frames at a variable rate, each container timestamp its own
+    /// ([`clock::FrameTimes::variable`]); needs ffmpeg.
+    pub vfr: bool,
 }
 
 /// [`synthesize`] with the scan stored as `format` (`None`: as the preset chooses), and the capture stretched to at least
@@ -187,12 +232,20 @@ pub fn synthesize_with(
                 plan.elements.len(),
             )
         });
-        let video_path = out.join(VIDEO_FILE);
+        // A variable rate is written at the nominal one first, then stamped.
+        let video_path = out.join(if timeline.clock.is_variable() {
+            CONSTANT_RATE_FILE
+        } else {
+            VIDEO_FILE
+        });
         let mut report = |d, t| progress("video", d, t);
         let used = video::render(&plan, &timeline, &video_rasters, &video_path, &mut report);
         (used, handle.join().expect("scan rendering does not panic"))
     });
     let used = scan_thread.0.map_err(render("the video"))?;
+    if let Some(setts) = timeline.clock.setts_expression() {
+        stamp(&out.join(CONSTANT_RATE_FILE), &setts, &out.join(VIDEO_FILE))?;
+    }
     let sr = scan_thread.1.map_err(render("the scan"))?;
 
     let scan_path = out.join(plan.scan.file.name());
@@ -256,6 +309,7 @@ pub fn plan_with(
     if knobs.arm && plan.arm.is_none() {
         arm::rest(&mut plan);
     }
+    plan.camera.vfr |= knobs.vfr;
     let mut timeline = Timeline::new(&plan);
     if let Some(d) = knobs.duration.filter(|d| *d > timeline.duration) {
         let travel = plan.timing.travel * 2.0;
@@ -310,7 +364,7 @@ pub(crate) fn element_windows(
     rasters: &[StrokeRaster],
     frames: u64,
 ) -> Vec<(FrameRange, FrameRange)> {
-    let fps = plan.fps;
+    let clock = &timeline.clock;
     let mut ink_times = vec![(f64::MAX, f64::MIN); plan.elements.len()];
     for ((r, &(t0, t1)), &e) in rasters
         .iter()
@@ -326,13 +380,10 @@ pub(crate) fn element_windows(
             ink_times[e].1 = ink_times[e].1.max(t);
         }
     }
-    let first: Vec<u64> = ink_times
-        .iter()
-        .map(|t| frame_at_or_after(t.0, fps))
-        .collect();
+    let first: Vec<u64> = ink_times.iter().map(|t| clock.at_or_after(t.0)).collect();
     (0..plan.elements.len())
         .map(|e| {
-            let done = frame_at_or_after(ink_times[e].1, fps);
+            let done = clock.at_or_after(ink_times[e].1);
             (
                 FrameRange {
                     first: first[e],
@@ -379,7 +430,7 @@ fn build_truth(
     // A new segment wherever the pose or the sheet's drift changes.
     let mut current: Option<(usize, crate::scene::Mat3)> = None;
     for (f, &p) in used_poses.iter().enumerate() {
-        let drift = camera::drift_at(plan, timeline, f as f64 / plan.fps);
+        let drift = camera::drift_at(plan, timeline, timeline.clock.time(f as u64));
         match segments.last_mut() {
             Some(s) if current == Some((p, drift)) => s.last_frame = f as u64,
             _ => {
@@ -412,6 +463,7 @@ fn build_truth(
             fps: plan.fps,
             frames,
             lens: plan.camera.lens,
+            timestamps_ms: timeline.clock.timestamps_ms().map(<[u64]>::to_vec),
         },
         scan: TruthScan {
             file: plan.scan.file.name().to_owned(),
@@ -449,7 +501,7 @@ fn build_truth(
             .map(|(d, &(t, _))| {
                 let c = d.stroke.bezier(0.5);
                 TruthSpeck {
-                    frame: frame_at_or_after(t, plan.fps),
+                    frame: timeline.clock.at_or_after(t),
                     centre: apply(&sr.paper_to_scan, Point { x: c.x, y: c.y }),
                     diameter_mm: d.stroke.width_mm,
                 }

@@ -197,6 +197,9 @@ pub struct CameraPlan {
     /// blocking of a cheap webcam's compression.
     pub jpeg_quality: Option<i32>,
     pub drift: Vec<Drift>,
+    /// Take the frames at irregular, seeded times and store each one's timestamp
+    /// ([`super::clock::FrameTimes::variable`]); `false`: frame `f` at `f / fps`.
+    pub vfr: bool,
 }
 
 impl CameraPlan {
@@ -387,6 +390,7 @@ pub fn plan(name: &str, seed: u64) -> Option<Plan> {
             exposure: None,
             jpeg_quality: None,
             drift: Vec::new(),
+            vfr: false,
         },
         scan: ScanPlan {
             width: 1500,

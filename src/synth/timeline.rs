@@ -2,6 +2,7 @@
 //! moment — resting out of frame, dipping in the ink dish, travelling in an arc, painting, or
 //! hovering over finished work. Pure data and arithmetic, so truth timing is exact.
 
+use super::clock::FrameTimes;
 use super::preset::Plan;
 use super::stroke::Mm;
 
@@ -64,6 +65,9 @@ pub struct Timeline {
     pub duration: f64,
     /// With a resting arm ([`Plan::arm`]), each brush stroke's rest; empty without.
     pub rests: Vec<Rest>,
+    /// When the camera takes each frame: at the plan's rate, or at a variable one
+    /// ([`CameraPlan::vfr`](super::preset::CameraPlan::vfr)).
+    pub clock: FrameTimes,
     paths: Vec<Vec<Mm>>,
 }
 
@@ -79,6 +83,7 @@ impl Timeline {
             pose_changes: Vec::new(),
             duration: 0.0,
             rests: Vec::new(),
+            clock: FrameTimes::constant(plan.fps, 0.0),
             paths: Vec::new(),
         };
         let mut t = 0.0;
@@ -217,6 +222,11 @@ impl Timeline {
         push(&mut tl, &mut t, 1.6, Motion::Hold(REST.0, REST.1));
         tl.duration = t;
         tl.drop_times(plan);
+        tl.clock = if plan.camera.vfr {
+            FrameTimes::variable(plan.fps, t, plan.seed)
+        } else {
+            FrameTimes::constant(plan.fps, t)
+        };
         tl
     }
 

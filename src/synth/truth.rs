@@ -32,6 +32,11 @@ pub struct TruthVideo {
     /// video's. None: a pinhole camera.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub lens: Option<crate::scene::Lens>,
+    /// A variable frame rate (`sumie synth --vfr`): each frame's timestamp in ms, as the
+    /// container stores it (frame `f` is the `f`-th a decoder reads). None: frame `f` is shown
+    /// at `f / fps` seconds.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub timestamps_ms: Option<Vec<u64>>,
 }
 
 /// The scan file and its size, upright.

@@ -456,7 +456,7 @@ pub fn render(
         &views,
         &|t| timeline.pose_at(t),
         &mut |f, frame| {
-            let drift = super::camera::drift_at(plan, timeline, f as f64 / plan.fps);
+            let drift = super::camera::drift_at(plan, timeline, timeline.clock.time(f));
             writer.write(&optics.record(frame, &drift)?)
         },
         progress,
@@ -492,7 +492,7 @@ pub fn composite(
     }
     events.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
 
-    let frames = timeline.frames(plan.fps);
+    let frames = timeline.clock.frames();
     let mut exposure = super::camera::AutoExposure::new(plan);
     let mut meter = Meter::new(plan)?;
     let mut next_event = 0;
@@ -500,7 +500,7 @@ pub fn composite(
     let mut used = Vec::with_capacity(frames as usize);
     let light = &plan.light;
     for f in 0..frames {
-        let t = f as f64 / plan.fps;
+        let t = timeline.clock.time(f);
         while next_event < events.len() && events[next_event].0 <= t {
             let (_, i, t) = events[next_event];
             let i = i as usize;
