@@ -116,6 +116,7 @@ fn synth(a: SynthArgs) -> Result<ExitCode> {
         overlap: a.overlap,
         arm: a.arm,
         loaded: a.loaded,
+        vfr: a.vfr,
     };
     let truth = crate::synth::synthesize_with(
         &preset,
