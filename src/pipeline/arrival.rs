@@ -71,8 +71,6 @@ pub struct ArrivalParams {
     /// precision is 0.945 at 2 and 0.959 at 3); the one pair of distinct
     /// elements meeting so lay 0.14 widths apart (arm-3), which no reach separates.
     pub merge_reach: f64,
-    /// An element merges at most this many strokes (0: any number).
-    pub merge_max_strokes: usize,
     /// Side of the square cells (grid px) over which occlusion is counted.
     pub occlusion_cell: usize,
     /// More dark bare-paper pixels than this in a cell (or its neighbours) hide the ink there.
@@ -156,7 +154,6 @@ impl Default for ArrivalParams {
             merge_gap_s: 1.5,
             merge_hand_share: 0.8,
             merge_reach: 3.0,
-            merge_max_strokes: 0,
             occlusion_cell: 8,
             occluded_px: 2,
             bare_clear_ink: 2,
@@ -1269,8 +1266,7 @@ fn group(strokes: &[Stroke], hand_stayed: &[f64], p: &ArrivalParams, clock: &Clo
                 clock.span(prev.last, s.first).max(0.0) <= p.merge_gap_s * clock.fps && stayed;
             let reach = p.merge_reach * 2.0 * prev.half_width.max(s.half_width);
             let near = (s.start.0 - prev.end.0).hypot(s.start.1 - prev.end.1) <= reach;
-            let room = p.merge_max_strokes == 0 || g.strokes.len() < p.merge_max_strokes;
-            if p.merge && room && soon && near && prev.mask.touches(&s.mask) {
+            if p.merge && soon && near && prev.mask.touches(&s.mask) {
                 g.strokes.push(s.clone());
                 continue;
             }

@@ -164,6 +164,6 @@ fn knob_suffix(knobs: &crate::synth::Knobs, preset: &str) -> String {
     [(knobs.arm, "arm"), (knobs.loaded, "loaded")]
         .iter()
         .filter(|(on, name)| *on && !preset.ends_with(name))
-        .map(|(_, name)| format!("+{name}"))
+        .map(|(_, name)| ["+", name].concat())
         .collect()
 }

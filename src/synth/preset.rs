@@ -584,7 +584,7 @@ pub fn sign(plan: &mut Plan) {
 /// them, only what the elements are tells them apart: a stalk's next segment begins where the
 /// last one ended, with the hand still there.
 pub fn load(plan: &mut Plan) {
-    let mut rng = ChaCha8Rng::seed_from_u64(plan.seed ^ hash(plan.preset) ^ 0x10AD_ED);
+    let mut rng = ChaCha8Rng::seed_from_u64(plan.seed ^ hash(plan.preset) ^ 0x0010_ADED);
     plan.timing.dip_every = rng.random_range(2..=4);
 }
 

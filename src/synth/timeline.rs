@@ -354,6 +354,43 @@ mod tests {
     }
 
     #[test]
+    fn a_loaded_brush_dips_once_for_every_two_to_four_elements_and_paints_the_same() {
+        let dips = |tl: &Timeline| {
+            tl.spans
+                .iter()
+                .filter(|s| matches!(s.motion, Motion::Hold(at, _) if at == DISH))
+                .count()
+        };
+        let mut every = Vec::new();
+        for seed in 1..=8 {
+            let dry = plan("bamboo", seed).unwrap();
+            let mut loaded = dry.clone();
+            crate::synth::preset::load(&mut loaded);
+            let n = loaded.timing.dip_every;
+            assert!((2..=4).contains(&n), "seed {seed}: {n}");
+            every.push(n);
+            let (a, b) = (Timeline::new(&dry), Timeline::new(&loaded));
+            assert_eq!(dips(&a), dry.elements.len());
+            assert_eq!(dips(&b), dry.elements.len().div_ceil(n), "seed {seed}");
+            // The same strokes, each painted as long, the capture shorter by the trips saved.
+            let lengths = |tl: &Timeline| -> Vec<f64> {
+                tl.stroke_times.iter().map(|(t0, t1)| t1 - t0).collect()
+            };
+            let (la, lb) = (lengths(&a), lengths(&b));
+            assert_eq!(la.len(), lb.len());
+            assert!(
+                la.iter().zip(&lb).all(|(x, y)| (x - y).abs() < 1e-9),
+                "{la:?} {lb:?}"
+            );
+            assert_eq!(a.paths, b.paths);
+            assert!(b.duration < a.duration - 1.0, "seed {seed}");
+        }
+        every.sort_unstable();
+        every.dedup();
+        assert_eq!(every, vec![2, 3, 4], "every amount drawn over 8 seeds");
+    }
+
+    #[test]
     fn a_bump_changes_pose_between_elements() {
         let p = plan("bump", 2).unwrap();
         let tl = Timeline::new(&p);
