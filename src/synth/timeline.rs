@@ -97,13 +97,13 @@ impl Timeline {
             *t += dur;
         };
         push(&mut tl, &mut t, 1.2, Motion::Hold(at.0, at.1));
-        for (e, el) in plan.elements.iter().enumerate() {
-            let dish = (DISH, 6.0);
-            // A loaded brush goes on to the next element without the dish.
-            if e % tm.dip_every.max(1) == 0 {
+        let dish = (DISH, 6.0);
+        // The trip to the ink dish from `at`, and the dip; `during` runs as the dip begins.
+        let to_dish =
+            |tl: &mut Self, t: &mut f64, at: (Mm, f64), during: &mut dyn FnMut(&mut Self, f64)| {
                 push(
-                    &mut tl,
-                    &mut t,
+                    tl,
+                    t,
                     tm.travel * 1.4,
                     Motion::Travel {
                         from: at,
@@ -111,7 +111,13 @@ impl Timeline {
                         arc: 40.0,
                     },
                 );
-                push(&mut tl, &mut t, tm.dip, Motion::Hold(dish.0, dish.1));
+                during(tl, *t);
+                push(tl, t, tm.dip, Motion::Hold(dish.0, dish.1));
+            };
+        for (e, el) in plan.elements.iter().enumerate() {
+            // A loaded brush goes on to the next element without the dish.
+            if e % tm.dip_every.max(1) == 0 {
+                to_dish(&mut tl, &mut t, at, &mut |_, _| {});
                 at = dish;
             }
             for (k, s) in el.strokes.iter().enumerate() {
@@ -196,19 +202,10 @@ impl Timeline {
             // A bump happens while the hand is away at the dish, between elements.
             for (i, pose) in plan.poses.iter().enumerate() {
                 if pose.after_element == Some(e) {
-                    push(
-                        &mut tl,
-                        &mut t,
-                        tm.travel * 1.4,
-                        Motion::Travel {
-                            from: at,
-                            to: dish,
-                            arc: 40.0,
-                        },
-                    );
+                    to_dish(&mut tl, &mut t, at, &mut |tl, t| {
+                        tl.pose_changes.push((t + tm.dip * 0.5, i));
+                    });
                     at = dish;
-                    tl.pose_changes.push((t + tm.dip * 0.5, i));
-                    push(&mut tl, &mut t, tm.dip, Motion::Hold(dish.0, dish.1));
                 }
             }
         }
