@@ -994,9 +994,9 @@ fn probe_frames(s: &TruthSegment) -> BTreeSet<u64> {
     [s.first_frame, mid, s.last_frame].into_iter().collect()
 }
 
-/// The first frame of each run of `segment`'s frames over which the session segment covering
-/// a frame (the first of `session` to) stays the same and no frame is probed: the frames the
-/// error has to be worked out at, however many frames the truth claims.
+/// The first frame of each run of `segment`'s frames over which the session segment covering a
+/// frame (the first of `session` that does) stays the same and no frame is probed: the frames
+/// the error has to be worked out at, however many frames the truth claims.
 fn pieces(
     segment: &TruthSegment,
     session: &[RegistrationSegment],

@@ -28,9 +28,10 @@ pub struct ArrivalParams {
     /// usual light is in deep shade, under the hand or the arm, and its reading says nothing
     /// (0–1; 0: off). A hand over a cell measured 0.58. A light sleeve wider than the light
     /// estimate's window (issue 16's arm preset: a shirt up to 0.85 of the paper's grey, tinted
-    /// ±5 %) pulls the estimate down to itself, so the cells under it read as bare paper; at
-    /// 0.75 they did (arm-8: 0.27 of the truth arrivals in their interval; 0.96 at 0.9). Over
-    /// the stage harness's 50 runs 0.9 times the intervals better (mean 0.954 → 0.973).
+    /// ±5 %, so at most 0.89: 0.01 under this) pulls the estimate down to itself, so the cells
+    /// under it read as bare paper; at 0.75 they did (arm-8: 0.27 of the truth arrivals in
+    /// their interval; 0.96 at 0.9). Over the stage harness's 50 runs 0.9 times the intervals
+    /// better (mean 0.954 → 0.973).
     pub shade_ratio: f32,
     /// The frame's paper level is the median over every this-many-th bare cell: a few
     /// thousand of them, enough for a median and cheap per frame.
@@ -68,8 +69,8 @@ pub struct ArrivalParams {
     /// harness's 50 runs (issue 16): strokes that continue one element, soon, touching and with
     /// the hand staying, start up to 7 widths from the first's end once the hand's shade moves
     /// the second's first cells into the first (22 of 26 within 3; with the shade at 0.9, stage
-    /// precision is 0.945 at 2 and 0.959 at 3); the one pair of distinct
-    /// elements meeting so lay 0.14 widths apart (arm-3), which no reach separates.
+    /// precision is 0.945 at 2 and 0.959 at 3); the one pair of distinct elements meeting so
+    /// lay 0.14 widths apart (arm-3), which no reach separates.
     pub merge_reach: f64,
     /// Side of the square cells (grid px) over which occlusion is counted.
     pub occlusion_cell: usize,
