@@ -61,17 +61,12 @@ pub fn decode_frame_gray(video: &Path, frame: u64) -> image::GrayImage {
 /// clears them, so it is moved back under the floors instead of staying excused.
 pub const KNOWN_SHORT: &[(&str, &str)] = &[
     (
-        "drift",
-        "issue 11: auto exposure clips the paper white (stage precision 0.8 on drift-1 and \
-         drift-2; the overlap rule found drift-1's and drift-3's painted-over leaves)",
-    ),
-    (
         "arm",
         "issue 16: ink hidden under the resting arm and sleeve is seen when the arm lifts and \
-         comes out as its own element: in the stage harness arm-1 (the character) gives 7 \
-         elements for 5 strokes (precision 0.714), arm-2 (the orchid) precision 0.833 \
-         (0.769 before); the light sleeve's ink is now timed (truth in its interval for 0.988 and \
-         0.975 of the cells; 0.843 and 0.969 before shade_ratio 0.9)",
+         comes out as its own element: in the stage harness arm-1 (the character) gives 6 \
+         elements for 5 strokes (precision 0.833; 0.714 before brush_share folded its \
+         one-frame tail back), arm-2 (the orchid) precision 0.833; the light sleeve's ink is \
+         timed (truth in its interval for 0.988 and 0.975 of the cells)",
     ),
 ];
 

@@ -94,8 +94,8 @@ fn stage_arrival_times_most_ink_cells_within_their_span() {
     let r = arrival_runs();
     floor(r, "arrival (timed)", 0.99, |f| f.arrival_timed);
     floor(r, "arrival (right)", 0.6, |f| f.arrival_right);
-    // Issue 16 asks 0.99; measured worst 0.897 (drift-2), 0.902 outside the known-short
-    // presets (bump-2): a shadow read as ink closes an interval before the ink comes.
+    // Issue 16 asks 0.99; measured worst 0.898 (drift-2), 0.903 on bump-2: a shadow read as
+    // ink closes an interval before the ink comes.
     floor(r, "arrival (truth in interval)", 0.88, |f| f.interval_holds);
 }
 

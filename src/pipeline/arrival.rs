@@ -132,6 +132,14 @@ pub struct ArrivalParams {
     /// one (226 cells, a leaf found that was lost before). A leaf crossing another re-darkens
     /// fewer than this, and `add_darkened` gives it that ink as before.
     pub redarken_min_cells: usize,
+    /// A stroke is painted with the hand near: one with dark on the bare paper near its ink
+    /// in fewer than this share of its frames (0–1; 0: off) was not painted then, and joins
+    /// the stroke it touches ([`Arrival::fold_brushless`]). Measured over the stage harness
+    /// (every preset at seeds 1–3, arm at 4–8, five presets loaded: 728 strokes): six strokes
+    /// had none at all (bump-2's pale tip dated at the end, drift-1's and drift-2's ink dated
+    /// by the exposure's change, webcam-1's, arm-1's one-frame tail), every stroke painted
+    /// then had at least 0.33 (a one-cell piece; 0.36 for a whole one, webcam-1's).
+    pub brush_share: f64,
 }
 
 impl Default for ArrivalParams {
@@ -171,6 +179,7 @@ impl Default for ArrivalParams {
             first_run: 3,
             keep_dark: 0.02,
             redarken_min_cells: 40,
+            brush_share: 0.2,
         }
     }
 }
@@ -590,9 +599,10 @@ impl Arrival {
             })
             .collect();
         strokes.retain(|s| s.mask.count() > 0);
+        self.log.seal();
+        self.fold_brushless(&mut strokes);
         // Lone pieces were added after the bursts: every stroke in the order it was painted.
         strokes.sort_by_key(|s| (s.first, s.last));
-        self.log.seal();
         let hand_stayed: Vec<f64> = strokes
             .windows(2)
             .map(|w| self.hand_near(w[0].end, w[0].last + 1, w[1].first))
@@ -748,6 +758,61 @@ impl Arrival {
                 }
             }
         }
+    }
+
+    /// Ink arrives under the brush, and the brush comes with a hand: a stroke with nothing
+    /// dark on the bare paper near it in all but [`ArrivalParams::brush_share`] of its frames
+    /// was not painted then. It is ink whose arrival the light misdated (an exposure change
+    /// at the end, a pale tip under drifting light): each piece of it joins the stroke it
+    /// touches, and ink touching none is left out of the elements.
+    fn fold_brushless(&mut self, strokes: &mut Vec<Stroke>) {
+        if self.params.brush_share <= 0.0 {
+            return;
+        }
+        let (w, h) = (self.grid.width, self.grid.height);
+        let brushless: Vec<bool> = strokes
+            .iter()
+            .map(|s| {
+                let window = self.occlusion_near(&s.mask, s.first, s.last + 1);
+                let near = window.iter().filter(|(_, c)| *c > 0).count();
+                (near as f64) < self.params.brush_share * window.len().max(1) as f64
+            })
+            .collect();
+        // A capture in which no stroke had a hand near shows no hands at all: nothing to go by.
+        if brushless.iter().all(|b| *b) {
+            return;
+        }
+        // Its ink goes, piece by piece, to the strokes it touches: each cell to the nearest it
+        // connects to through the brushless ink.
+        let mut owner = vec![u32::MAX; w * h];
+        let mut free = vec![false; w * h];
+        for (k, s) in strokes.iter().enumerate() {
+            for i in s.mask.cells() {
+                if brushless[k] {
+                    free[i] = owner[i] == u32::MAX;
+                } else {
+                    owner[i] = k as u32;
+                    free[i] = false;
+                }
+            }
+        }
+        let mut queue: std::collections::VecDeque<usize> =
+            (0..w * h).filter(|&i| owner[i] != u32::MAX).collect();
+        while let Some(i) = queue.pop_front() {
+            for n in side_neighbours(i, w, h) {
+                if free[n] {
+                    free[n] = false;
+                    owner[n] = owner[i];
+                    strokes[owner[i] as usize].mask.data[n] = 255;
+                    queue.push_back(n);
+                }
+            }
+        }
+        let mut k = 0;
+        strokes.retain(|_| {
+            k += 1;
+            !brushless[k - 1]
+        });
     }
 
     /// The share of frames `from..to` in which anything dark lay on the bare paper near `at`
@@ -1530,6 +1595,40 @@ mod tests {
         assert!(out.elements[0].first_frame < out.elements[1].first_frame);
         assert_eq!(out.elements[0].mask.count(), 10);
         assert!(out.elements[1].keyframe >= 64);
+    }
+
+    #[test]
+    fn ink_that_arrives_with_no_hand_near_joins_the_stroke_it_touches() {
+        // A stroke along row 5 (x 2..=30) painted over frames 10..24 with the hand beside the
+        // brush on the bare paper below it; then, at frame 80, with nothing near, 7 more cells
+        // (x 31..=37) turn dark where the stroke's tip ends: a change of light, not a stroke.
+        let g = grid(40, 16);
+        let ink = mask(g, |x, y| y == 5 && (2..=37).contains(&x));
+        let sheet = mask(g, |_, _| true);
+        let run = |brush_share: f64| {
+            let params = ArrivalParams {
+                brush_share,
+                ..ArrivalParams::default()
+            };
+            let mut a = Arrival::new(g, &sure(&ink), &sheet, params);
+            paint(&mut a, g, 120, |x, y, t| {
+                let brush = 2 + 2 * (t.saturating_sub(10) as usize);
+                let hand = (10..24).contains(&t) && (9..=12).contains(&y);
+                let painted = match x {
+                    2..=30 => t >= 10 + (x as u32 - 2) / 2,
+                    31..=37 => t >= 80,
+                    _ => false,
+                };
+                (y == 5 && painted) || (hand && (brush..brush + 6).contains(&x))
+            });
+            a.finish_stream(&Clock::constant(30.0)).elements
+        };
+        let folded = run(ArrivalParams::default().brush_share);
+        assert_eq!(folded.len(), 1);
+        assert_eq!(folded[0].mask.count(), 36);
+        assert!(folded[0].last_frame < 40, "{}", folded[0].last_frame);
+        // Without the rule, the late cells are an element of their own.
+        assert_eq!(run(0.0).len(), 2);
     }
 
     #[test]
