@@ -62,11 +62,10 @@ pub fn decode_frame_gray(video: &Path, frame: u64) -> image::GrayImage {
 pub const KNOWN_SHORT: &[(&str, &str)] = &[
     (
         "arm",
-        "issue 16: ink hidden under the resting arm and sleeve is seen when the arm lifts and \
-         comes out as its own element: in the stage harness arm-1 (the character) gives 6 \
-         elements for 5 strokes (precision 0.833; 0.714 before brush_share folded its \
-         one-frame tail back), arm-2 (the orchid) precision 0.833; the light sleeve's ink is \
-         timed (truth in its interval for 0.988 and 0.975 of the cells)",
+        "issue 16: ink hidden under the resting arm and sleeve is seen when the arm lifts; its \
+         elements now clear the floors in the stage harness (precision 1.0, 0.909, 1.0 at seeds \
+         1-3), but the largest element holds only 0.893 of one of arm-2's strokes (issue 16 asks \
+         0.95) and arm-1 holds 0.5 of its overlaps by both elements (floor 0.75)",
     ),
 ];
 

@@ -124,7 +124,7 @@ fn stage_elements_hold_each_stroke_mostly_in_one_piece() {
 
 #[test]
 fn stage_overlaps_belong_to_both_elements() {
-    floor(arrival_runs(), "overlaps", 0.75, |f| f.overlap);
+    floor(arrival_runs(), "overlaps", OVERLAP_FLOOR, |f| f.overlap);
 }
 
 /// Issue 12, item 3: a leaf painted largely (50–90 % of its ink) over an earlier one comes out
@@ -159,16 +159,28 @@ fn stage_order_follows_the_painting() {
     floor(arrival_runs(), "order", 0.95, |f| f.order);
 }
 
+/// Overlaps held by both their elements, on every run.
+const OVERLAP_FLOOR: f64 = 0.75;
+/// Issue 16's bar: the largest element holds this share of every stroke.
+const WHOLE_BAR: f64 = 0.95;
+
 #[test]
 fn known_short_presets_are_still_short() {
     for (preset, why) in KNOWN_SHORT {
         let short = arrival_runs()
             .iter()
             .filter(|r| r.preset == *preset)
-            .any(|r| r.recall < 0.95 || r.precision < 0.85 || r.mean_iou < 0.85);
+            .any(|r| {
+                r.recall < 0.95
+                    || r.precision < 0.85
+                    || r.mean_iou < 0.85
+                    || r.overlap < OVERLAP_FLOOR
+                    || r.worst_stroke_whole < WHOLE_BAR
+            });
         assert!(
             short,
-            "{preset} now clears the element floors on every seed: take it out of KNOWN_SHORT \
+            "{preset} now clears the element and overlap floors and issue 16's whole-stroke bar \
+             on every seed: take it out of KNOWN_SHORT \
              (it was there because {why})"
         );
     }

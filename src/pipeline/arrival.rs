@@ -575,6 +575,8 @@ impl Arrival {
         }
         self.take_back_hidden(&mut label, &bursts, &reliable);
         fill_labels(&mut label, &is_ink, self.grid.width, self.grid.height);
+        let min_cells = (total as f64 * self.params.min_stroke_fraction) as usize;
+        dissolve_small(&mut label, bursts.len(), min_cells, &is_ink, self.grid);
         let mut bursts = bursts;
         self.lone_pieces(&mut label, &mut bursts, &is_ink, &reliable);
 
@@ -1216,6 +1218,25 @@ fn fill_labels(label: &mut [u32], ink: &[bool], w: usize, h: usize) {
             }
         }
     }
+}
+
+/// A burst left with fewer than `min_cells` cells once its hidden ink went back to earlier
+/// strokes (a tip's last cells, seen late) is no stroke: its cells take their neighbours'
+/// labels, as noise does.
+fn dissolve_small(label: &mut [u32], bursts: usize, min_cells: usize, ink: &[bool], grid: Grid) {
+    let mut count = vec![0usize; bursts];
+    for &l in label.iter().filter(|l| **l != u32::MAX) {
+        count[l as usize] += 1;
+    }
+    if count.iter().all(|&c| c >= min_cells) {
+        return;
+    }
+    for l in label.iter_mut() {
+        if *l != u32::MAX && count[*l as usize] < min_cells {
+            *l = u32::MAX;
+        }
+    }
+    fill_labels(label, ink, grid.width, grid.height);
 }
 
 /// One stroke: its cells, its time span, and where it started and ended.
