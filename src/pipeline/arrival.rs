@@ -124,7 +124,10 @@ pub struct ArrivalParams {
     /// darkening again when it passes (by [`Self::darken_ratio`] and [`Self::darken_levels`],
     /// a cell's settled ink against its readings after, in a step fit of its own). A burst of
     /// such second darkenings holding at least this many cells is a stroke's ink over older
-    /// ink: the element painted then holds it, or, when none was (the leaf's own ink outside
+    /// ink: the element painted then holds its pieces that come within
+    /// [`Self::darken_reach_share`] of its own ink (a change of light at drift-1's end darkened
+    /// the rims of every older leaf at once, and the last element took them all: IoU 0.79
+    /// end to end, 0.91 without them), or, when none was (the leaf's own ink outside
     /// the older one too little for a stroke), it is an element of its own with that ink
     /// (0: off). Measured on the stage harness (every preset, seeds 1–3): the overlap preset's
     /// later leaves re-darken 134–580 cells (overlap-3's leaf of 134 had no stroke of its own);
@@ -1022,7 +1025,15 @@ impl Arrival {
                 .filter(|&k| during(&grouped[k].0) > 0)
                 .max_by_key(|&k| during(&grouped[k].0));
             if let Some(k) = painting {
-                grouped[k].0.mask.union_with(&mask);
+                // Only the older ink near the element's own (as far as a leaf laid along an
+                // older one hides itself): a change of light darkens the rims of every older
+                // stroke at once, far from the one painted then.
+                let reach = ((self.grid.width as f64 * self.params.darken_reach_share) as usize)
+                    .max(self.params.darken_reach_min);
+                let el = &mut grouped[k].0;
+                for i in pieces_near(&mask, &el.mask, reach) {
+                    el.mask.set(i);
+                }
                 continue;
             }
             // No element was painted then: its own ink is what arrived in these frames.
@@ -1066,6 +1077,51 @@ impl Arrival {
         }
         out
     }
+}
+
+/// The cells of `set`'s pieces (8-connected) that come within `reach` cells of `mask`.
+fn pieces_near(set: &GridMask, mask: &GridMask, reach: usize) -> Vec<usize> {
+    let (w, h) = (set.width, set.height);
+    // Steps from `mask` (8-connected), up to `reach`.
+    let mut dist = vec![usize::MAX; w * h];
+    let mut queue: std::collections::VecDeque<usize> = mask.cells().collect();
+    for &i in &queue {
+        dist[i] = 0;
+    }
+    while let Some(i) = queue.pop_front() {
+        if dist[i] >= reach {
+            continue;
+        }
+        for n in set.neighbours(i, 1) {
+            if dist[n] == usize::MAX {
+                dist[n] = dist[i] + 1;
+                queue.push_back(n);
+            }
+        }
+    }
+    let mut seen = vec![false; w * h];
+    let mut out = Vec::new();
+    for start in set.cells() {
+        if seen[start] {
+            continue;
+        }
+        seen[start] = true;
+        let mut piece = vec![start];
+        let mut q = 0;
+        while q < piece.len() {
+            for n in set.neighbours(piece[q], 1) {
+                if !seen[n] && set.is_set(n) {
+                    seen[n] = true;
+                    piece.push(n);
+                }
+            }
+            q += 1;
+        }
+        if piece.iter().any(|&i| dist[i] <= reach) {
+            out.extend(piece);
+        }
+    }
+    out
 }
 
 /// Cells of `set` reachable from `mask` through `set` (8-connected) in at most `reach` steps,
@@ -1616,6 +1672,20 @@ mod tests {
         assert!(out.elements[0].first_frame < out.elements[1].first_frame);
         assert_eq!(out.elements[0].mask.count(), 10);
         assert!(out.elements[1].keyframe >= 64);
+    }
+
+    #[test]
+    fn older_ink_darkened_near_an_element_is_its_but_a_rim_far_away_is_not() {
+        // The element along row 2 (x 0..=9); darkened older ink: a piece from x 12 to 25
+        // (3 cells away at its nearest, reaching far beyond) and a rim at x 35..=38 (25 away).
+        let g = grid(40, 5);
+        let element = mask(g, |x, y| y == 2 && x < 10);
+        let darkened = mask(g, |x, y| y == 2 && ((12..=25).contains(&x) || (35..=38).contains(&x)));
+        let mut got = pieces_near(&darkened, &element, 4);
+        got.sort_unstable();
+        let want: Vec<usize> = (12..=25).map(|x| 2 * 40 + x).collect();
+        assert_eq!(got, want);
+        assert_eq!(pieces_near(&darkened, &element, 30).len(), 18);
     }
 
     #[test]
