@@ -63,9 +63,9 @@ pub const KNOWN_SHORT: &[(&str, &str)] = &[
     (
         "arm",
         "issue 16: ink hidden under the resting arm and sleeve is seen when the arm lifts; its \
-         elements now clear the floors in the stage harness (precision 1.0, 0.909, 1.0 at seeds \
-         1-3), but the largest element holds only 0.893 of one of arm-2's strokes (issue 16 asks \
-         0.95) and arm-1 holds 0.5 of its overlaps by both elements (floor 0.75)",
+         elements now clear the floors in the stage harness (precision 1.0 at seeds 1-3), but \
+         the largest element holds only 0.895 of one of arm-2's strokes (issue 16 asks 0.95) \
+         and arm-1 holds 0.5 of its overlaps by both elements (floor 0.75)",
     ),
 ];
 

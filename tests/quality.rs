@@ -123,12 +123,12 @@ fn short(
         .collect()
 }
 
-/// Every run's floors, end to end: issue 12's bars for recall (0.9) and mean IoU (0.85), met
-/// by every run not excused (measured 2026-12-20: recall 1.0 on each, mean IoU 0.872 at
-/// least, wet-3's). Precision's bar is 0.9; bump-2 measures 0.875 (a fragment of ink dated
-/// late under the hand), so the floor stays 0.85 until it is met.
+/// Every run's floors, end to end: issue 12's bars for recall (0.9), precision (0.9) and mean
+/// IoU (0.85), met by every run not excused. Precision's floor was 0.85 while bump-2 measured
+/// 0.875: the rims of its ink read dark for a frame at the camera's bump and made an element
+/// of dust (`[arrival] dust_piece_cells`).
 const RECALL_FLOOR: f64 = 0.9;
-const PRECISION_FLOOR: f64 = 0.85;
+const PRECISION_FLOOR: f64 = 0.9;
 const MEAN_IOU_FLOOR: f64 = 0.85;
 
 #[test]

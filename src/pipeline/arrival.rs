@@ -143,6 +143,15 @@ pub struct ArrivalParams {
     /// by the exposure's change, webcam-1's, arm-1's one-frame tail), every stroke painted
     /// then had at least 0.33 (a one-cell piece; 0.36 for a whole one, webcam-1's).
     pub brush_share: f64,
+    /// A stroke whose pieces (4-connected) hold fewer cells than this on average is dust, not
+    /// a brush's ink, and joins the strokes it touches as a stroke with no hand near does.
+    /// A burst of older ink darkening again that no element was painting in is no leaf laid
+    /// over another when it is dust or has no hand near. After bump-2's camera bump the rims of
+    /// the ink read dark for a frame: 36 cells in 26 pieces (1.4 a piece) end to end. Over the
+    /// stage harness the brushless strokes were 1.0–2.2 cells a piece, and the strokes folded
+    /// at 2 (arm-2's and wet-3's: 1.25 and 1.31) were parts of leaves; a signature's strokes
+    /// were 2.6 and more.
+    pub dust_piece_cells: f64,
 }
 
 impl Default for ArrivalParams {
@@ -183,6 +192,7 @@ impl Default for ArrivalParams {
             keep_dark: 0.02,
             redarken_min_cells: 40,
             brush_share: 0.2,
+            dust_piece_cells: 2.0,
         }
     }
 }
@@ -281,6 +291,9 @@ pub struct Arrival {
     frames: u32,
     /// Every frame's readings, on disk so memory stays flat however long the video.
     log: Log,
+    /// Whether any stroke had a hand near it ([`Arrival::fold_brushless`]): a capture with
+    /// none shows no hands, and their absence says nothing.
+    hands_seen: bool,
 }
 
 impl Arrival {
@@ -344,6 +357,7 @@ impl Arrival {
             bare,
             occlusion,
             frames: 0,
+            hands_seen: false,
         }
     }
 
@@ -784,9 +798,19 @@ impl Arrival {
             })
             .collect();
         // A capture in which no stroke had a hand near shows no hands at all: nothing to go by.
-        if brushless.iter().all(|b| *b) {
+        self.hands_seen = !brushless.iter().all(|b| *b);
+        if !self.hands_seen {
             return;
         }
+        // Dust is no stroke either, hand or not: a brush lays ink in pieces wider than a cell.
+        let brushless: Vec<bool> = strokes
+            .iter()
+            .zip(brushless)
+            .map(|(s, b)| {
+                b || (s.mask.count() as f64)
+                    < self.params.dust_piece_cells * pieces(&s.mask).len() as f64
+            })
+            .collect();
         // Its ink goes, piece by piece, to the strokes it touches: each cell to the nearest it
         // connects to through the brushless ink.
         let mut owner = vec![u32::MAX; w * h];
@@ -1036,7 +1060,17 @@ impl Arrival {
                 }
                 continue;
             }
-            // No element was painted then: its own ink is what arrived in these frames.
+            // No element was painted then. Older ink darkening all over the sheet at once with
+            // no hand near (a bump of the camera), or as dust, is no leaf laid over another.
+            let window = self.occlusion_near(&mask, s, e + 1);
+            let near = window.iter().filter(|(_, c)| *c > 0).count();
+            if (self.hands_seen
+                && (near as f64) < self.params.brush_share * window.len().max(1) as f64)
+                || (mask.count() as f64) < self.params.dust_piece_cells * pieces(&mask).len() as f64
+            {
+                continue;
+            }
+            // Its own ink is what arrived in these frames.
             let (a, b) = (s.saturating_sub(slack), e + slack);
             let mut own = GridMask::empty(self.grid);
             for (j, &i) in self.cells.iter().enumerate() {
@@ -1077,6 +1111,32 @@ impl Arrival {
         }
         out
     }
+}
+
+/// The pieces of `mask` (4-connected), each as its cells.
+fn pieces(mask: &GridMask) -> Vec<Vec<usize>> {
+    let (w, h) = (mask.width, mask.height);
+    let mut seen = vec![false; w * h];
+    let mut out = Vec::new();
+    for start in mask.cells() {
+        if seen[start] {
+            continue;
+        }
+        seen[start] = true;
+        let mut piece = vec![start];
+        let mut q = 0;
+        while q < piece.len() {
+            for n in side_neighbours(piece[q], w, h) {
+                if !seen[n] && mask.is_set(n) {
+                    seen[n] = true;
+                    piece.push(n);
+                }
+            }
+            q += 1;
+        }
+        out.push(piece);
+    }
+    out
 }
 
 /// The cells of `set`'s pieces (8-connected) that come within `reach` cells of `mask`.
@@ -1720,6 +1780,20 @@ mod tests {
         assert!(folded[0].last_frame < 40, "{}", folded[0].last_frame);
         // Without the rule, the late cells are an element of their own.
         assert_eq!(run(0.0).len(), 2);
+    }
+
+    #[test]
+    fn a_stroke_of_lone_cells_is_dust_and_a_signature_stroke_is_not() {
+        let g = grid(20, 10);
+        // 12 cells, no two beside each other: 1 cell a piece.
+        let dust = mask(g, |x, y| y % 3 == 0 && x % 4 == 0);
+        assert_eq!(pieces(&dust).len(), dust.count());
+        // A small stroke of 2 by 6 cells: one piece of 12.
+        let stroke = mask(g, |x, y| (4..=5).contains(&y) && (3..=8).contains(&x));
+        assert_eq!(pieces(&stroke).len(), 1);
+        let p = ArrivalParams::default().dust_piece_cells;
+        assert!((dust.count() as f64) < p * pieces(&dust).len() as f64);
+        assert!((stroke.count() as f64) >= p * pieces(&stroke).len() as f64);
     }
 
     #[test]
