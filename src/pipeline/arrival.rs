@@ -808,7 +808,7 @@ impl Arrival {
             .zip(brushless)
             .map(|(s, b)| {
                 b || (s.mask.count() as f64)
-                    < self.params.dust_piece_cells * pieces(&s.mask).len() as f64
+                    < self.params.dust_piece_cells * s.mask.side_components().len() as f64
             })
             .collect();
         // Its ink goes, piece by piece, to the strokes it touches: each cell to the nearest it
@@ -1066,7 +1066,8 @@ impl Arrival {
             let near = window.iter().filter(|(_, c)| *c > 0).count();
             if (self.hands_seen
                 && (near as f64) < self.params.brush_share * window.len().max(1) as f64)
-                || (mask.count() as f64) < self.params.dust_piece_cells * pieces(&mask).len() as f64
+                || (mask.count() as f64)
+                    < self.params.dust_piece_cells * mask.side_components().len() as f64
             {
                 continue;
             }
@@ -1113,32 +1114,6 @@ impl Arrival {
     }
 }
 
-/// The pieces of `mask` (4-connected), each as its cells.
-fn pieces(mask: &GridMask) -> Vec<Vec<usize>> {
-    let (w, h) = (mask.width, mask.height);
-    let mut seen = vec![false; w * h];
-    let mut out = Vec::new();
-    for start in mask.cells() {
-        if seen[start] {
-            continue;
-        }
-        seen[start] = true;
-        let mut piece = vec![start];
-        let mut q = 0;
-        while q < piece.len() {
-            for n in side_neighbours(piece[q], w, h) {
-                if !seen[n] && mask.is_set(n) {
-                    seen[n] = true;
-                    piece.push(n);
-                }
-            }
-            q += 1;
-        }
-        out.push(piece);
-    }
-    out
-}
-
 /// The cells of `set`'s pieces (8-connected) that come within `reach` cells of `mask`.
 fn pieces_near(set: &GridMask, mask: &GridMask, reach: usize) -> Vec<usize> {
     let (w, h) = (set.width, set.height);
@@ -1159,29 +1134,11 @@ fn pieces_near(set: &GridMask, mask: &GridMask, reach: usize) -> Vec<usize> {
             }
         }
     }
-    let mut seen = vec![false; w * h];
-    let mut out = Vec::new();
-    for start in set.cells() {
-        if seen[start] {
-            continue;
-        }
-        seen[start] = true;
-        let mut piece = vec![start];
-        let mut q = 0;
-        while q < piece.len() {
-            for n in set.neighbours(piece[q], 1) {
-                if !seen[n] && set.is_set(n) {
-                    seen[n] = true;
-                    piece.push(n);
-                }
-            }
-            q += 1;
-        }
-        if piece.iter().any(|&i| dist[i] <= reach) {
-            out.extend(piece);
-        }
-    }
-    out
+    set.components()
+        .into_iter()
+        .filter(|piece| piece.iter().any(|&i| dist[i] <= reach))
+        .flatten()
+        .collect()
 }
 
 /// Cells of `set` reachable from `mask` through `set` (8-connected) in at most `reach` steps,
@@ -1740,7 +1697,9 @@ mod tests {
         // (3 cells away at its nearest, reaching far beyond) and a rim at x 35..=38 (25 away).
         let g = grid(40, 5);
         let element = mask(g, |x, y| y == 2 && x < 10);
-        let darkened = mask(g, |x, y| y == 2 && ((12..=25).contains(&x) || (35..=38).contains(&x)));
+        let darkened = mask(g, |x, y| {
+            y == 2 && ((12..=25).contains(&x) || (35..=38).contains(&x))
+        });
         let mut got = pieces_near(&darkened, &element, 4);
         got.sort_unstable();
         let want: Vec<usize> = (12..=25).map(|x| 2 * 40 + x).collect();
@@ -1787,13 +1746,13 @@ mod tests {
         let g = grid(20, 10);
         // 12 cells, no two beside each other: 1 cell a piece.
         let dust = mask(g, |x, y| y % 3 == 0 && x % 4 == 0);
-        assert_eq!(pieces(&dust).len(), dust.count());
+        assert_eq!(dust.side_components().len(), dust.count());
         // A small stroke of 2 by 6 cells: one piece of 12.
         let stroke = mask(g, |x, y| (4..=5).contains(&y) && (3..=8).contains(&x));
-        assert_eq!(pieces(&stroke).len(), 1);
+        assert_eq!(stroke.side_components().len(), 1);
         let p = ArrivalParams::default().dust_piece_cells;
-        assert!((dust.count() as f64) < p * pieces(&dust).len() as f64);
-        assert!((stroke.count() as f64) >= p * pieces(&stroke).len() as f64);
+        assert!((dust.count() as f64) < p * dust.side_components().len() as f64);
+        assert!((stroke.count() as f64) >= p * stroke.side_components().len() as f64);
     }
 
     #[test]

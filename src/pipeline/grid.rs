@@ -254,6 +254,29 @@ impl GridMask {
     /// The 8-connected pieces of the set cells, each as its cell indices, largest first.
     #[must_use]
     pub fn components(&self) -> Vec<Vec<usize>> {
+        self.pieces_by(|i| self.neighbours(i, 1))
+    }
+
+    /// The 4-connected pieces of the set cells (cells beside each other, not diagonally),
+    /// each as its cell indices, largest first.
+    #[must_use]
+    pub fn side_components(&self) -> Vec<Vec<usize>> {
+        let (w, h) = (self.width, self.height);
+        self.pieces_by(move |i| {
+            let (x, y) = (i % w, i / w);
+            [
+                (x > 0).then(|| i - 1),
+                (x + 1 < w).then(|| i + 1),
+                (y > 0).then(|| i - w),
+                (y + 1 < h).then(|| i + w),
+            ]
+            .into_iter()
+            .flatten()
+        })
+    }
+
+    /// The pieces of the set cells joined through `near(i)`, largest first.
+    fn pieces_by<I: Iterator<Item = usize>>(&self, near: impl Fn(usize) -> I) -> Vec<Vec<usize>> {
         let mut seen = vec![false; self.data.len()];
         let mut out = Vec::new();
         for start in self.cells() {
@@ -266,7 +289,7 @@ impl GridMask {
             while k < piece.len() {
                 let i = piece[k];
                 k += 1;
-                for j in self.neighbours(i, 1) {
+                for j in near(i) {
                     if self.data[j] != 0 && !seen[j] {
                         seen[j] = true;
                         piece.push(j);
