@@ -7,7 +7,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::clock::Clock;
-use super::grid::{Grid, GridElement, GridMask, GridStroke};
+use super::grid::{Grid, GridElement, GridMask, GridStroke, side_neighbours};
 use super::scan::InkCells;
 
 /// Tunables of the arrival method.
@@ -1263,19 +1263,6 @@ pub fn bursts(
         .filter(|r| r.2 >= min_cells.max(1))
         .map(|(s, e, _)| (s, e))
         .collect()
-}
-
-/// The cells beside cell `i` (not diagonally) of a `w`×`h` grid.
-fn side_neighbours(i: usize, w: usize, h: usize) -> impl Iterator<Item = usize> {
-    let (x, y) = (i % w, i / w);
-    [
-        (x > 0).then(|| i - 1),
-        (x + 1 < w).then(|| i + 1),
-        (y > 0).then(|| i - w),
-        (y + 1 < h).then(|| i + w),
-    ]
-    .into_iter()
-    .flatten()
 }
 
 /// Gives unlabelled ink cells the label of the nearest labelled ink cell they connect to.

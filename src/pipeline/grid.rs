@@ -261,18 +261,7 @@ impl GridMask {
     /// each as its cell indices, largest first.
     #[must_use]
     pub fn side_components(&self) -> Vec<Vec<usize>> {
-        let (w, h) = (self.width, self.height);
-        self.pieces_by(move |i| {
-            let (x, y) = (i % w, i / w);
-            [
-                (x > 0).then(|| i - 1),
-                (x + 1 < w).then(|| i + 1),
-                (y > 0).then(|| i - w),
-                (y + 1 < h).then(|| i + w),
-            ]
-            .into_iter()
-            .flatten()
-        })
+        self.pieces_by(|i| side_neighbours(i, self.width, self.height))
     }
 
     /// The pieces of the set cells joined through `near(i)`, largest first.
@@ -416,6 +405,19 @@ pub fn arrival_frames(
         }
     }
     out
+}
+
+/// The cells beside cell `i` (not diagonally) of a `w`×`h` grid.
+pub(crate) fn side_neighbours(i: usize, w: usize, h: usize) -> impl Iterator<Item = usize> {
+    let (x, y) = (i % w, i / w);
+    [
+        (x > 0).then(|| i - 1),
+        (x + 1 < w).then(|| i + 1),
+        (y > 0).then(|| i - w),
+        (y + 1 < h).then(|| i + w),
+    ]
+    .into_iter()
+    .flatten()
 }
 
 #[cfg(test)]
