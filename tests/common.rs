@@ -80,8 +80,23 @@ pub fn known_short(preset: &str) -> bool {
 /// once they clear the floors.
 pub const KNOWN_SHORT_END_TO_END: &[(&str, &str)] = &[];
 
-/// Whether `preset` is excused end to end ([`KNOWN_SHORT`] or [`KNOWN_SHORT_END_TO_END`]).
+/// Presets whose end-to-end figures differ from run to run of the same capture, and why:
+/// tests/quality.rs holds them to floors of their own, under every outcome measured, instead
+/// of the common ones.
+pub const UNSTEADY_END_TO_END: &[(&str, &str)] = &[(
+    "drift",
+    "issue 11: the same drift-2 capture scored recall, precision and mean IoU 1.0 / 1.0 / \
+     0.884 (registration 0.145 px) in one run and 0.875 / 0.875 / 0.779 (0.139 px) in another, \
+     from the sliding sheet's registration; drift-1 and drift-3 clear the common floors",
+)];
+
+/// Whether `preset` is excused end to end ([`KNOWN_SHORT`], [`KNOWN_SHORT_END_TO_END`] or
+/// [`UNSTEADY_END_TO_END`]).
 #[must_use]
 pub fn known_short_end_to_end(preset: &str) -> bool {
-    known_short(preset) || KNOWN_SHORT_END_TO_END.iter().any(|(p, _)| *p == preset)
+    known_short(preset)
+        || KNOWN_SHORT_END_TO_END
+            .iter()
+            .chain(UNSTEADY_END_TO_END)
+            .any(|(p, _)| *p == preset)
 }

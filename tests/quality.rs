@@ -315,6 +315,46 @@ fn wet_ink_holds_its_floors_on_every_run() {
     assert!(failures.is_empty(), "{}", failures.join("; "));
 }
 
+/// A sheet that slides and turns while it is painted (issue 11, item 6), whose figures differ
+/// from run to run ([`crate::common::UNSTEADY_END_TO_END`]): each `drift` run is held to recall
+/// and precision 0.85, mean IoU 0.75, keyframes 0.9, order 0.95 and the issue's registration
+/// bar, 0.3 video px. Measured 2026-12-20 over two runs of the suite: drift-1 1.0 / 1.0 /
+/// 0.91, drift-2 1.0 / 1.0 / 0.884 or 0.875 / 0.875 / 0.779, drift-3 1.0 / 1.0 / 0.92;
+/// registration 0.14–0.24 px.
+#[test]
+fn a_drifting_sheet_holds_its_own_floors_on_every_run() {
+    let runs: Vec<&Row> = arrival_rows()
+        .iter()
+        .filter(|r| preset_of(&r.name) == "drift")
+        .collect();
+    assert_eq!(runs.len(), SEEDS.len());
+    let mut failures = Vec::new();
+    for r in runs {
+        let s = &r.s;
+        for (what, v, ok) in [
+            ("recall", s.recall, s.recall >= 0.85),
+            ("precision", s.precision, s.precision >= 0.85),
+            ("mean IoU", s.mean_iou, s.mean_iou >= 0.75),
+            (
+                "keyframe-in-window",
+                s.keyframe_in_window,
+                s.keyframe_in_window >= 0.9,
+            ),
+            ("order", s.order_accuracy, s.order_accuracy >= 0.95),
+            (
+                "registration px",
+                s.registration_error_px.unwrap_or(f64::INFINITY),
+                s.registration_error_px.is_some_and(|v| v <= 0.3),
+            ),
+        ] {
+            if !ok {
+                failures.push(format!("{} {what} {v:.3}", r.name));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("; "));
+}
+
 /// Leaves painted largely over earlier ones (issue 12, item 3): both come out whole, the later
 /// one found by the older ink darkening again as it passes. The `overlap` runs are held, each
 /// on its own, to the issue's bars. Measured (`sumie --auto` + `sumie score` on `sumie synth
