@@ -799,16 +799,14 @@ impl Arrival {
             .collect();
         // A capture in which no stroke had a hand near shows no hands at all: nothing to go by.
         self.hands_seen = !brushless.iter().all(|b| *b);
-        if !self.hands_seen {
-            return;
-        }
         // Dust is no stroke either, hand or not: a brush lays ink in pieces wider than a cell.
         let brushless: Vec<bool> = strokes
             .iter()
             .zip(brushless)
             .map(|(s, b)| {
-                b || (s.mask.count() as f64)
-                    < self.params.dust_piece_cells * s.mask.side_components().len() as f64
+                (b && self.hands_seen)
+                    || (s.mask.count() as f64)
+                        < self.params.dust_piece_cells * s.mask.side_components().len() as f64
             })
             .collect();
         // Its ink goes, piece by piece, to the strokes it touches: each cell to the nearest it
