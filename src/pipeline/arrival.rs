@@ -791,11 +791,7 @@ impl Arrival {
         let (w, h) = (self.grid.width, self.grid.height);
         let brushless: Vec<bool> = strokes
             .iter()
-            .map(|s| {
-                let window = self.occlusion_near(&s.mask, s.first, s.last + 1);
-                let near = window.iter().filter(|(_, c)| *c > 0).count();
-                (near as f64) < self.params.brush_share * window.len().max(1) as f64
-            })
+            .map(|s| self.no_hand_near(&s.mask, s.first, s.last + 1))
             .collect();
         // A capture in which no stroke had a hand near shows no hands at all: nothing to go by.
         self.hands_seen = !brushless.iter().all(|b| *b);
@@ -803,11 +799,7 @@ impl Arrival {
         let brushless: Vec<bool> = strokes
             .iter()
             .zip(brushless)
-            .map(|(s, b)| {
-                (b && self.hands_seen)
-                    || (s.mask.count() as f64)
-                        < self.params.dust_piece_cells * s.mask.side_components().len() as f64
-            })
+            .map(|(s, b)| (b && self.hands_seen) || self.is_dust(&s.mask))
             .collect();
         // Its ink goes, piece by piece, to the strokes it touches: each cell to the nearest it
         // connects to through the brushless ink.
@@ -840,6 +832,20 @@ impl Arrival {
             k += 1;
             !brushless[k - 1]
         });
+    }
+
+    /// Whether nothing dark lay on the bare paper near `mask` in all but
+    /// [`ArrivalParams::brush_share`] of the frames `from..to`: no hand painted it then.
+    fn no_hand_near(&mut self, mask: &GridMask, from: u64, to: u64) -> bool {
+        let window = self.occlusion_near(mask, from, to);
+        let near = window.iter().filter(|(_, c)| *c > 0).count();
+        (near as f64) < self.params.brush_share * window.len().max(1) as f64
+    }
+
+    /// Whether `mask`'s pieces hold fewer than [`ArrivalParams::dust_piece_cells`] cells on
+    /// average: dust, not a brush's ink.
+    fn is_dust(&self, mask: &GridMask) -> bool {
+        (mask.count() as f64) < self.params.dust_piece_cells * mask.side_components().len() as f64
     }
 
     /// The share of frames `from..to` in which anything dark lay on the bare paper near `at`
@@ -1060,13 +1066,7 @@ impl Arrival {
             }
             // No element was painted then. Older ink darkening all over the sheet at once with
             // no hand near (a bump of the camera), or as dust, is no leaf laid over another.
-            let window = self.occlusion_near(&mask, s, e + 1);
-            let near = window.iter().filter(|(_, c)| *c > 0).count();
-            if (self.hands_seen
-                && (near as f64) < self.params.brush_share * window.len().max(1) as f64)
-                || (mask.count() as f64)
-                    < self.params.dust_piece_cells * mask.side_components().len() as f64
-            {
+            if (self.hands_seen && self.no_hand_near(&mask, s, e + 1)) || self.is_dust(&mask) {
                 continue;
             }
             // Its own ink is what arrived in these frames.
