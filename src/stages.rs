@@ -94,7 +94,7 @@ pub fn run(
         doubtful: GridMask::empty(grid),
         darkening: capture.darkening.clone(),
     };
-    let mut method = ink::start(params, grid, &cells, &capture.sheet);
+    let mut method = ink::start(params, grid, &cells, &capture.sheet, 1);
     let mut light = Light::new(grid, params.light);
     let mut failed: Option<PipelineError> = None;
     capture.render(&mut |index, grey| {

@@ -128,6 +128,12 @@ fn the_bundled_fixture_makes_a_session_folder_in_the_contract() {
         serde_json::from_str(&std::fs::read_to_string(out.join("registration.json")).unwrap())
             .unwrap();
     assert_eq!(reg.segments.first().unwrap().first_frame, 0);
+    // Every frame is registered, the frames the stages skip (every 2nd at 30 fps) and the
+    // video's last among them, by exactly one segment.
+    for w in reg.segments.windows(2) {
+        assert_eq!(w[1].first_frame, w[0].last_frame + 1, "{:?}", reg.segments);
+    }
+    assert_eq!(reg.segments.last().unwrap().last_frame, 909, "the fixture's 910 frames");
     let s = sumie::score::score(&out, &fixture("orchid"));
     assert!(s.recall >= 0.9 && s.precision >= 0.9, "{s:?}");
     // A merged element keeps its strokes apart in proposal/, so the review can split it; the

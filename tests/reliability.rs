@@ -787,6 +787,21 @@ fn a_variable_frame_rate_video_gives_each_frame_its_own_time() {
     }
     assert_eq!(frames.finish().unwrap(), 910);
     assert_eq!(n, 910);
+    // Read as the stages read a fast video (every 3rd frame pictured): every frame still
+    // comes, with the same time; only every 3rd has a picture.
+    let mut thinned = Frames::start_every(&vfr, 3).unwrap();
+    let mut pictured = 0;
+    while let Some(f) = thinned.next_timed() {
+        let want = (f.index + f.index / 3) as f64 * 1000.0 / 30.0;
+        assert!((f.ms - want).abs() < 1.0, "frame {}: {} ms", f.index, f.ms);
+        assert_eq!(f.thinned(), f.index % 3 != 0, "frame {}", f.index);
+        if !f.thinned() {
+            assert_eq!((f.grey.cols(), f.grey.rows()), (640, 480));
+            pictured += 1;
+        }
+    }
+    assert_eq!(thinned.finish().unwrap(), 910);
+    assert_eq!(pictured, 304);
     let score = auto_score(&vfr, &tmp.path().join("vfr.sumie"));
     // Strokes are timed by the frames' own timestamps (`pipeline::clock`): 1.0 and 0.909 (one
     // element more than the truth's ten); timed by the average rate (22.5 fps here) it was 0.9 and 0.75, with

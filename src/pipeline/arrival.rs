@@ -239,9 +239,12 @@ impl Occlusion {
         })
     }
 
-    /// Whether grid index `i` is hidden in a frame whose counts are `occ`.
-    fn blocked(&self, occ: &[u8], i: usize) -> bool {
-        self.around(self.of(i)).any(|k| occ[k] > self.limit)
+    /// Per occlusion cell, whether it is hidden in a frame whose counts are `occ`: it or a
+    /// neighbour holds more than [`Occlusion::limit`] dark bare pixels.
+    fn hidden(&self, occ: &[u8]) -> Vec<bool> {
+        (0..occ.len())
+            .map(|k| self.around(k).any(|n| occ[n] > self.limit))
+            .collect()
     }
 }
 
@@ -294,6 +297,9 @@ pub struct Arrival {
     /// Whether any stroke had a hand near it ([`Arrival::fold_brushless`]): a capture with
     /// none shows no hands, and their absence says nothing.
     hands_seen: bool,
+    /// The frames pushed are every this many of the video's ([`Arrival::every`]): the
+    /// method counts in pushed frames and gives its outcome in the video's.
+    stride: u64,
 }
 
 impl Arrival {
@@ -358,6 +364,18 @@ impl Arrival {
             occlusion,
             frames: 0,
             hands_seen: false,
+            stride: 1,
+        }
+    }
+
+    /// The method fed only every `stride`-th frame of the video (frames 0, stride, …): it
+    /// counts in the frames it is given, at the rate they come, and its outcome is numbered
+    /// in the video's frames.
+    #[must_use]
+    pub fn every(self, stride: u64) -> Self {
+        Self {
+            stride: stride.max(1),
+            ..self
         }
     }
 
@@ -365,6 +383,14 @@ impl Arrival {
     #[must_use]
     pub fn ink_cells(&self) -> usize {
         self.cells.len()
+    }
+
+    /// Per ink cell, the occlusion cell it lies in.
+    fn occlusion_cells(&self) -> Vec<usize> {
+        self.cells
+            .iter()
+            .map(|&i| self.occlusion.of(i as usize))
+            .collect()
     }
 
     /// One frame rectified to the grid (`grey`) and its local paper brightness (`paper`),
@@ -385,9 +411,7 @@ impl Arrival {
             }
         }
         // Occluded: an occlusion cell (or a neighbour) holds more than a few dark bare pixels.
-        let blocked: Vec<bool> = (0..occ.len())
-            .map(|k| occlusion.around(k).any(|n| occ[n] > occlusion.limit))
-            .collect();
+        let blocked = occlusion.hidden(&occ);
         // The frame's paper level, so a cell's own light can be compared with it: a hand or its
         // shadow over a cell lowers the local light estimate there, not the whole frame's.
         let level = {
@@ -544,6 +568,8 @@ impl Arrival {
     /// Ends the stream: strokes, grouped into elements, with keyframes.
     #[must_use]
     pub fn finish_stream(mut self, clock: &Clock) -> Outcome {
+        // The frames pushed, timed: the video's clock at every stride-th frame.
+        let clock = &clock.every(self.stride);
         self.keep_first_arrivals();
         let n = self.cells.len();
         let frames = self.frames as usize;
@@ -665,7 +691,13 @@ impl Arrival {
             };
             let window = self.occlusion_near(&e.mask, done, next);
             windows.push((done, next.max(done + 1) - 1));
-            let (kf, cands) = pick_keyframe(&window, next, done, self.params.keyframe_alternatives);
+            let (kf, cands) = pick_keyframe(
+                &window,
+                next,
+                done,
+                self.params.keyframe_alternatives,
+                self.stride,
+            );
             e.keyframe = kf;
             out.candidates.extend(cands);
             out.elements.push(e);
@@ -691,7 +723,7 @@ impl Arrival {
             out.intervals[i as usize] = Some((u64::from(self.since[j]), u64::from(seen)));
         }
         out.arrival = super::grid::arrival_frames(&out.elements, self.grid.len(), |i| seen[i]);
-        out
+        out.in_video_frames(self.stride)
     }
 }
 
@@ -873,13 +905,15 @@ impl Arrival {
     /// Per ink cell, the median of its unoccluded readings over `frames` (0: never seen).
     fn quiet_level(&mut self, frames: (u64, u64)) -> Vec<u8> {
         let n = self.cells.len();
+        let of = self.occlusion_cells();
         let mut readings: Vec<Vec<u8>> = vec![Vec::new(); n];
         for f in frames.0..=frames.1.min(u64::from(self.frames.saturating_sub(1))) {
             let Some((cells, occ)) = self.log.read(f) else {
                 break;
             };
-            for (j, &i) in self.cells.iter().enumerate() {
-                if cells[j] != 0 && !self.occlusion.blocked(&occ, i as usize) {
+            let hidden = self.occlusion.hidden(&occ);
+            for j in 0..n {
+                if cells[j] != 0 && !hidden[of[j]] {
                     readings[j].push(cells[j]);
                 }
             }
@@ -970,17 +1004,15 @@ impl Arrival {
         let mut level = vec![(0.0f32, 0u8); n];
         // Running sum, its minimum, where it was, and the readings counted then and in all.
         let mut fit = vec![(0i32, 0i32, 0u32, 0u32, 0u32); n];
+        let of = self.occlusion_cells();
         for f in 0..self.frames {
             let Some((cells, occ)) = self.log.read(u64::from(f)) else {
                 break;
             };
             let t = f + 1;
+            let hidden = self.occlusion.hidden(&occ);
             for j in 0..n {
-                if !reliable[j]
-                    || cells[j] == 0
-                    || t < from[j]
-                    || self.occlusion.blocked(&occ, self.cells[j] as usize)
-                {
+                if !reliable[j] || cells[j] == 0 || t < from[j] || hidden[of[j]] {
                     continue;
                 }
                 let r = f32::from(cells[j]);
@@ -1231,6 +1263,38 @@ pub struct Outcome {
     pub intervals: Vec<Option<(u64, u64)>>,
 }
 
+impl Outcome {
+    /// The outcome of a method fed every `stride`-th frame, numbered in the video's frames
+    /// (the candidates are already).
+    fn in_video_frames(mut self, stride: u64) -> Self {
+        if stride == 1 {
+            return self;
+        }
+        let f = |v: &mut u64| *v *= stride;
+        for e in &mut self.elements {
+            f(&mut e.keyframe);
+            f(&mut e.first_frame);
+            f(&mut e.last_frame);
+            for p in &mut e.parts {
+                f(&mut p.first_frame);
+                f(&mut p.keyframe);
+            }
+        }
+        for s in &mut self.strokes {
+            f(&mut s.first_frame);
+            f(&mut s.last_frame);
+        }
+        for a in self.arrival.iter_mut().flatten() {
+            f(a);
+        }
+        for (since, seen) in self.intervals.iter_mut().flatten() {
+            f(since);
+            f(seen);
+        }
+        self
+    }
+}
+
 /// Runs of frames with arrivals: `(first, last)` frame, splitting at gaps longer than `gap`
 /// frames at the video's nominal rate, as `span(a, b)` measures the time between frames (see
 /// [`Clock::span`]). Runs holding fewer than `min_cells` cells in all are dropped as noise.
@@ -1465,12 +1529,14 @@ impl Group {
 
 /// The keyframe: the least occluded frame between the element's completion and the next
 /// element's first ink (the earliest of equals), and the other frames considered, as
-/// candidates with their reasons.
+/// candidates with their reasons. Frames are those pushed, every `stride`-th of the video's:
+/// the keyframe is returned in them, the candidates in the video's.
 fn pick_keyframe(
     window: &Window,
     next_first: u64,
     done: u64,
     alternatives: usize,
+    stride: u64,
 ) -> (u64, Vec<crate::scene::KeyframeCandidate>) {
     use crate::scene::{DropStage, KeyframeCandidate};
     let usable: Vec<&(u64, u32)> = window.iter().filter(|(f, _)| *f < next_first).collect();
@@ -1484,7 +1550,7 @@ fn pick_keyframe(
         return (
             f,
             vec![KeyframeCandidate {
-                frame: f,
+                frame: f * stride,
                 pixels: 0,
                 dropped_by: None,
                 reason: "complete only as the next element begins".into(),
@@ -1498,24 +1564,25 @@ fn pick_keyframe(
         .step_by(step)
         .filter(|(f, _)| *f != best.0)
         .map(|(f, o)| KeyframeCandidate {
-            frame: *f,
+            frame: *f * stride,
             pixels: u64::from(*o),
             dropped_by: Some(DropStage::Occluded),
             reason: if *o == best.1 {
                 format!(
                     "as clear as frame {} ({o} occluding px near the element), which comes first",
-                    best.0
+                    best.0 * stride
                 )
             } else {
                 format!(
                     "{o} occluding px near the element vs {} in frame {}",
-                    best.1, best.0
+                    best.1,
+                    best.0 * stride
                 )
             },
         })
         .collect();
     cands.push(KeyframeCandidate {
-        frame: best.0,
+        frame: best.0 * stride,
         pixels: u64::from(best.1),
         dropped_by: None,
         reason: format!(

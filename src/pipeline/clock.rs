@@ -46,6 +46,18 @@ impl Clock {
         Self { fps, ms }
     }
 
+    /// The clock of every `stride`-th frame (frames 0, stride, 2·stride, … numbered 0, 1, 2, …),
+    /// at a nominal rate `stride` times slower: what a method that sees only those frames
+    /// counts in.
+    #[must_use]
+    pub fn every(&self, stride: u64) -> Self {
+        let stride = stride.max(1);
+        Self {
+            fps: self.fps / stride as f64,
+            ms: self.ms.iter().step_by(stride as usize).copied().collect(),
+        }
+    }
+
     /// Whether frames are timed by their own timestamps (a variable rate).
     #[must_use]
     pub fn variable(&self) -> bool {
@@ -108,5 +120,26 @@ mod tests {
         // Timestamps that go backwards are not trusted.
         assert!(!Clock::from_timestamps(30.0, vec![0.0, 40.0, 30.0, 100.0]).variable());
         assert!((Clock::constant(25.0).seconds(0, 50) - 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn every_other_frame_is_a_clock_at_half_the_rate_with_the_same_times() {
+        let c = Clock::constant(30.0).every(2);
+        assert!((c.fps - 15.0).abs() < 1e-12);
+        assert!((c.seconds(0, 15) - 1.0).abs() < 1e-12);
+        // A variable rate keeps the kept frames' own times: frame 2k's.
+        let ms: Vec<f64> = (0..90u64)
+            .map(|i| (i + i / 3) as f64 * 1000.0 / 30.0)
+            .collect();
+        let v = Clock::from_timestamps(22.5, ms.clone());
+        let half = v.every(2);
+        assert!(half.variable());
+        for k in [0u64, 7, 20, 44] {
+            assert!(
+                (half.seconds(0, k) - v.seconds(0, 2 * k)).abs() < 1e-9,
+                "frame {k}"
+            );
+        }
+        assert_eq!(Clock::constant(30.0).every(1), Clock::constant(30.0));
     }
 }

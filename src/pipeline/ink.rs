@@ -144,12 +144,12 @@ impl Light {
             && let Some(g) = self.gain(&grey)
         {
             let paper = self.paper.as_ref().expect("the light was estimated");
+            // One gain for the whole frame: each of the 256 levels is scaled once.
+            let scaled: [u8; 256] =
+                std::array::from_fn(|v| (v as f32 * g).round().min(255.0) as u8);
             return Ok(GridFrame {
                 index,
-                paper: paper
-                    .iter()
-                    .map(|&v| (f32::from(v) * g).round().min(255.0) as u8)
-                    .collect(),
+                paper: paper.iter().map(|&v| scaled[usize::from(v)]).collect(),
                 grey,
             });
         }
@@ -185,16 +185,20 @@ pub trait InkMethod: Send {
     fn finish(self: Box<Self>, clock: &Clock) -> Result<MethodOutcome, PipelineError>;
 }
 
-/// The method `params` names, over `grid`, knowing the scan's `ink` and the `sheet`.
+/// The method `params` names, over `grid`, knowing the scan's `ink` and the `sheet`, fed
+/// every `stride`-th frame of the video ([`GridFrame::index`] is the video's).
 #[must_use]
-pub fn start(params: &Params, grid: Grid, ink: &InkCells, sheet: &GridMask) -> Box<dyn InkMethod> {
+pub fn start(
+    params: &Params,
+    grid: Grid,
+    ink: &InkCells,
+    sheet: &GridMask,
+    stride: u64,
+) -> Box<dyn InkMethod> {
     match params.method {
-        Method::Arrival => Box::new(super::arrival::Arrival::new(
-            grid,
-            ink,
-            sheet,
-            params.arrival,
-        )),
+        Method::Arrival => {
+            Box::new(super::arrival::Arrival::new(grid, ink, sheet, params.arrival).every(stride))
+        }
         Method::Paper => Box::new(super::paper::PaperMethod::new(grid, sheet, params.paper)),
     }
 }

@@ -169,7 +169,13 @@ fn run_on(
 ) -> Result<Run, PipelineError> {
     let cv = |what| move |e| PipelineError::cv(what, e);
     let info = video::probe(video_path)?;
-    let mut frames = video::Frames::start(video_path)?;
+    // The stages look at every stride-th frame; the rest are decoded and timed only. The
+    // paper's literal method counts its thresholds in the video's frames: it sees them all.
+    let stride = match params.method {
+        Method::Arrival => params.video.stride(info.fps),
+        Method::Paper => 1,
+    };
+    let mut frames = video::Frames::start_every(video_path, stride)?;
     let Some(first) = frames.next_timed() else {
         frames.finish()?;
         return Err(PipelineError::EmptyVideo(video_path.to_owned()));
@@ -184,7 +190,8 @@ fn run_on(
     .ok_or_else(|| PipelineError::NoPaper {
         path: video_path.to_owned(),
         why: "no bright four-sided region with straight edges".to_owned(),
-    })?;
+    })?
+    .every(stride);
     let lens = tracker.lens();
     let grid = grid_for(
         &tracker.first_quad(),
@@ -196,7 +203,7 @@ fn run_on(
         .ink_on(grid, params.scan.cell_share)
         .map_err(cv("putting the scan's ink on the grid"))?;
     let sheet = scan.sheet_on(grid);
-    let method = ink::start(params, grid, &ink, &sheet);
+    let method = ink::start(params, grid, &ink, &sheet, stride);
     let rectifier = Rectifier::new(grid, params.light, lens);
 
     let total = info.frames.max(1);
@@ -384,13 +391,19 @@ fn stream(
     let mut worker_gone = false;
     let mut ms = Vec::new();
     'frames: loop {
-        let Some(video::Frame { index, ms: t, grey }) =
-            pending.take().or_else(|| frames.next_timed())
-        else {
+        let Some(frame) = pending.take().or_else(|| frames.next_timed()) else {
             break;
         };
+        let thinned = frame.thinned();
+        let video::Frame { index, ms: t, grey } = frame;
         if index as usize == ms.len() {
             ms.push(t);
+        }
+        if thinned {
+            // Timed, not looked at; registered with the frames around it.
+            tracker.skip(index);
+            progress(index);
+            continue;
         }
         for r in tracker.push(index, grey)? {
             if to_worker.send(r).is_err() {

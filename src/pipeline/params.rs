@@ -15,6 +15,7 @@ use super::scan::ScanParams;
 use super::scan_ink::ScanInkParams;
 use super::specks::SpeckParams;
 use super::track::TrackParams;
+use super::video::VideoParams;
 
 /// Which method turns frames into elements.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -110,6 +111,8 @@ pub struct Params {
     pub method: Method,
     /// Checks on the inputs as a whole.
     pub check: CheckParams,
+    /// Reading the video's frames.
+    pub video: VideoParams,
     /// Finding the sheet, in the video and on the scanner bed, and the feature fit.
     pub register: RegisterParams,
     /// The camera's lens, found from the sheet's bowed edges.

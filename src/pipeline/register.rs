@@ -295,7 +295,8 @@ fn sample(img: &[u8], w: usize, h: usize, x: f64, y: f64) -> Option<f64> {
     if x < 0.0 || y < 0.0 || x > (w - 1) as f64 || y > (h - 1) as f64 {
         return None;
     }
-    let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+    // Both are ≥ 0 here, where truncation is the floor (and costs no libm call).
+    let (x0, y0) = (x as usize, y as usize);
     let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
     let (fx, fy) = (x - x0 as f64, y - y0 as f64);
     let g = |xx: usize, yy: usize| f64::from(img[yy * w + xx]);

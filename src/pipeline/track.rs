@@ -36,9 +36,10 @@ pub struct TrackParams {
     pub refine_min_support: usize,
     /// …and no corner moved more than this (video px) from the last fit.
     pub refine_max_step_px: f64,
-    /// Each fit is smoothed over the fits this many frames either side of it, by a trimmed
-    /// mean: sub-pixel fits jitter by about a tenth of a pixel frame to frame, while a sheet
-    /// the hand drags moves a few hundredths, and a centred window keeps steady motion as it is.
+    /// Each fit is smoothed over the fits this many frames either side of it (frames the
+    /// stages look at: at 30 fps, every 2nd of the video's), by a trimmed mean: sub-pixel
+    /// fits jitter by about a tenth of a pixel frame to frame, while a sheet the hand drags
+    /// moves a few hundredths, and a centred window keeps steady motion as it is.
     pub smooth_frames: u64,
     /// The window's lowest and highest quarter of each corner's coordinates are left out of
     /// the mean (0–0.5): one fit pulled by a hand over an edge does not move it.
@@ -203,6 +204,8 @@ pub struct Tracker {
     moved_for: usize,
     /// Frames that may still belong to a bump being confirmed.
     delay: VecDeque<(u64, Mat)>,
+    /// The frames pushed are every this many of the video's ([`Tracker::every`]).
+    stride: u64,
 }
 
 impl Tracker {
@@ -241,7 +244,18 @@ impl Tracker {
             lens,
             moved_for: 0,
             delay: VecDeque::new(),
+            stride: 1,
         }))
+    }
+
+    /// The tracker fed every `stride`-th frame of the video: its windows count the frames
+    /// it is given.
+    #[must_use]
+    pub fn every(self, stride: u64) -> Self {
+        Self {
+            stride: stride.max(1),
+            ..self
+        }
     }
 
     /// The sheet's corners in the first frame (undistorted pixels, with a lens).
@@ -274,7 +288,13 @@ impl Tracker {
             if let Some((q, _)) = register::find_paper_through(&grey, &reg, None, self.lens)
                 .map_err(cv("finding the sheet again"))?
             {
-                let start = (index + 1).saturating_sub(p.bump_frames as u64);
+                // The moved frames: this one and the queue's last bump_frames − 1 (frames
+                // the stages skip lie between them).
+                let queued = p.bump_frames.saturating_sub(1).min(self.delay.len());
+                let start = match queued {
+                    0 => index,
+                    k => self.delay[self.delay.len() - k].0,
+                };
                 seg.last = start.saturating_sub(1);
                 seg.fits.retain(|(f, _)| *f < start);
                 self.segments
@@ -311,6 +331,13 @@ impl Tracker {
             out.push(self.release());
         }
         Ok(out)
+    }
+
+    /// A frame the stages skip ([`Tracker::every`]): it belongs to the segment in use, so
+    /// the registration covers every frame of the video to its last.
+    pub fn skip(&mut self, index: u64) {
+        let seg = self.segments.last_mut().expect("there is always a segment");
+        seg.last = seg.last.max(index);
     }
 
     /// Every frame still queued, registered with the current segment.
@@ -354,7 +381,11 @@ impl Tracker {
                 }
                 None => Vec::new(),
             };
-            let pieces = s.pieces(&self.p);
+            // The fits are every stride-th frame's: the window reaches as many fits.
+            let pieces = s.pieces(&TrackParams {
+                smooth_frames: self.p.smooth_frames * self.stride,
+                ..self.p
+            });
             let Some(last) = pieces.last() else { continue };
             // The features see the last piece's pose; what they correct (the corners' own
             // bias, in the scan) holds for every piece of the segment.

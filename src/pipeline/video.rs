@@ -17,12 +17,46 @@ use opencv::videoio::{
     CAP_PROP_POS_MSEC, VideoCapture,
 };
 
+use serde::{Deserialize, Serialize};
+
 use super::PipelineError;
 use crate::budget::{MAX_VIDEO_FRAMES, MAX_VIDEO_PIXELS};
 
 /// The most pixels a frame keeps: larger frames are scaled down by a whole factor until they
 /// fit (UHD 3840×2160 becomes 1920×1080), so a 4K capture costs what an HD one does.
 pub const WORK_PIXELS: u64 = 2_300_000;
+
+/// How the video's frames are read.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct VideoParams {
+    /// The stages look at frames at about this rate at most (frames per second; 0: every
+    /// frame): a video made faster is read every 2nd, 3rd, … frame, the rest decoded and
+    /// timed but not looked at. A brush stroke lasts a second or more, a hand lifts for a
+    /// few tenths, and the review still steps through every frame; at 30 fps this halves the
+    /// work per frame. (The paper's literal method, `--method paper`, counts its thresholds
+    /// in the video's frames and looks at every one.)
+    pub analysis_fps: f64,
+}
+
+impl Default for VideoParams {
+    fn default() -> Self {
+        Self { analysis_fps: 15.0 }
+    }
+}
+
+impl VideoParams {
+    /// Every how many frames of a `fps` video the stages look at one: the whole number that
+    /// brings the rate nearest `analysis_fps` (never below 1).
+    #[must_use]
+    pub fn stride(&self, fps: f64) -> u64 {
+        if self.analysis_fps > 0.0 && fps.is_finite() && fps > 0.0 {
+            ((fps / self.analysis_fps).round() as u64).max(1)
+        } else {
+            1
+        }
+    }
+}
 
 /// Keeps OpenCV's own warnings (a GStreamer backend tried and passed over, say) off stderr:
 /// sumie says what went wrong itself, one line per problem.
@@ -159,8 +193,17 @@ pub struct Frame {
     /// When it is shown, in milliseconds from the start: the frame's own timestamp, so a
     /// variable frame rate keeps its real timing.
     pub ms: f64,
-    /// Grey `CV_8UC1` at the working size.
+    /// Grey `CV_8UC1` at the working size; empty for a frame [`Frames::start_every`] thinned
+    /// out (decoded and timed, not converted).
     pub grey: Mat,
+}
+
+impl Frame {
+    /// Whether the frame was thinned out: timed, with no picture.
+    #[must_use]
+    pub fn thinned(&self) -> bool {
+        self.grey.empty()
+    }
 }
 
 /// Frames decoded in the background, in order, as grey `CV_8UC1` images at the working size.
@@ -173,18 +216,33 @@ pub struct Frames {
 impl Frames {
     /// Starts decoding `path`.
     pub fn start(path: &Path) -> Result<Self, PipelineError> {
+        Self::start_every(path, 1)
+    }
+
+    /// Starts decoding `path`, with a picture for every `stride`-th frame only (frames 0,
+    /// stride, 2·stride, …): the others are decoded (a video cannot skip them) and timed, but
+    /// not converted, and come with an empty picture.
+    pub fn start_every(path: &Path, stride: u64) -> Result<Self, PipelineError> {
+        let stride = stride.max(1);
         let mut cap = open(path)?;
         let info = header(&cap, path)?;
         let (tx, rx) = sync_channel(8);
         let p = path.to_owned();
         let worker = std::thread::spawn(move || -> Result<u64, PipelineError> {
-            let mut n = 0;
+            let mut n: u64 = 0;
             let mut last_ms = f64::NEG_INFINITY;
             loop {
+                // A thinned-out frame is only grabbed: decoded, not converted.
+                let pictured = n.is_multiple_of(stride);
                 let mut bgr = Mat::default();
-                match cap.read(&mut bgr) {
-                    Ok(true) if !bgr.empty() => {}
-                    Ok(_) => return Ok(n),
+                let got = if pictured {
+                    cap.read(&mut bgr).map(|ok| ok && !bgr.empty())
+                } else {
+                    cap.grab()
+                };
+                match got {
+                    Ok(true) => {}
+                    Ok(false) => return Ok(n),
                     Err(e) => {
                         return Err(PipelineError::BadVideo {
                             path: p.clone(),
@@ -195,11 +253,17 @@ impl Frames {
                 let ms = frame_ms(cap.get(CAP_PROP_POS_MSEC).ok(), last_ms, n, info.fps);
                 last_ms = ms;
                 let mut grey = Mat::default();
-                opencv::imgproc::cvt_color_def(&bgr, &mut grey, opencv::imgproc::COLOR_BGR2GRAY)
+                if pictured {
+                    opencv::imgproc::cvt_color_def(
+                        &bgr,
+                        &mut grey,
+                        opencv::imgproc::COLOR_BGR2GRAY,
+                    )
                     .map_err(|e| PipelineError::cv("converting a frame to grey", e))?;
-                drop(bgr);
-                let grey = to_working(grey, info.shrink)
-                    .map_err(|e| PipelineError::cv("scaling a frame to the working size", e))?;
+                    drop(bgr);
+                    grey = to_working(grey, info.shrink)
+                        .map_err(|e| PipelineError::cv("scaling a frame to the working size", e))?;
+                }
                 if tx.send(Frame { index: n, ms, grey }).is_err() {
                     return Ok(n);
                 }
@@ -353,6 +417,19 @@ fn to_rgba(bgr: &Mat) -> opencv::Result<image::RgbaImage> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_stages_look_at_about_fifteen_frames_a_second_and_at_every_frame_of_a_slow_video() {
+        let p = VideoParams::default();
+        assert_eq!(
+            [10.0, 15.0, 20.0, 24.0, 25.0, 30.0, 50.0, 60.0].map(|fps| p.stride(fps)),
+            [1, 1, 1, 2, 2, 2, 3, 4]
+        );
+        // A rate the container does not give, or 0 (every frame) asked for: every frame.
+        assert_eq!(p.stride(0.0), 1);
+        assert_eq!(p.stride(f64::NAN), 1);
+        assert_eq!(VideoParams { analysis_fps: 0.0 }.stride(60.0), 1);
+    }
 
     #[test]
     fn frames_above_the_working_size_shrink_by_a_whole_factor() {
