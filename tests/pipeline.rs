@@ -133,7 +133,11 @@ fn the_bundled_fixture_makes_a_session_folder_in_the_contract() {
     for w in reg.segments.windows(2) {
         assert_eq!(w[1].first_frame, w[0].last_frame + 1, "{:?}", reg.segments);
     }
-    assert_eq!(reg.segments.last().unwrap().last_frame, 909, "the fixture's 910 frames");
+    assert_eq!(
+        reg.segments.last().unwrap().last_frame,
+        909,
+        "the fixture's 910 frames"
+    );
     let s = sumie::score::score(&out, &fixture("orchid"));
     assert!(s.recall >= 0.9 && s.precision >= 0.9, "{s:?}");
     // A merged element keeps its strokes apart in proposal/, so the review can split it; the

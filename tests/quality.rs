@@ -130,6 +130,9 @@ fn short(
 const RECALL_FLOOR: f64 = 0.9;
 const PRECISION_FLOOR: f64 = 0.9;
 const MEAN_IOU_FLOOR: f64 = 0.85;
+/// Issue 11's registration bar (video px, the mean over the run's frames). Measured
+/// 2026-12-23: 0.110–0.246 over the 45 runs (0.197 at most outside `drift`).
+const REGISTRATION_FLOOR_PX: f64 = 0.3;
 
 #[test]
 fn the_arrival_method_holds_its_floors_on_every_run() {
@@ -168,7 +171,7 @@ fn the_arrival_method_holds_its_floors_on_every_run() {
         rows,
         "registration px",
         |s| s.registration_error_px.unwrap_or(f64::INFINITY),
-        |v| v <= 0.5,
+        |v| v <= REGISTRATION_FLOOR_PX,
     ));
     assert!(
         failures.is_empty(),
@@ -316,11 +319,12 @@ fn wet_ink_holds_its_floors_on_every_run() {
 }
 
 /// A sheet that slides and turns while it is painted (issue 11, item 6), whose figures differ
-/// from run to run ([`crate::common::UNSTEADY_END_TO_END`]): each `drift` run is held to recall
-/// and precision 0.85, mean IoU 0.75, keyframes 0.9, order 0.95 and the issue's registration
-/// bar, 0.3 video px. Measured 2026-12-20 over two runs of the suite: drift-1 1.0 / 1.0 /
+/// from machine to machine ([`crate::common::UNSTEADY_END_TO_END`]): each `drift` run is held
+/// to recall and precision 0.85, mean IoU 0.75, keyframes 0.9, order 0.95 and the issue's
+/// registration bar, 0.3 video px. Measured 2026-12-20 on one machine: drift-1 1.0 / 1.0 /
 /// 0.91, drift-2 1.0 / 1.0 / 0.884 or 0.875 / 0.875 / 0.779, drift-3 1.0 / 1.0 / 0.92;
-/// registration 0.14–0.24 px.
+/// 2026-12-23 on another: drift-1 0.875 / 0.875 / 0.773, drift-2 1.0 / 1.0 / 0.854, drift-3
+/// 1.0 / 1.0 / 0.918; registration 0.14–0.25 px.
 #[test]
 fn a_drifting_sheet_holds_its_own_floors_on_every_run() {
     let runs: Vec<&Row> = arrival_rows()
@@ -344,7 +348,8 @@ fn a_drifting_sheet_holds_its_own_floors_on_every_run() {
             (
                 "registration px",
                 s.registration_error_px.unwrap_or(f64::INFINITY),
-                s.registration_error_px.is_some_and(|v| v <= 0.3),
+                s.registration_error_px
+                    .is_some_and(|v| v <= REGISTRATION_FLOOR_PX),
             ),
         ] {
             if !ok {
