@@ -1157,6 +1157,10 @@ fn bump_with_joined_leaves(out: &Path) -> sumie::synth::truth::Truth {
     let capture = crate::common::capture("bump", 1);
     let mut params = sumie::pipeline::Params::default();
     params.arrival.stroke_gap_s = 0.9;
+    // The session as it was measured, every frame looked at: two elements of two leaves each.
+    // At 15 frames a second the 0.9 s gap is 14 frames looked at (0.93 s), and leaves 1–3
+    // come out as one element.
+    params.video.analysis_fps = 0.0;
     sumie::runtime::auto::process(
         &capture.join("capture.mp4"),
         &capture.join("scan.png"),
@@ -1206,7 +1210,10 @@ fn two_leaves_painted_as_one_are_split_at_the_frame_the_second_began_and_the_sco
     );
     assert!(before.recall < 0.9, "{}", before.recall);
     // The curator selects each joined element, goes to the frame the second leaf began, and
-    // presses S; then exports.
+    // presses S; then exports. An element holding three leaves is split at the last leaf's
+    // frame first: the part before it keeps the element's id for the next split.
+    let mut cuts = cuts;
+    cuts.sort_by_key(|&(id, frame)| (id, std::cmp::Reverse(frame)));
     let opts = sumie::runtime::tui::Options::default();
     let (mut r, mut assets) = sumie::runtime::tui::load(&dir, &opts, Colours::True).unwrap();
     sumie::runtime::tui::poll_background(&mut r, &mut assets, true);

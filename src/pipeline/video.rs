@@ -34,8 +34,9 @@ pub struct VideoParams {
     /// frame): a video made faster is read every 2nd, 3rd, … frame, the rest decoded and
     /// timed but not looked at. A brush stroke lasts a second or more, a hand lifts for a
     /// few tenths, and the review still steps through every frame; at 30 fps this halves the
-    /// work per frame. (The paper's literal method, `--method paper`, counts its thresholds
-    /// in the video's frames and looks at every one.)
+    /// work per frame. Other parameters counted in frames count the frames looked at. (The
+    /// paper's literal method, `--method paper`, counts its thresholds in the video's frames
+    /// and looks at every one.)
     pub analysis_fps: f64,
 }
 
