@@ -36,7 +36,10 @@ pub struct VideoParams {
     /// few tenths, and the review still steps through every frame; at 30 fps this halves the
     /// work per frame. Other parameters counted in frames count the frames looked at. (The
     /// paper's literal method, `--method paper`, counts its thresholds in the video's frames
-    /// and looks at every one.)
+    /// and looks at every one.) Measured 2026-12-23 over the 45 end-to-end quality runs: at 15,
+    /// means recall 0.997, precision 0.997 and mean IoU 0.915, as at every frame (0.997 /
+    /// 0.997 / 0.915 on 2026-12-20), registration 0.110–0.246 px; `scripts/bench`, 1.42× decode
+    /// at 640×480 where every frame took 2.68×. Other rates were not measured.
     pub analysis_fps: f64,
 }
 
