@@ -78,26 +78,8 @@ pub fn known_short(preset: &str) -> bool {
 /// once they clear the floors.
 pub const KNOWN_SHORT_END_TO_END: &[(&str, &str)] = &[];
 
-/// Presets whose end-to-end figures differ from machine to machine on the same capture code,
-/// and why:
-/// tests/quality.rs holds them to floors of their own, under every outcome measured, instead
-/// of the common ones.
-pub const UNSTEADY_END_TO_END: &[(&str, &str)] = &[(
-    "drift",
-    "issue 11: the same captures score differently from machine to machine (the same from \
-     run to run on each): recall, precision and mean IoU drift-1 1.0 / 1.0 / 0.908 on one \
-     and 0.875 / 0.875 / 0.773 on another (the last element takes older leaves' rims that a \
-     change of light darkened), drift-2 1.0 / 1.0 / 0.884 or 0.875 / 0.875 / 0.779 on the \
-     first and 1.0 / 1.0 / 0.854 on the second",
-)];
-
-/// Whether `preset` is excused end to end ([`KNOWN_SHORT`], [`KNOWN_SHORT_END_TO_END`] or
-/// [`UNSTEADY_END_TO_END`]).
+/// Whether `preset` is excused end to end ([`KNOWN_SHORT`] or [`KNOWN_SHORT_END_TO_END`]).
 #[must_use]
 pub fn known_short_end_to_end(preset: &str) -> bool {
-    known_short(preset)
-        || KNOWN_SHORT_END_TO_END
-            .iter()
-            .chain(UNSTEADY_END_TO_END)
-            .any(|(p, _)| *p == preset)
+    known_short(preset) || KNOWN_SHORT_END_TO_END.iter().any(|(p, _)| *p == preset)
 }

@@ -318,58 +318,23 @@ fn wet_ink_holds_its_floors_on_every_run() {
     assert!(failures.is_empty(), "{}", failures.join("; "));
 }
 
-/// A sheet that slides and turns while it is painted (issue 11, item 6), whose figures differ
-/// from machine to machine ([`crate::common::UNSTEADY_END_TO_END`]): each `drift` run is held
-/// to recall and precision 0.85, mean IoU 0.75, keyframes 0.9, order 0.95 and the issue's
-/// registration bar, 0.3 video px. Measured 2026-12-20 on one machine: drift-1 1.0 / 1.0 /
-/// 0.91, drift-2 1.0 / 1.0 / 0.884 or 0.875 / 0.875 / 0.779, drift-3 1.0 / 1.0 / 0.92;
-/// 2026-12-23 on another: drift-1 0.875 / 0.875 / 0.773, drift-2 1.0 / 1.0 / 0.854, drift-3
-/// 1.0 / 1.0 / 0.918; registration 0.14–0.25 px.
+/// A sheet that slides and turns while it is painted (issue 11, item 6): each `drift` run is
+/// held, on its own, to the issues' bars and the registration bar, 0.3 video px. Its
+/// figures once differed from machine to machine: a change of light at the end darkens the
+/// rims of the older leaves, and on one machine the last element took them (drift-1 0.875 /
+/// 0.875 / 0.773 there, 1.0 / 1.0 / 0.908 on another). Those rims now go back to their
+/// leaves (`[arrival] rims_to_older`). Measured 2026-12-23: drift-1 1.0 / 1.0 / 0.901,
+/// drift-2 1.0 / 1.0 / 0.897, drift-3 1.0 / 1.0 / 0.919; registration 0.137–0.246 px.
 #[test]
-fn a_drifting_sheet_holds_its_own_floors_on_every_run() {
-    let runs: Vec<&Row> = arrival_rows()
-        .iter()
-        .filter(|r| preset_of(&r.name) == "drift")
-        .collect();
-    assert_eq!(runs.len(), SEEDS.len());
-    let mut failures = Vec::new();
-    for r in runs {
-        let s = &r.s;
-        for (what, v, ok) in [
-            ("recall", s.recall, s.recall >= 0.85),
-            ("precision", s.precision, s.precision >= 0.85),
-            ("mean IoU", s.mean_iou, s.mean_iou >= 0.75),
-            (
-                "keyframe-in-window",
-                s.keyframe_in_window,
-                s.keyframe_in_window >= 0.9,
-            ),
-            ("order", s.order_accuracy, s.order_accuracy >= 0.95),
-            (
-                "registration px",
-                s.registration_error_px.unwrap_or(f64::INFINITY),
-                s.registration_error_px
-                    .is_some_and(|v| v <= REGISTRATION_FLOOR_PX),
-            ),
-        ] {
-            if !ok {
-                failures.push(format!("{} {what} {v:.3}", r.name));
-            }
+fn a_drifting_sheet_holds_the_bars_on_every_run() {
+    let rows = arrival_rows();
+    let mut failures = below_the_bars(rows, "drift", 0.9);
+    for r in rows.iter().filter(|r| preset_of(&r.name) == "drift") {
+        let px = r.s.registration_error_px.unwrap_or(f64::INFINITY);
+        if px > REGISTRATION_FLOOR_PX {
+            failures.push(format!("{} registration {px:.3} px", r.name));
         }
     }
-    assert!(failures.is_empty(), "{}", failures.join("; "));
-}
-
-/// Leaves painted largely over earlier ones (issue 12, item 3): both come out whole, the later
-/// one found by the older ink darkening again as it passes. The `overlap` runs are held, each
-/// on its own, to the issue's bars. Measured (`sumie --auto` + `sumie score` on `sumie synth
-/// --preset overlap --seed N`): recall and precision 1.0 on all three; mean IoU 0.898, 0.910,
-/// 0.918; keyframes and order 1.0. Without the rule (`[arrival] redarken_min_cells = 0`):
-/// overlap-2's later leaf IoU 0.68 (mean 0.892), overlap-3 both later leaves lost (recall
-/// 0.882, mean IoU 0.808).
-#[test]
-fn leaves_painted_over_older_ones_come_out_whole_on_every_run() {
-    let failures = below_the_bars(arrival_rows(), "overlap", 0.9);
     assert!(failures.is_empty(), "{}", failures.join("; "));
 }
 

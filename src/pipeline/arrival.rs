@@ -152,6 +152,13 @@ pub struct ArrivalParams {
     /// at 2 (arm-2's and wet-3's: 1.25 and 1.31) were parts of leaves; a signature's strokes
     /// were 2.6 and more.
     pub dust_piece_cells: f64,
+    /// A piece of a later burst cut off from its stroke, every cell of it between older ink
+    /// and bare paper, is that older ink's rim darkened by a change of light, and goes to it
+    /// ([`rims_to_older`]). drift-1's light change darkened the rims of its older leaves into
+    /// the last ones: end to end on this machine recall and precision 0.875 → 1.0, IoU
+    /// 0.773 → 0.901. The pieces it moves over the stage harness (every preset, seeds 1–3)
+    /// are 1–12 cells, four in five of them a single cell.
+    pub rims_to_older: bool,
 }
 
 impl Default for ArrivalParams {
@@ -193,6 +200,7 @@ impl Default for ArrivalParams {
             redarken_min_cells: 40,
             brush_share: 0.2,
             dust_piece_cells: 2.0,
+            rims_to_older: true,
         }
     }
 }
@@ -622,6 +630,12 @@ impl Arrival {
         dissolve_small(&mut label, bursts.len(), min_cells, &is_ink, self.grid);
         let mut bursts = bursts;
         self.lone_pieces(&mut label, &mut bursts, &is_ink, &reliable);
+        let rims = if self.params.rims_to_older {
+            let starts: Vec<usize> = bursts.iter().map(|b| b.0).collect();
+            rims_to_older(&label, &starts, &is_ink, self.grid)
+        } else {
+            Vec::new()
+        };
 
         let slack = (gap as f64 * self.params.tail_slack_gaps).round() as u64;
         let mut strokes: Vec<Stroke> = bursts
@@ -643,6 +657,13 @@ impl Arrival {
                 )
             })
             .collect();
+        // A rim moves to the older ink's stroke, which keeps its own timing.
+        for (piece, from, to) in rims {
+            for i in piece {
+                strokes[from as usize].mask.data[i] = 0;
+                strokes[to as usize].mask.data[i] = 255;
+            }
+        }
         strokes.retain(|s| s.mask.count() > 0);
         self.log.seal();
         self.fold_brushless(&mut strokes);
@@ -1327,6 +1348,70 @@ pub fn bursts(
         .collect()
 }
 
+/// The edge of older ink that a change of light darkened reads as ink arriving late, and
+/// comes out as cells of a later burst cut off from its stroke. A piece of one burst's labels
+/// (4-connected) every cell of which lies between ink of an earlier burst and bare paper is
+/// that older ink's rim: it takes the label of the older ink it touches most (the earliest of
+/// equals). A later stroke's own ink is whole or crosses the older ink, and has cells that
+/// touch only its own. `starts[b]` is burst `b`'s first frame. Returns each rim with the
+/// burst it was in and the one it goes to.
+fn rims_to_older(
+    label: &[u32],
+    starts: &[usize],
+    is_ink: &[bool],
+    grid: Grid,
+) -> Vec<(Vec<usize>, u32, u32)> {
+    let (w, h) = (grid.width, grid.height);
+    let mut seen = vec![false; w * h];
+    let mut moves = Vec::new();
+    for start in 0..w * h {
+        if seen[start] || label[start] == u32::MAX {
+            continue;
+        }
+        let b = label[start];
+        seen[start] = true;
+        let mut piece = vec![start];
+        let mut k = 0;
+        while k < piece.len() {
+            for n in side_neighbours(piece[k], w, h) {
+                if !seen[n] && label[n] == b {
+                    seen[n] = true;
+                    piece.push(n);
+                }
+            }
+            k += 1;
+        }
+        let mut votes: Vec<(u32, usize)> = Vec::new();
+        let rim = piece.iter().all(|&i| {
+            let mut bare = false;
+            let mut older = None;
+            for n in side_neighbours(i, w, h) {
+                let l = label[n];
+                if !is_ink[n] {
+                    bare = true;
+                } else if l != u32::MAX && starts[l as usize] < starts[b as usize] {
+                    older = Some(l);
+                }
+            }
+            if let Some(o) = older.filter(|_| bare) {
+                match votes.iter_mut().find(|v| v.0 == o) {
+                    Some(v) => v.1 += 1,
+                    None => votes.push((o, 1)),
+                }
+            }
+            bare && older.is_some()
+        });
+        if let Some(&(o, _)) = votes
+            .iter()
+            .filter(|_| rim)
+            .max_by_key(|(l, c)| (*c, std::cmp::Reverse(*l)))
+        {
+            moves.push((piece, b, o));
+        }
+    }
+    moves
+}
+
 /// Gives unlabelled ink cells the label of the nearest labelled ink cell they connect to.
 fn fill_labels(label: &mut [u32], ink: &[bool], w: usize, h: usize) {
     let mut queue: std::collections::VecDeque<usize> = (0..label.len())
@@ -1757,6 +1842,51 @@ mod tests {
         let want: Vec<usize> = (12..=25).map(|x| 2 * 40 + x).collect();
         assert_eq!(got, want);
         assert_eq!(pieces_near(&darkened, &element, 30).len(), 18);
+    }
+
+    #[test]
+    fn a_rim_of_older_ink_cut_off_from_a_later_stroke_goes_back_to_the_older_ink() {
+        // Older ink (burst 0, from frame 10): rows 2..=4, x 0..=9. A later stroke (burst 1,
+        // from frame 40) runs down column 11, with a cell at (10, 3) touching it. Burst 1 also
+        // holds two cells cut off from it on the older ink's edge, (5, 1) and (7, 5), and one
+        // inside the older ink, (3, 3), where the later stroke might have crossed it.
+        let g = grid(13, 7);
+        let ink = |x: usize, y: usize| {
+            ((2..=4).contains(&y) && x <= 10) || x == 11 || (x, y) == (5, 1) || (x, y) == (7, 5)
+        };
+        let is_ink: Vec<bool> = (0..g.len()).map(|i| ink(i % 13, i / 13)).collect();
+        let later =
+            |x: usize, y: usize| x == 11 || [(10, 3), (5, 1), (7, 5), (3, 3)].contains(&(x, y));
+        let mut label: Vec<u32> = (0..g.len())
+            .map(|i| {
+                let (x, y) = (i % 13, i / 13);
+                match (ink(x, y), later(x, y)) {
+                    (false, _) => u32::MAX,
+                    (true, true) => 1,
+                    (true, false) => 0,
+                }
+            })
+            .collect();
+        for (piece, from, to) in rims_to_older(&label, &[10, 40], &is_ink, g) {
+            assert_eq!((from, to), (1, 0));
+            for i in piece {
+                label[i] = to;
+            }
+        }
+        let at = |x: usize, y: usize| label[y * 13 + x];
+        assert_eq!((at(5, 1), at(7, 5)), (0, 0), "the rims go to the older ink");
+        assert_eq!(
+            at(3, 3),
+            1,
+            "a cell inside the older ink, with no bare paper beside it, stays"
+        );
+        assert_eq!(at(10, 3), 1, "a cell joined to its stroke stays");
+        assert!(
+            (0..7).all(|y| at(11, y) == 1),
+            "the later stroke stays whole"
+        );
+        // The older ink's own cells are never moved to a later burst.
+        assert!((0..10).all(|x| at(x, 2) == 0 && at(x, 4) == 0));
     }
 
     #[test]
