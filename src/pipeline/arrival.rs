@@ -1351,7 +1351,7 @@ pub fn bursts(
 /// The edge of older ink that a change of light darkened reads as ink arriving late, and
 /// comes out as cells of a later burst cut off from its stroke. A piece of one burst's labels
 /// (4-connected) every cell of which lies between ink of an earlier burst and bare paper is
-/// that older ink's rim: it takes the label of the older ink it touches most (the earliest of
+/// that older ink's rim: it takes the label of the older ink it touches most (the lowest of
 /// equals). A later stroke's own ink is whole or crosses the older ink, and has cells that
 /// touch only its own. `starts[b]` is burst `b`'s first frame. Returns each rim with the
 /// burst it was in and the one it goes to.
@@ -1401,9 +1401,11 @@ fn rims_to_older(
             }
             bare && older.is_some()
         });
+        if !rim {
+            continue;
+        }
         if let Some(&(o, _)) = votes
             .iter()
-            .filter(|_| rim)
             .max_by_key(|(l, c)| (*c, std::cmp::Reverse(*l)))
         {
             moves.push((piece, b, o));

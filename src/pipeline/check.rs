@@ -8,7 +8,7 @@ use super::params::CheckParams;
 
 /// The lowest agreement `scripts/bench-mismatch` measured between a capture and its own scan,
 /// over every preset × seeds 1–3 (rice-paper-1).
-pub const MEASURED_WORST_MATCH: f64 = 0.866;
+pub const MEASURED_WORST_MATCH: f64 = 0.868;
 /// The highest it measured with the scan of another painting of the same subject (another
 /// seed's flower): such a scan is not refused but warned of, `warn_agreement` sitting between
 /// this and [`MEASURED_WORST_MATCH`].

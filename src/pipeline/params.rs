@@ -78,12 +78,13 @@ pub struct CheckParams {
     /// Headers of videos shorter than this (frames) are too rough to judge truncation by.
     pub min_frames_for_truncation: u64,
     /// Below this share (0–1) of the scan's ink seen dark at the video's end, the scan is not
-    /// this painting. `scripts/bench-mismatch` measured, over every preset × seeds 1–3: at
-    /// least 0.866 for a capture's own scan, at most 0.34 for another subject's painting.
+    /// this painting. `scripts/bench-mismatch` measured, over every preset × seeds 1–3 (135
+    /// runs): at least 0.868 for a capture's own scan, at most 0.34 for another subject's
+    /// painting.
     pub min_agreement: f64,
     /// Below this share (0–1), but above `min_agreement`, the run goes on with a warning in the
     /// summary, session.json and the review: another painting of the same subject measured up
-    /// to 0.804 (`scripts/bench-mismatch`), a capture's own scan at least 0.866.
+    /// to 0.804 (`scripts/bench-mismatch`), a capture's own scan at least 0.868.
     pub warn_agreement: f64,
     /// The frame rate assumed when the container gives none (frames per second): webcams
     /// record at 30.
