@@ -1362,25 +1362,13 @@ fn rims_to_older(
     grid: Grid,
 ) -> Vec<(Vec<usize>, u32, u32)> {
     let (w, h) = (grid.width, grid.height);
-    let mut seen = vec![false; w * h];
+    let mut bursts = vec![GridMask::empty(grid); starts.len()];
+    for (i, &l) in label.iter().enumerate().filter(|(_, l)| **l != u32::MAX) {
+        bursts[l as usize].set(i);
+    }
     let mut moves = Vec::new();
-    for start in 0..w * h {
-        if seen[start] || label[start] == u32::MAX {
-            continue;
-        }
-        let b = label[start];
-        seen[start] = true;
-        let mut piece = vec![start];
-        let mut k = 0;
-        while k < piece.len() {
-            for n in side_neighbours(piece[k], w, h) {
-                if !seen[n] && label[n] == b {
-                    seen[n] = true;
-                    piece.push(n);
-                }
-            }
-            k += 1;
-        }
+    for piece in bursts.iter().flat_map(GridMask::side_components) {
+        let b = label[piece[0]];
         let mut votes: Vec<(u32, usize)> = Vec::new();
         let rim = piece.iter().all(|&i| {
             let mut bare = false;
