@@ -437,16 +437,18 @@ fn a_session_folder_replaced_under_the_review_is_not_written_over() {
     assert!(status.success());
     std::fs::rename(&dir, tmp.path().join("orchid.sumie.reviewed-1")).unwrap();
     std::fs::rename(&fresh, &dir).unwrap();
+    // Two things notice it, each in its own time: the changed session.json, and the lock
+    // that is gone with the old folder. The review ends up read-only either way.
     t.wait_for("CHANGED ON DISK");
+    t.wait_for(" READ-ONLY ");
     t.keys(&["x"]);
-    t.wait_for("reload it first");
+    t.wait_for("read-only: this session's lock is gone");
     assert_eq!(
         decisions(&dir),
         vec![Decision::AcceptAll],
         "the new run is left as it is"
     );
-    t.keys(&["q"]);
-    t.wait_for("what you decided since is not saved");
+    // A read-only review has nothing to save, so it leaves at once.
     t.keys(&["q"]);
     assert_eq!(t.wait_exit(), "0");
     assert_eq!(

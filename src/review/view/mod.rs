@@ -338,6 +338,7 @@ fn status_lines(r: &Review, width: u16) -> Vec<Line<'static>> {
         Style::new().bg(Color::Yellow).fg(Color::Black),
     )];
     for (on, text, bg) in [
+        (r.read_only.is_some(), " READ-ONLY ", Color::Magenta),
         (r.conflict, " CHANGED ON DISK ", Color::Red),
         (r.unsaved, " NOT SAVED ", Color::Red),
     ] {
