@@ -117,7 +117,8 @@ impl Tmux {
         String::from_utf8_lossy(&out.stdout).into_owned()
     }
 
-    /// Waits up to 10 s for the screen to show `text`.
+    /// Waits up to 30 s for the screen to show `text` (CI runs it beside video-heavy tests on
+    /// two cores; a pass takes well under a second).
     fn wait_for(&self, text: &str) -> String {
         let start = Instant::now();
         loop {
@@ -126,7 +127,7 @@ impl Tmux {
                 return s;
             }
             assert!(
-                start.elapsed() < Duration::from_secs(10),
+                start.elapsed() < Duration::from_secs(30),
                 "no {text:?} on screen:\n{s}"
             );
             std::thread::sleep(Duration::from_millis(50));
@@ -151,7 +152,7 @@ impl Tmux {
             .unwrap()
     }
 
-    /// Waits up to 5 s for sumie to exit; its exit status as the shell saw it.
+    /// Waits up to 20 s for sumie to exit; its exit status as the shell saw it.
     fn wait_exit(&self) -> String {
         let start = Instant::now();
         loop {
@@ -161,7 +162,7 @@ impl Tmux {
                 return s.trim().to_owned();
             }
             assert!(
-                start.elapsed() < Duration::from_secs(5),
+                start.elapsed() < Duration::from_secs(20),
                 "sumie did not exit:\n{}",
                 self.screen()
             );
@@ -182,7 +183,7 @@ fn decisions(dir: &Path) -> Vec<Decision> {
     s.decisions
 }
 
-/// Waits up to 5 s for session.json to hold `n` decisions.
+/// Waits up to 20 s for session.json to hold `n` decisions.
 fn wait_decisions(dir: &Path, n: usize) -> Vec<Decision> {
     let start = Instant::now();
     loop {
@@ -191,7 +192,7 @@ fn wait_decisions(dir: &Path, n: usize) -> Vec<Decision> {
             return d;
         }
         assert!(
-            start.elapsed() < Duration::from_secs(5),
+            start.elapsed() < Duration::from_secs(20),
             "{} decisions, wanted {n}",
             d.len()
         );
