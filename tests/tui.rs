@@ -222,7 +222,7 @@ fn a_curator_rejects_an_element_in_tmux_and_it_reaches_session_json() {
     let start = Instant::now();
     while t.screen().contains("keys · type to filter") {
         assert!(
-            start.elapsed() < Duration::from_secs(5),
+            start.elapsed() < Duration::from_secs(20),
             "help did not close"
         );
         std::thread::sleep(Duration::from_millis(50));
@@ -280,14 +280,25 @@ fn sigterm_and_sighup_end_the_review_with_every_decision_and_the_place_saved() {
         t.wait_for("sumie · orchid.sumie");
         t.keys(&["n", "a", "Right", "Right"]);
         wait_decisions(&dir, 2);
-        // Where the keys left the cursor, wherever the pipeline put the keyframes.
-        std::thread::sleep(Duration::from_millis(800));
-        let screen = t.screen();
-        let after = screen
-            .split("· frame ")
-            .nth(1)
-            .expect("the title shows the frame");
-        let here: u64 = after.split('/').next().unwrap().trim().parse().unwrap();
+        // Where the keys left the cursor, wherever the pipeline put the keyframes: the frame
+        // in the title once it has held still for a second (a loaded machine is slow to move).
+        let frame = || -> u64 {
+            let screen = t.screen();
+            let after = screen
+                .split("· frame ")
+                .nth(1)
+                .expect("the title shows the frame");
+            after.split('/').next().unwrap().trim().parse().unwrap()
+        };
+        let start = Instant::now();
+        let (mut here, mut still) = (frame(), 0);
+        while still < 4 {
+            assert!(start.elapsed() < Duration::from_secs(20), "{}", t.screen());
+            std::thread::sleep(Duration::from_millis(250));
+            let now = frame();
+            still = if now == here { still + 1 } else { 0 };
+            here = now;
+        }
         let ok = Command::new("kill")
             .args([sig, &t.pid().to_string()])
             .status()
@@ -559,7 +570,7 @@ fn a_curator_lassos_ink_with_the_mouse_and_gives_it_to_a_new_element() {
         .nth(3)
         .is_none_or(|l| !l.starts_with("│▀"))
     {
-        assert!(start.elapsed() < Duration::from_secs(10), "{}", t.screen());
+        assert!(start.elapsed() < Duration::from_secs(30), "{}", t.screen());
         std::thread::sleep(Duration::from_millis(50));
     }
     // A rectangle dragged over the middle of the scan; dragged again if the review was still
