@@ -36,6 +36,9 @@
 //! - `inscriptions_right`: truth text and seal elements matched by a session element of the
 //!   same role, out of `truth_inscriptions`; `plant_as_inscription`: truth plant elements
 //!   matched by a session text or seal.
+//! - `worst_whole`: over truth plant elements, the smallest share of one's pixels held by the
+//!   one session element (of any role) holding most of them; 1 with no truth plant. It is the
+//!   stage harness's "whole" at the scan's resolution, where no cell rounds an edge.
 //! - `order_accuracy` and `keyframe_in_window` are over all matches, inscriptions included.
 //! - `order_accuracy`: the fraction of pairs of matches whose truth `order`s compare the same way
 //!   (less, equal or greater) as their session `order`s; 1 with one match, 0 with none.
@@ -83,6 +86,10 @@ pub struct Score {
     pub precision: f64,
     /// Sum of the matches' IoU / truth elements (an unmatched truth element counts 0).
     pub mean_iou: f64,
+    /// Over truth plant elements, the smallest share of one's pixels that the one session
+    /// element holding most of them holds (1 with no truth plant): below 1, the rest of the
+    /// element is elsewhere — in an element painted over it, or a fragment of its own.
+    pub worst_whole: f64,
     /// Fraction of pairs of matches whose painting order agrees.
     pub order_accuracy: f64,
     /// Fraction of matches whose keyframe lies in the truth keyframe window.
@@ -256,9 +263,20 @@ pub fn score(session_dir: &Path, truth_dir: &Path) -> Score {
     let truth_elements = truth.as_ref().map_or(0, |t| t.elements.len());
     let session_elements = elements.as_ref().map_or(0, |e| e.elements.len());
 
+    let inters: Vec<Vec<u64>> = truth_masks
+        .iter()
+        .map(|t| session_masks.iter().map(|s| shared(t, s)).collect())
+        .collect();
     let ious: Vec<Vec<f64>> = truth_masks
         .iter()
-        .map(|t| session_masks.iter().map(|s| iou(t, s)).collect())
+        .zip(&inters)
+        .map(|(t, row)| {
+            session_masks
+                .iter()
+                .zip(row)
+                .map(|(s, &n)| iou_of(t, s, n))
+                .collect()
+        })
         .collect();
     let pairs: Vec<(usize, usize, f64)> = assign(&ious)
         .into_iter()
@@ -281,6 +299,13 @@ pub fn score(session_dir: &Path, truth_dir: &Path) -> Score {
         .filter(|&(t, s, _)| truth_roles[t] == plant && session_roles[s] == plant)
         .collect();
     let truth_plant = truth_roles.iter().filter(|r| **r == plant).count();
+    let worst_whole = truth_masks
+        .iter()
+        .zip(&inters)
+        .zip(&truth_roles)
+        .filter(|((t, _), r)| **r == plant && t.count > 0)
+        .map(|((t, row), _)| row.iter().copied().max().unwrap_or(0) as f64 / t.count as f64)
+        .fold(1.0, f64::min);
     let session_plant = session_roles.iter().filter(|r| **r == plant).count();
     let inscriptions_right = pairs
         .iter()
@@ -366,6 +391,7 @@ pub fn score(session_dir: &Path, truth_dir: &Path) -> Score {
             // `+ 0.0` turns the empty sum's -0.0 into 0.
             iou_sum / truth_plant as f64 + 0.0
         },
+        worst_whole,
         order_accuracy,
         keyframe_in_window,
         registration_error_px,
@@ -680,7 +706,8 @@ impl Mask {
 }
 
 /// Intersection over union of two masks, 0 when both are empty.
-fn iou(a: &Mask, b: &Mask) -> f64 {
+/// How many pixels `a` and `b` share.
+fn shared(a: &Mask, b: &Mask) -> u64 {
     let x0 = a.x.max(b.x);
     let y0 = a.y.max(b.y);
     let x1 = (u64::from(a.x) + u64::from(a.width)).min(u64::from(b.x) + u64::from(b.width));
@@ -694,12 +721,21 @@ fn iou(a: &Mask, b: &Mask) -> f64 {
             }
         }
     }
+    inter
+}
+
+/// The IoU of `a` and `b`, which share `inter` pixels.
+fn iou_of(a: &Mask, b: &Mask, inter: u64) -> f64 {
     let union = a.count + b.count - inter;
     if union == 0 {
         0.0
     } else {
         inter as f64 / union as f64
     }
+}
+
+fn iou(a: &Mask, b: &Mask) -> f64 {
+    iou_of(a, b, shared(a, b))
 }
 
 /// Reads every truth mask; an unreadable one is an empty mask, so the element still counts.

@@ -63,8 +63,8 @@ pub const KNOWN_SHORT: &[(&str, &str)] = &[(
     "arm",
     "issue 16: ink hidden under the resting arm and sleeve is seen when the arm lifts; its \
      elements now clear the floors in the stage harness (precision 1.0 at seeds 1-3), but \
-     the largest element holds only 0.895 of one of arm-2's strokes (issue 16 asks 0.95) \
-     and arm-1 holds 0.5 of its overlaps by both elements (floor 0.75)",
+     arm-1 holds only 0.7 of its overlaps by both elements (floor 0.85), and with --arm at \
+     seeds 4-8 the largest element holds less than issue 16's 0.95 of some strokes",
 )];
 
 /// Whether `preset` is one of [`KNOWN_SHORT`].

@@ -80,17 +80,18 @@ fn table(method: Method) -> Vec<Row> {
     rows.sort_by_key(|r| r.0);
     let rows: Vec<Row> = rows.into_iter().map(|r| r.1).collect();
     eprintln!(
-        "{method:?} method:\n{:<16} {:>6} {:>6} {:>6} {:>6} {:>6} {:>7}",
-        "capture", "recall", "prec", "mIoU", "order", "kf-win", "reg-px"
+        "{method:?} method:\n{:<16} {:>6} {:>6} {:>6} {:>6} {:>6} {:>6} {:>7}",
+        "capture", "recall", "prec", "mIoU", "whole", "order", "kf-win", "reg-px"
     );
     for r in &rows {
         let s = &r.s;
         eprintln!(
-            "{:<16} {:>6.3} {:>6.3} {:>6.3} {:>6.3} {:>6.3} {:>7}",
+            "{:<16} {:>6.3} {:>6.3} {:>6.3} {:>6.3} {:>6.3} {:>6.3} {:>7}",
             r.name,
             s.recall,
             s.precision,
             s.mean_iou,
+            s.worst_whole,
             s.order_accuracy,
             s.keyframe_in_window,
             s.registration_error_px

@@ -382,6 +382,34 @@ fn an_iou_just_under_one_half_is_not_a_match() {
 }
 
 #[test]
+fn a_rectangle_split_in_two_is_held_whole_by_its_larger_piece_only() {
+    // The first 20x10 rectangle cut at x = 45 into 15x10 (150 px) and 5x10 (50 px): its larger
+    // piece holds 150 / 200 = 0.75 of it, the worst of the three (the others are whole).
+    let r = &RECTS[0];
+    let mut crops = perfect();
+    crops[0] = Crop {
+        image: solid(15, 10),
+        bbox: bbox(r.x, r.y, 15, 10),
+        ..moved(r, 0, 0)
+    };
+    crops.push(Crop {
+        id: 1,
+        image: solid(5, 10),
+        bbox: bbox(r.x + 15, r.y, 5, 10),
+        ..moved(r, 0, 0)
+    });
+    let s = run(&session(&crops, Some(&exact_registration())), &truth());
+    assert_close(s.worst_whole, 0.75, "worst whole");
+    // It counts the truth's pixels held, wherever the rest went: a crop moved 5 px right
+    // holds 150 of them too.
+    let crops: Vec<Crop> = RECTS.iter().map(|r| moved(r, 5, 0)).collect();
+    let s = run(&session(&crops, Some(&exact_registration())), &truth());
+    assert_close(s.worst_whole, 0.75, "moved: 150 / 200");
+    let s = run(&session(&perfect(), Some(&exact_registration())), &truth());
+    assert_close(s.worst_whole, 1.0, "perfect");
+}
+
+#[test]
 fn missing_elements_lower_recall_only() {
     // Two of three found, both exactly: recall 2/3, precision 2/2, mean IoU (1 + 1 + 0) / 3.
     let crops: Vec<Crop> = RECTS[..2].iter().map(|r| moved(r, 0, 0)).collect();

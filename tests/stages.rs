@@ -117,7 +117,9 @@ fn stage_elements_match_the_truths_one_to_one() {
 
 #[test]
 fn stage_elements_hold_each_stroke_mostly_in_one_piece() {
-    floor(arrival_runs(), "strokes whole", 0.45, |f| {
+    // Issue 16 asks 0.95; measured worst 0.894 (webcam-2), 0.802 (wet-3) before a later
+    // element held the older ink beside it (`[arrival] shared_edge`).
+    floor(arrival_runs(), "strokes whole", 0.85, |f| {
         f.worst_stroke_whole
     });
 }
@@ -129,10 +131,10 @@ fn stage_overlaps_belong_to_both_elements() {
 
 /// Issue 12, item 3: a leaf painted largely (50–90 % of its ink) over an earlier one comes out
 /// whole, holding the overlap, found by the older ink darkening again as it passes. The
-/// overlap runs are held, each on its own, to the issue's bars, and their overlaps to 0.85.
+/// overlap runs are held, each on its own, to the issue's bars, and their overlaps to 0.9.
 /// Measured (`sumie stages --preset overlap`): recall and precision 1.0 on all three, mean IoU
-/// 0.957, 0.954, 0.956, overlaps 0.902, 0.880, 0.889, keyframes and order 1.0; without the
-/// rule (`[arrival] redarken_min_cells = 0`) overlap-3 loses a leaf (recall 0.941, IoU 0.906).
+/// 0.967, 0.961, 0.965, overlaps 0.963, 0.970, 0.962, keyframes and order 1.0; without the
+/// rule (`[arrival] redarken_min_cells = 0`) overlap-3 loses a leaf (recall 0.941, IoU 0.911).
 #[test]
 fn stage_leaves_painted_over_older_ones_come_out_whole() {
     let runs: Vec<StageFigures> = arrival_runs()
@@ -144,7 +146,7 @@ fn stage_leaves_painted_over_older_ones_come_out_whole() {
     floor(&runs, "overlap: elements (recall)", 0.9, |f| f.recall);
     floor(&runs, "overlap: elements (precision)", 0.9, |f| f.precision);
     floor(&runs, "overlap: elements (mean IoU)", 0.85, |f| f.mean_iou);
-    floor(&runs, "overlap: overlaps", 0.85, |f| f.overlap);
+    floor(&runs, "overlap: overlaps", 0.9, |f| f.overlap);
     floor(&runs, "overlap: keyframes", 0.9, |f| f.keyframe_in_window);
     floor(&runs, "overlap: order", 0.95, |f| f.order);
 }
@@ -159,8 +161,9 @@ fn stage_order_follows_the_painting() {
     floor(arrival_runs(), "order", 0.95, |f| f.order);
 }
 
-/// Overlaps held by both their elements, on every run.
-const OVERLAP_FLOOR: f64 = 0.75;
+/// Overlaps held by both their elements, on every run: measured worst 0.904 (skewed-scan-2),
+/// 0.784 before `[arrival] shared_edge`.
+const OVERLAP_FLOOR: f64 = 0.85;
 /// Issue 16's bar: the largest element holds this share of every stroke.
 const WHOLE_BAR: f64 = 0.95;
 

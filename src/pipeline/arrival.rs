@@ -159,6 +159,18 @@ pub struct ArrivalParams {
     /// 0.773 → 0.901. The pieces it moves over the stage harness (every preset, seeds 1–3)
     /// are 1–12 cells, four in five of them a single cell.
     pub rims_to_older: bool,
+    /// Older ink side by side with a later element's cells is where the later stroke was
+    /// painted over the older one's edge: that cell was dark already, so it hardly darkens
+    /// again, yet both strokes cover it. The later element holds it too, as this share of the
+    /// cell from its own side at scan resolution (0–0.5; 0: off): a quarter, the share at
+    /// which the scan stage counts a cell as ink (`[scan] cell_share`). Measured on the stage
+    /// harness (every preset, seeds 1–3), against 0: the worst run's stroke held by one
+    /// element 0.802 → 0.894 (mean 0.905 → 0.966), overlaps held by both elements 0.784 →
+    /// 0.904 outside `arm` (mean 0.869 → 0.949), mean IoU 0.963 → 0.966. End to end on orchid,
+    /// bamboo and flower at seeds 1–3, `sumie score`'s `worst_whole` rose by 0.015–0.029 on
+    /// every run and mean IoU moved by −0.005 to +0.004; at 0.5 orchid-1's IoU fell 0.911 →
+    /// 0.896, at 0.35 to 0.904, and at 0.15 `worst_whole` rose about half as much.
+    pub shared_edge: f64,
 }
 
 impl Default for ArrivalParams {
@@ -201,6 +213,7 @@ impl Default for ArrivalParams {
             brush_share: 0.2,
             dust_piece_cells: 2.0,
             rims_to_older: true,
+            shared_edge: 0.25,
         }
     }
 }
@@ -733,6 +746,7 @@ impl Arrival {
             }
             e.settle_parts();
         }
+        share_edges(&mut out.elements, self.params.shared_edge);
         let mut seen = vec![None; self.grid.len()];
         for (j, &i) in self.cells.iter().enumerate().filter(|(j, _)| reliable[*j]) {
             seen[i as usize] = Some(u64::from(self.at[j]));
@@ -1686,6 +1700,35 @@ fn fill_crossings(elements: &mut [GridElement], max_run: usize) {
     }
 }
 
+/// Gives each element the older ink side by side with its own cells, weighted so that the
+/// scan projection's bilinear inflation (a cell on where it reads at least half) puts the
+/// element's edge `share` of a cell into it ([`ArrivalParams::shared_edge`]). The grid
+/// counts such a cell as the element's; only its weight differs.
+fn share_edges(elements: &mut [GridElement], share: f64) {
+    if share <= 0.0 || elements.is_empty() {
+        return;
+    }
+    // Between an own cell's centre (255) and the shared cell's (w), the edge lies where the
+    // interpolation crosses 128: 127 / (255 − w) of a cell out, half a cell plus `share`.
+    let w = (255.0 - 127.0 / (0.5 + share.min(0.5)))
+        .round()
+        .clamp(1.0, 255.0) as u8;
+    let (gw, gh) = (elements[0].mask.width, elements[0].mask.height);
+    let mut older = GridMask::new(gw, gh);
+    for e in elements.iter_mut() {
+        // The first element has no older ink, so it is left as it is.
+        let own = e.mask.clone();
+        for i in own.cells() {
+            for n in side_neighbours(i, gw, gh) {
+                if own.data[n] == 0 && older.data[n] != 0 {
+                    e.mask.data[n] = w;
+                }
+            }
+        }
+        older.union_with(&own);
+    }
+}
+
 /// Older-ink cells lying between two parts of `new` along a straight run (horizontal,
 /// vertical or diagonal) of older ink no longer than `max_run`: the gap a crossing leaves.
 fn crossing_gaps(new: &GridMask, older: &GridMask, max_run: usize) -> Vec<usize> {
@@ -2022,5 +2065,55 @@ mod tests {
             .flat_map(|y| (9..=11).map(move |x| y * 21 + x))
             .collect();
         assert_eq!(gaps, want);
+    }
+
+    #[test]
+    fn a_later_element_holds_a_quarter_of_the_older_ink_beside_it() {
+        use opencv::core::Mat;
+        use opencv::prelude::*;
+        let g = grid(12, 3);
+        let el = |m: GridMask| GridElement {
+            mask: m,
+            keyframe: 0,
+            strokes: 1,
+            first_frame: 0,
+            last_frame: 0,
+            parts: Vec::new(),
+        };
+        // Older ink at x 0..=5, the later stroke at x 6..=8 on row 1 only.
+        let older = mask(g, |x, _| x <= 5);
+        let later = mask(g, |x, y| (6..=8).contains(&x) && y == 1);
+        let mut els = vec![el(older.clone()), el(later.clone())];
+        share_edges(&mut els, 0.0);
+        assert_eq!(els[1].mask, later, "0 shares nothing");
+        share_edges(&mut els, 0.25);
+        assert_eq!(els[0].mask, older, "the older element is left as it was");
+        let w = els[1].mask.data[12 + 5];
+        assert!(
+            w > 0 && w < 128,
+            "the side-by-side cell is shared, weighted {w}"
+        );
+        let shared: Vec<usize> = (0..36)
+            .filter(|&i| els[1].mask.data[i] != 0 && later.data[i] == 0)
+            .collect();
+        assert_eq!(shared, vec![12 + 5], "only the cell beside its own");
+        // Inflated as the scan projection does, 8 px a cell: a quarter of it is the element's.
+        let row: Vec<u8> = (0..12).map(|x| els[1].mask.data[12 + x]).collect();
+        let small = Mat::new_rows_cols_with_data(1, 12, &row).unwrap();
+        let mut big = Mat::default();
+        opencv::imgproc::resize(
+            &small,
+            &mut big,
+            opencv::core::Size::new(96, 1),
+            0.0,
+            0.0,
+            opencv::imgproc::INTER_LINEAR,
+        )
+        .unwrap();
+        let on = big.data_bytes().unwrap()[40..48]
+            .iter()
+            .filter(|v| **v >= 128)
+            .count();
+        assert_eq!(on, 2, "2 of the shared cell's 8 px");
     }
 }

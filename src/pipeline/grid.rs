@@ -55,7 +55,10 @@ impl Grid {
     }
 }
 
-/// A binary mask on the grid: 0 or 255 per cell, row-major.
+/// A mask on the grid, row-major: a cell is set when it is not 0. Set cells are 255, but for
+/// an element's cells it shares with older ink beside it, weighted lower so the scan
+/// projection, which inflates the mask bilinearly, puts the edge partway into the cell
+/// ([`crate::pipeline::arrival::ArrivalParams::shared_edge`]).
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct GridMask {
     pub width: usize,
