@@ -144,9 +144,10 @@ pub enum Command {
     /// Score a session folder against a synthetic capture's truth; prints JSON.
     ///
     /// Figures: element recall and precision (one-to-one matching on mask IoU, a match needs
-    /// IoU ≥ 0.5), mean IoU over truth elements, painting-order accuracy, keyframe-in-window
-    /// rate, and the median registration error in video pixels. A missing or malformed session
-    /// scores zero and says why.
+    /// IoU ≥ 0.5), mean IoU over truth elements, `worst_whole` (the smallest share of a truth
+    /// element that one session element holds: below 1, part of it is elsewhere),
+    /// painting-order accuracy, keyframe-in-window rate, and the median registration error in
+    /// video pixels. A missing or malformed session scores zero and says why.
     #[command(after_help = "Example:\n  sumie score /tmp/orchid.sumie /tmp/orchid")]
     Score(ScoreArgs),
 

@@ -131,6 +131,11 @@ fn short(
 const RECALL_FLOOR: f64 = 0.9;
 const PRECISION_FLOOR: f64 = 0.9;
 const MEAN_IOU_FLOOR: f64 = 0.85;
+/// The smallest share of a truth element one session element holds (`worst_whole`), per run.
+/// Issue 16 asks 0.95 per stroke of the stage harness; end to end, measured 2026-12-23: 0.813
+/// (rice-paper-3: a pale wash the scan's ink cut leaves out) to 0.997, 0.879 at worst outside
+/// rice-paper.
+const WHOLE_FLOOR: f64 = 0.75;
 /// Issue 11's registration bar (video px, the mean over the run's frames). Measured
 /// 2026-12-23: 0.110–0.246 over the 45 runs (0.197 at most outside `drift`).
 const REGISTRATION_FLOOR_PX: f64 = 0.3;
@@ -160,6 +165,12 @@ fn the_arrival_method_holds_its_floors_on_every_run() {
         "mean IoU",
         |s| s.mean_iou,
         |v| v >= MEAN_IOU_FLOOR,
+    ));
+    failures.extend(short(
+        rows,
+        "whole",
+        |s| s.worst_whole,
+        |v| v >= WHOLE_FLOOR,
     ));
     failures.extend(short(rows, "order", |s| s.order_accuracy, |v| v >= 0.95));
     failures.extend(short(
