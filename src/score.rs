@@ -705,7 +705,6 @@ impl Mask {
     }
 }
 
-/// Intersection over union of two masks, 0 when both are empty.
 /// How many pixels `a` and `b` share.
 fn shared(a: &Mask, b: &Mask) -> u64 {
     let x0 = a.x.max(b.x);
@@ -724,7 +723,7 @@ fn shared(a: &Mask, b: &Mask) -> u64 {
     inter
 }
 
-/// The IoU of `a` and `b`, which share `inter` pixels.
+/// Intersection over union of `a` and `b`, which share `inter` pixels; 0 when both are empty.
 fn iou_of(a: &Mask, b: &Mask, inter: u64) -> f64 {
     let union = a.count + b.count - inter;
     if union == 0 {
@@ -734,6 +733,7 @@ fn iou_of(a: &Mask, b: &Mask, inter: u64) -> f64 {
     }
 }
 
+/// Intersection over union of two masks, 0 when both are empty.
 fn iou(a: &Mask, b: &Mask) -> f64 {
     iou_of(a, b, shared(a, b))
 }

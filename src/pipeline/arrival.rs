@@ -166,10 +166,12 @@ pub struct ArrivalParams {
     /// which the scan stage counts a cell as ink (`[scan] cell_share`). Measured on the stage
     /// harness (every preset, seeds 1–3), against 0: the worst run's stroke held by one
     /// element 0.802 → 0.894 (mean 0.905 → 0.966), overlaps held by both elements 0.784 →
-    /// 0.904 outside `arm` (mean 0.869 → 0.949), mean IoU 0.963 → 0.966. End to end on orchid,
-    /// bamboo and flower at seeds 1–3, `sumie score`'s `worst_whole` rose by 0.015–0.029 on
-    /// every run and mean IoU moved by −0.005 to +0.004; at 0.5 orchid-1's IoU fell 0.911 →
-    /// 0.896, at 0.35 to 0.904, and at 0.15 `worst_whole` rose about half as much.
+    /// 0.904 outside `arm` (mean 0.869 → 0.949), mean IoU 0.963 → 0.966. End to end over the
+    /// same runs but turned-scan (42), `sumie score`'s `worst_whole` rose on every run, by up to
+    /// 0.063 (mean 0.935 → 0.952), and mean IoU moved by −0.011 to +0.011 (mean 0.919 →
+    /// 0.917), a sliver of older ink taken where a later leaf lies along an older one. On
+    /// orchid, bamboo and flower at seeds 1–3: at 0.5 orchid-1's IoU fell 0.911 → 0.896, at
+    /// 0.35 to 0.904 (0.908 at 0.25), and at 0.15 `worst_whole` rose about half as much.
     pub shared_edge: f64,
 }
 
