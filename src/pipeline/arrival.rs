@@ -113,6 +113,14 @@ pub struct ArrivalParams {
     /// Ink arrives once. A cell first read dark this many unoccluded readings in a row has
     /// arrived…
     pub first_run: u8,
+    /// The ink is first seen, ending a cell's arrival interval, at its first reading with
+    /// nothing over it that is at least this share as dark as the cell's ink on average after
+    /// its arrival (0–1; 0 takes the first dark reading). The brush's handle and the hand's
+    /// shade darken the cells ahead of the brush by 0.17–0.27 while they lie over the path's
+    /// own ink cells, where no bare paper shows them: on the stage harness's orchid-2 they
+    /// ended 277 cells' intervals 16–18 frames before the ink, which then darkened them by 0.8.
+    /// Wet ink is darker than it dries, so it is seen as it lands.
+    pub seen_share: f32,
     /// …and keeps that arrival when, until the step fit's later (trusted) one, it stayed on
     /// average this share darker than its bare paper (0–1) and did not darken at that later
     /// one: drying ink lightens (by up to a third) but stays ink. Measured on the stage
@@ -210,6 +218,7 @@ impl Default for ArrivalParams {
             lone_min_cells: 6,
             keep_first: false,
             first_run: 3,
+            seen_share: 0.5,
             keep_dark: 0.02,
             redarken_min_cells: 40,
             brush_share: 0.2,
@@ -681,6 +690,7 @@ impl Arrival {
         }
         strokes.retain(|s| s.mask.count() > 0);
         self.log.seal();
+        self.see_dark(&reliable);
         self.fold_brushless(&mut strokes);
         // Lone pieces were added after the bursts: every stroke in the order it was painted.
         strokes.sort_by_key(|s| (s.first, s.last));
@@ -1025,6 +1035,58 @@ impl Arrival {
 }
 
 impl Arrival {
+    /// Moves each reliable cell's `seen` to its first reading after its arrival, with nothing
+    /// over it, at least [`ArrivalParams::seen_share`] as dark as its ink's mean darkening
+    /// since its first dark run: a handle or a shade over the cell before the ink came is
+    /// not the ink seen. A cell with no such reading keeps its first dark one.
+    fn see_dark(&mut self, reliable: &[bool]) {
+        let share = self.params.seen_share;
+        if share <= 0.0 {
+            return;
+        }
+        let n = self.cells.len();
+        let need: Vec<f32> = (0..n)
+            .map(|j| {
+                let (sum, k) = self.first_dark[j];
+                if reliable[j] && k > 0 && self.seen[j] != 0 {
+                    share * sum / k as f32
+                } else {
+                    f32::NAN
+                }
+            })
+            .collect();
+        let mut pending: Vec<usize> = (0..n).filter(|&j| !need[j].is_nan()).collect();
+        pending.sort_unstable_by_key(|&j| std::cmp::Reverse(self.at[j]));
+        let mut open: Vec<usize> = Vec::new();
+        let of = self.occlusion_cells();
+        for f in 0..self.frames {
+            let t = f + 1;
+            while pending.last().is_some_and(|&j| self.at[j] < t) {
+                open.extend(pending.pop());
+            }
+            if open.is_empty() {
+                if pending.is_empty() {
+                    break;
+                }
+                continue;
+            }
+            let Some((cells, occ)) = self.log.read(u64::from(f)) else {
+                break;
+            };
+            let hidden = self.occlusion.hidden(&occ);
+            open.retain(|&j| {
+                let r = f32::from(cells[j]) / 255.0;
+                let dark = cells[j] != 0
+                    && !hidden[of[j]]
+                    && 1.0 - r / self.base[j].max(1e-3) >= need[j];
+                if dark {
+                    self.seen[j] = self.seen[j].max(t);
+                }
+                !dark
+            });
+        }
+    }
+
     /// Per ink cell, when its settled ink darkened again for good (0: it did not): a step fit
     /// like the arrival's over its unoccluded readings from `settle` frames after its ink was
     /// first seen, against the mean of its first [`ArrivalParams::base_frames`] of them, a
@@ -1831,6 +1893,53 @@ mod tests {
             a.push_cells(&[if dark { 60 } else { 200 }, 200], &[200, 200]);
         }
         assert_eq!(a.at[0], 20);
+    }
+
+    #[test]
+    fn a_handle_over_the_path_ahead_is_not_the_ink_seen() {
+        // A stroke along row 2 of a sheet that is all ink, so no bare paper shows an occluder:
+        // cell x gets its ink (50, a 0.75 darkening) at frame 20 + x. From 12 frames before
+        // that, the brush's handle (170, 0.15) lies over it.
+        let g = grid(16, 5);
+        let all = mask(g, |_, _| true);
+        let run = |share: f32| {
+            let params = ArrivalParams {
+                min_burst_cells: 1,
+                seen_share: share,
+                ..ArrivalParams::default()
+            };
+            let mut a = Arrival::new(g, &sure(&all), &all, params);
+            for t in 0..80u32 {
+                let grey: Vec<u8> = (0..g.len())
+                    .map(|i| {
+                        let inks = 20 + (i % g.width) as u32;
+                        match (i / g.width, t) {
+                            (2, t) if t >= inks => 50,
+                            (2, t) if t + 12 >= inks => 170,
+                            _ => 200,
+                        }
+                    })
+                    .collect();
+                a.push_cells(&grey, &vec![200; g.len()]);
+            }
+            a.finish_stream(&Clock::constant(30.0)).intervals
+        };
+        let ends = |intervals: &[Option<(u64, u64)>]| -> Vec<u64> {
+            (0..g.width)
+                .filter_map(|x| intervals[2 * g.width + x].map(|(_, seen)| seen))
+                .collect()
+        };
+        let (with, without) = (run(0.5), run(0.0));
+        assert_eq!(with.iter().flatten().count(), g.width, "the row's cells are timed");
+        // Frames count from 1 in the method: cell x's ink is first read in its frame 21 + x.
+        for (x, (&end, &first_dark)) in ends(&with).iter().zip(&ends(&without)).enumerate() {
+            assert_eq!(end, 21 + x as u64, "cell {x}: seen when its ink came");
+            assert_eq!(first_dark, 9 + x as u64, "cell {x}: read dark under the handle");
+        }
+        for (x, iv) in with[2 * g.width..3 * g.width].iter().enumerate() {
+            let (since, _) = iv.expect("timed");
+            assert!(since <= 9 + x as u64, "cell {x}: last seen bare before the handle");
+        }
     }
 
     #[test]
