@@ -308,8 +308,8 @@ pub struct Arrival {
     /// hidden (the arm, the sleeve or a shadow lay over the ink as it was painted).
     clear: Vec<u32>,
     since: Vec<u32>,
-    /// Per ink cell: the first frame after `at` it was read dark (0: not yet), where the
-    /// interval ends: the ink first seen.
+    /// Per ink cell: the first frame after `at` it was read dark (0: not yet). The interval
+    /// ends later when that reading was too light to be the ink ([`Arrival::see_dark`]).
     seen: Vec<u32>,
     /// Per ink cell: the first dark run ([`ArrivalParams::first_run`]) as `(at, since, seen)`
     /// of the step fit had it ended there (0: none yet), the dark readings in a row, the last
@@ -690,7 +690,7 @@ impl Arrival {
         }
         strokes.retain(|s| s.mask.count() > 0);
         self.log.seal();
-        self.see_dark(&reliable);
+        let seen_ink = self.see_dark(&reliable);
         self.fold_brushless(&mut strokes);
         // Lone pieces were added after the bursts: every stroke in the order it was painted.
         strokes.sort_by_key(|s| (s.first, s.last));
@@ -762,10 +762,10 @@ impl Arrival {
         let mut seen = vec![None; self.grid.len()];
         for (j, &i) in self.cells.iter().enumerate().filter(|(j, _)| reliable[*j]) {
             seen[i as usize] = Some(u64::from(self.at[j]));
-            let seen = if self.seen[j] == 0 {
+            let seen = if seen_ink[j] == 0 {
                 self.at[j]
             } else {
-                self.seen[j]
+                seen_ink[j]
             };
             out.intervals[i as usize] = Some((u64::from(self.since[j]), u64::from(seen)));
         }
@@ -1035,14 +1035,15 @@ impl Arrival {
 }
 
 impl Arrival {
-    /// Moves each reliable cell's `seen` to its first reading after its arrival, with nothing
-    /// over it, at least [`ArrivalParams::seen_share`] as dark as its ink's mean darkening
-    /// since its first dark run: a handle or a shade over the cell before the ink came is
-    /// not the ink seen. A cell with no such reading keeps its first dark one.
-    fn see_dark(&mut self, reliable: &[bool]) {
+    /// Per ink cell, where its arrival interval ends: its first reading after its arrival,
+    /// with nothing over it, at least [`ArrivalParams::seen_share`] as dark as its ink's mean
+    /// darkening since its first dark run (a handle or a shade over the cell before the ink
+    /// came is not the ink seen), or its first dark reading when it has no such reading.
+    fn see_dark(&mut self, reliable: &[bool]) -> Vec<u32> {
+        let mut seen = self.seen.clone();
         let share = self.params.seen_share;
         if share <= 0.0 {
-            return;
+            return seen;
         }
         let n = self.cells.len();
         let need: Vec<f32> = (0..n)
@@ -1080,11 +1081,12 @@ impl Arrival {
                     && !hidden[of[j]]
                     && 1.0 - r / self.base[j].max(1e-3) >= need[j];
                 if dark {
-                    self.seen[j] = self.seen[j].max(t);
+                    seen[j] = seen[j].max(t);
                 }
                 !dark
             });
         }
+        seen
     }
 
     /// Per ink cell, when its settled ink darkened again for good (0: it did not): a step fit
