@@ -94,9 +94,10 @@ fn stage_arrival_times_most_ink_cells_within_their_span() {
     let r = arrival_runs();
     floor(r, "arrival (timed)", 0.99, |f| f.arrival_timed);
     floor(r, "arrival (right)", 0.6, |f| f.arrival_right);
-    // Issue 16 asks 0.99; measured worst 0.898 (drift-2), 0.903 on bump-2: a shadow read as
-    // ink closes an interval before the ink comes.
-    floor(r, "arrival (truth in interval)", 0.88, |f| f.interval_holds);
+    // Issue 16 asks 0.99; measured worst 0.923 (drift-2: pale ink that the over-exposed paper
+    // hides until the exposure drops), 0.963 outside drift (bump-2). Before `[arrival]
+    // seen_share` a handle's shade read as ink closed intervals before the ink came: 0.898.
+    floor(r, "arrival (truth in interval)", 0.9, |f| f.interval_holds);
 }
 
 #[test]
