@@ -753,9 +753,6 @@ impl Arrival {
         }
         fill_crossings(&mut out.elements, self.params.crossing_max_run);
         self.add_darkened(&mut out.elements, &windows);
-        // The older ink an element darkened can end on both sides of a short run of older
-        // ink it crossed: that gap is closed too.
-        fill_crossings(&mut out.elements, self.params.crossing_max_run);
         for e in &mut out.elements {
             let last = e.parts.len().saturating_sub(1);
             if let Some(p) = e.parts.get_mut(last) {
@@ -2171,55 +2168,6 @@ mod tests {
         assert_eq!(b.mask.intersection(&b_own).count(), b_own.count());
         assert_eq!(a.mask.intersection(&a_ink).count(), a_ink.count());
         assert_eq!(a.mask.intersection(&b_own).count(), 0);
-    }
-
-    #[test]
-    fn a_crossing_is_closed_where_the_far_side_is_older_ink_the_stroke_darkened() {
-        // Older ink C (rows 3..=6, x 12..=15) at 60 from frame 10, with a saturated blob A
-        // (rows 4..=5, x 12..=14) at 20. From frame 100 stroke B paints rows 3..=6, x 2..=15,
-        // at two cells a frame: its own ink (x 2..=11) turns 200 → 60, C's darkens to 20, and A's
-        // blob cannot darken. Only once B holds the ink it darkened does the blob lie between
-        // two parts of B.
-        let g = grid(30, 10);
-        let blob = mask(g, |x, y| (4..=5).contains(&y) && (12..=14).contains(&x));
-        let c_ink = mask(g, |x, y| (3..=6).contains(&y) && (12..=15).contains(&x));
-        let b_row = |x: usize, y: usize| (3..=6).contains(&y) && (2..=15).contains(&x);
-        let b_own = mask(g, |x, y| b_row(x, y) && x <= 11);
-        let mut ink = c_ink.clone();
-        ink.union_with(&b_own);
-        let sheet = mask(g, |_, _| true);
-        // The painted-over step is off, so only the darkening between quiet windows gives B
-        // the older ink.
-        let params = ArrivalParams {
-            min_burst_cells: 1,
-            redarken_min_cells: 0,
-            ..ArrivalParams::default()
-        };
-        let mut a = Arrival::new(g, &sure(&ink), &sheet, params);
-        for t in 0..260u32 {
-            let grey: Vec<u8> = (0..g.len())
-                .map(|i| {
-                    let (x, y) = (i % 30, i / 30);
-                    let b_on = b_row(x, y) && t >= 100 + x as u32 / 2;
-                    if blob.is_set(i) && t >= 10 {
-                        20
-                    } else if c_ink.is_set(i) && t >= 10 {
-                        if b_on { 20 } else { 60 }
-                    } else if b_own.is_set(i) && b_on {
-                        60
-                    } else {
-                        200
-                    }
-                })
-                .collect();
-            a.push_cells(&grey, &vec![200; g.len()]);
-        }
-        let out = a.finish_stream(&Clock::constant(30.0));
-        assert_eq!(out.elements.len(), 2, "{:?}", out.elements);
-        let b = &out.elements[1];
-        let darkened = c_ink.minus(&blob);
-        assert_eq!(b.mask.intersection(&darkened).count(), darkened.count());
-        assert!(blob.cells().all(|i| b.mask.data[i] == 255), "the blob is B's: {b:?}");
     }
 
     #[test]
