@@ -59,13 +59,7 @@ pub fn decode_frame_gray(video: &Path, frame: u64) -> image::GrayImage {
 /// Presets the pipeline is known to fall short on, and why: their runs are printed with the
 /// others but not held to the floors, and `known_short_presets_are_still_short` fails once one
 /// clears them, so it is moved back under the floors instead of staying excused.
-pub const KNOWN_SHORT: &[(&str, &str)] = &[(
-    "arm",
-    "issue 16: ink hidden under the resting arm and sleeve is seen when the arm lifts; its \
-     elements now clear the floors in the stage harness (precision 1.0 at seeds 1-3), but \
-     arm-1 holds only 0.7 of its overlaps by both elements (floor 0.85), and with --arm at \
-     seeds 4-8 the largest element holds less than issue 16's 0.95 of some strokes",
-)];
+pub const KNOWN_SHORT: &[(&str, &str)] = &[];
 
 /// Whether `preset` is one of [`KNOWN_SHORT`].
 #[must_use]

@@ -118,7 +118,7 @@ fn stage_elements_match_the_truths_one_to_one() {
 
 #[test]
 fn stage_elements_hold_each_stroke_mostly_in_one_piece() {
-    // Issue 16 asks 0.95; measured worst 0.894 (webcam-2), 0.802 (wet-3) before a later
+    // Issue 16 asks 0.95; measured worst 0.898 (webcam-2), 0.802 (wet-3) before a later
     // element held the older ink beside it (`[arrival] shared_edge`).
     floor(arrival_runs(), "strokes whole", 0.85, |f| {
         f.worst_stroke_whole
@@ -162,9 +162,10 @@ fn stage_order_follows_the_painting() {
     floor(arrival_runs(), "order", 0.95, |f| f.order);
 }
 
-/// Overlaps held by both their elements, on every run: measured worst 0.904 (skewed-scan-2),
-/// 0.784 before `[arrival] shared_edge`.
-const OVERLAP_FLOOR: f64 = 0.85;
+/// Overlaps held by both their elements, on every run: measured worst 0.918 (skewed-scan-2)
+/// now that both touching elements hold the cell beside their own, 0.904 when only the later
+/// one did, 0.784 before `[arrival] shared_edge`.
+const OVERLAP_FLOOR: f64 = 0.9;
 /// Issue 16's bar: the largest element holds this share of every stroke.
 const WHOLE_BAR: f64 = 0.95;
 

@@ -183,6 +183,13 @@ pub struct ArrivalParams {
     /// 0.917), a sliver of older ink taken where a later leaf lies along an older one. On
     /// orchid, bamboo and flower at seeds 1–3: at 0.5 orchid-1's IoU fell 0.911 → 0.896, at
     /// 0.35 to 0.904 (0.908 at 0.25), and at 0.15 `worst_whole` rose about half as much.
+    /// The older element holds the later one's cell beside its own in the same way: where the
+    /// later ink lies over the older's edge, that edge is hidden under it (a 永's stroke
+    /// ending in the next one's first cells). Measured against the later side alone: overlaps
+    /// held by both at worst 0.904 → 0.918 and arm-1's 0.7 → 1.0, the worst stroke 0.894 →
+    /// 0.898 (mean 0.966 → 0.970), the harness's mean IoU −0.008 to +0.001 (mean 0.966 →
+    /// 0.964); end to end (45 runs) mean IoU −0.003 to +0.002 (mean 0.919 → 0.918) and
+    /// `worst_whole` −0.003 to +0.011.
     pub shared_edge: f64,
 }
 
@@ -1769,10 +1776,11 @@ fn fill_crossings(elements: &mut [GridElement], max_run: usize) {
     }
 }
 
-/// Gives each element the older ink side by side with its own cells, weighted so that the
-/// scan projection's bilinear inflation (a cell on where it reads at least half) puts the
-/// element's edge `share` of a cell into it ([`ArrivalParams::shared_edge`]). The grid
-/// counts such a cell as the element's; only its weight differs.
+/// Gives each element the older ink side by side with its own cells, and each older element
+/// the later element's cells beside its own, weighted so that the scan projection's bilinear
+/// inflation (a cell on where it reads at least half) puts the element's edge `share` of a
+/// cell into it ([`ArrivalParams::shared_edge`]). The grid counts such a cell as the
+/// element's; only its weight differs.
 fn share_edges(elements: &mut [GridElement], share: f64) {
     if share <= 0.0 || elements.is_empty() {
         return;
@@ -1783,18 +1791,25 @@ fn share_edges(elements: &mut [GridElement], share: f64) {
         .round()
         .clamp(1.0, 255.0) as u8;
     let (gw, gh) = (elements[0].mask.width, elements[0].mask.height);
+    let owns: Vec<GridMask> = elements.iter().map(|e| e.mask.clone()).collect();
     let mut older = GridMask::new(gw, gh);
-    for e in elements.iter_mut() {
+    for k in 0..elements.len() {
         // The first element has no older ink, so it is left as it is.
-        let own = e.mask.clone();
+        let own = &owns[k];
         for i in own.cells() {
             for n in side_neighbours(i, gw, gh) {
                 if own.data[n] == 0 && older.data[n] != 0 {
-                    e.mask.data[n] = w;
+                    elements[k].mask.data[n] = w;
+                    // And the older element this cell is of holds the later cell beside it.
+                    for (older_own, older_el) in owns[..k].iter().zip(&mut *elements) {
+                        if older_own.data[n] != 0 && older_el.mask.data[i] == 0 {
+                            older_el.mask.data[i] = w;
+                        }
+                    }
                 }
             }
         }
-        older.union_with(&own);
+        older.union_with(own);
     }
 }
 
@@ -2184,7 +2199,7 @@ mod tests {
     }
 
     #[test]
-    fn a_later_element_holds_a_quarter_of_the_older_ink_beside_it() {
+    fn touching_elements_each_hold_a_quarter_of_the_others_cell_beside_their_own() {
         use opencv::core::Mat;
         use opencv::prelude::*;
         let g = grid(12, 3);
@@ -2203,8 +2218,13 @@ mod tests {
         share_edges(&mut els, 0.0);
         assert_eq!(els[1].mask, later, "0 shares nothing");
         share_edges(&mut els, 0.25);
-        assert_eq!(els[0].mask, older, "the older element is left as it was");
         let w = els[1].mask.data[12 + 5];
+        // The older element holds the later one's first cell on row 1, at the same weight.
+        let took: Vec<(usize, u8)> = (0..36)
+            .filter(|&i| els[0].mask.data[i] != older.data[i])
+            .map(|i| (i, els[0].mask.data[i]))
+            .collect();
+        assert_eq!(took, vec![(12 + 6, w)], "the older element takes the cell beside its own");
         assert!(
             w > 0 && w < 128,
             "the side-by-side cell is shared, weighted {w}"
@@ -2213,23 +2233,25 @@ mod tests {
             .filter(|&i| els[1].mask.data[i] != 0 && later.data[i] == 0)
             .collect();
         assert_eq!(shared, vec![12 + 5], "only the cell beside its own");
-        // Inflated as the scan projection does, 8 px a cell: a quarter of it is the element's.
-        let row: Vec<u8> = (0..12).map(|x| els[1].mask.data[12 + x]).collect();
-        let small = Mat::new_rows_cols_with_data(1, 12, &row).unwrap();
-        let mut big = Mat::default();
-        opencv::imgproc::resize(
-            &small,
-            &mut big,
-            opencv::core::Size::new(96, 1),
-            0.0,
-            0.0,
-            opencv::imgproc::INTER_LINEAR,
-        )
-        .unwrap();
-        let on = big.data_bytes().unwrap()[40..48]
-            .iter()
-            .filter(|v| **v >= 128)
-            .count();
-        assert_eq!(on, 2, "2 of the shared cell's 8 px");
+        // Inflated as the scan projection does, 8 px a cell: a quarter of the shared cell is
+        // each element's, from its own side.
+        let on = |m: &GridMask, cell: usize| {
+            let row: Vec<u8> = (0..12).map(|x| m.data[12 + x]).collect();
+            let small = Mat::new_rows_cols_with_data(1, 12, &row).unwrap();
+            let mut big = Mat::default();
+            opencv::imgproc::resize(
+                &small,
+                &mut big,
+                opencv::core::Size::new(96, 1),
+                0.0,
+                0.0,
+                opencv::imgproc::INTER_LINEAR,
+            )
+            .unwrap();
+            let px = big.data_bytes().unwrap()[cell * 8..cell * 8 + 8].to_vec();
+            px.iter().map(|v| u8::from(*v >= 128)).collect::<Vec<u8>>()
+        };
+        assert_eq!(on(&els[1].mask, 5), [0, 0, 0, 0, 0, 0, 1, 1], "the later's side of cell 5");
+        assert_eq!(on(&els[0].mask, 6), [1, 1, 0, 0, 0, 0, 0, 0], "the older's side of cell 6");
     }
 }
