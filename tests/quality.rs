@@ -132,9 +132,9 @@ const RECALL_FLOOR: f64 = 0.9;
 const PRECISION_FLOOR: f64 = 0.9;
 const MEAN_IOU_FLOOR: f64 = 0.85;
 /// The smallest share of a truth element one session element holds (`worst_whole`), per run.
-/// Issue 16 asks 0.95 per stroke of the stage harness; end to end, measured 2026-12-23: 0.813
-/// (rice-paper-3: a pale wash the scan's ink cut leaves out) to 0.997, 0.879 at worst outside
-/// rice-paper.
+/// Issue 16 asks 0.95 per stroke of the stage harness; end to end, measured 2026-12-24: 0.814
+/// (rice-paper-3: a pale wash the scan's ink cut leaves out) to 0.997, 0.885 at worst outside
+/// rice-paper (wet-3).
 const WHOLE_FLOOR: f64 = 0.75;
 /// Issue 11's registration bar (video px, the mean over the run's frames). Measured
 /// 2026-12-23: 0.110–0.246 over the 45 runs (0.197 at most outside `drift`).
