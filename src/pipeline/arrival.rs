@@ -1087,9 +1087,8 @@ impl Arrival {
             let hidden = self.occlusion.hidden(&occ);
             open.retain(|&j| {
                 let r = f32::from(cells[j]) / 255.0;
-                let dark = cells[j] != 0
-                    && !hidden[of[j]]
-                    && 1.0 - r / self.base[j].max(1e-3) >= need[j];
+                let dark =
+                    cells[j] != 0 && !hidden[of[j]] && 1.0 - r / self.base[j].max(1e-3) >= need[j];
                 if dark {
                     seen[j] = seen[j].max(t);
                 }
@@ -1950,15 +1949,26 @@ mod tests {
                 .collect()
         };
         let (with, without) = (run(0.5), run(0.0));
-        assert_eq!(with.iter().flatten().count(), g.width, "the row's cells are timed");
+        assert_eq!(
+            with.iter().flatten().count(),
+            g.width,
+            "the row's cells are timed"
+        );
         // Frames count from 1 in the method: cell x's ink is first read in its frame 21 + x.
         for (x, (&end, &first_dark)) in ends(&with).iter().zip(&ends(&without)).enumerate() {
             assert_eq!(end, 21 + x as u64, "cell {x}: seen when its ink came");
-            assert_eq!(first_dark, 9 + x as u64, "cell {x}: read dark under the handle");
+            assert_eq!(
+                first_dark,
+                9 + x as u64,
+                "cell {x}: read dark under the handle"
+            );
         }
         for (x, iv) in with[2 * g.width..3 * g.width].iter().enumerate() {
             let (since, _) = iv.expect("timed");
-            assert!(since <= 9 + x as u64, "cell {x}: last seen bare before the handle");
+            assert!(
+                since <= 9 + x as u64,
+                "cell {x}: last seen bare before the handle"
+            );
         }
     }
 
@@ -2224,7 +2234,11 @@ mod tests {
             .filter(|&i| els[0].mask.data[i] != older.data[i])
             .map(|i| (i, els[0].mask.data[i]))
             .collect();
-        assert_eq!(took, vec![(12 + 6, w)], "the older element takes the cell beside its own");
+        assert_eq!(
+            took,
+            vec![(12 + 6, w)],
+            "the older element takes the cell beside its own"
+        );
         assert!(
             w > 0 && w < 128,
             "the side-by-side cell is shared, weighted {w}"
@@ -2251,7 +2265,15 @@ mod tests {
             let px = big.data_bytes().unwrap()[cell * 8..cell * 8 + 8].to_vec();
             px.iter().map(|v| u8::from(*v >= 128)).collect::<Vec<u8>>()
         };
-        assert_eq!(on(&els[1].mask, 5), [0, 0, 0, 0, 0, 0, 1, 1], "the later's side of cell 5");
-        assert_eq!(on(&els[0].mask, 6), [1, 1, 0, 0, 0, 0, 0, 0], "the older's side of cell 6");
+        assert_eq!(
+            on(&els[1].mask, 5),
+            [0, 0, 0, 0, 0, 0, 1, 1],
+            "the later's side of cell 5"
+        );
+        assert_eq!(
+            on(&els[0].mask, 6),
+            [1, 1, 0, 0, 0, 0, 0, 0],
+            "the older's side of cell 6"
+        );
     }
 }
