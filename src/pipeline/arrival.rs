@@ -1056,17 +1056,14 @@ impl Arrival {
             return seen;
         }
         let n = self.cells.len();
-        let need: Vec<f32> = (0..n)
+        // The darkening each cell's ink must show, for the cells with a first dark reading.
+        let need: Vec<Option<f32>> = (0..n)
             .map(|j| {
                 let (sum, k) = self.first_dark[j];
-                if reliable[j] && k > 0 && self.seen[j] != 0 {
-                    share * sum / k as f32
-                } else {
-                    f32::NAN
-                }
+                (reliable[j] && k > 0 && self.seen[j] != 0).then(|| share * sum / k as f32)
             })
             .collect();
-        let mut pending: Vec<usize> = (0..n).filter(|&j| !need[j].is_nan()).collect();
+        let mut pending: Vec<usize> = (0..n).filter(|&j| need[j].is_some()).collect();
         pending.sort_unstable_by_key(|&j| std::cmp::Reverse(self.at[j]));
         let mut open: Vec<usize> = Vec::new();
         let of = self.occlusion_cells();
@@ -1087,8 +1084,10 @@ impl Arrival {
             let hidden = self.occlusion.hidden(&occ);
             open.retain(|&j| {
                 let r = f32::from(cells[j]) / 255.0;
-                let dark =
-                    cells[j] != 0 && !hidden[of[j]] && 1.0 - r / self.base[j].max(1e-3) >= need[j];
+                let darkening = 1.0 - r / self.base[j].max(1e-3);
+                let dark = cells[j] != 0
+                    && !hidden[of[j]]
+                    && need[j].is_some_and(|need| darkening >= need);
                 if dark {
                     seen[j] = seen[j].max(t);
                 }
