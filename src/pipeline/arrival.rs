@@ -119,10 +119,13 @@ pub struct ArrivalParams {
     /// shade darken the cells ahead of the brush by 0.17–0.27 while they lie over the path's
     /// own ink cells, where no bare paper shows them: on the stage harness's orchid-2 they
     /// ended 277 cells' intervals 16–18 frames before the ink, which then darkened them by 0.8.
-    /// Wet ink is darker than it dries, so it is seen as it lands. Over the harness's 45 runs
-    /// the share of cells whose truth lies in their interval rose on the orchids from
-    /// 0.938–0.963 to 0.979–0.985, and at worst from 0.898 to 0.923 (drift-2); at 0.5 no run
-    /// fell. Only the interval's end moves: the arrival and the elements are unchanged.
+    /// Over the harness's 45 runs the share of cells whose truth lies in their interval rose
+    /// on the orchids from 0.938–0.963 to 0.979–0.985, and at worst from 0.898 to 0.923 (drift-2); no run fell.
+    /// The margin, measured on the same 45 runs: at 0.3 the need (0.24 of an 0.8 ink) meets
+    /// the handle's 0.17–0.27 and the worst falls to 0.914 (signed-2 0.981 → 0.945); at 0.7
+    /// no run gains more than 0.003. At 0.5 the need (0.4) lies 0.13 above the darkest
+    /// handle, and wet ink, which dries by up to a third, is seen as it lands. Only the
+    /// interval's end moves: the arrival and the elements are unchanged.
     pub seen_share: f32,
     /// …and keeps that arrival when, until the step fit's later (trusted) one, it stayed on
     /// average this share darker than its bare paper (0–1) and did not darken at that later
