@@ -94,10 +94,11 @@ fn stage_arrival_times_most_ink_cells_within_their_span() {
     let r = arrival_runs();
     floor(r, "arrival (timed)", 0.99, |f| f.arrival_timed);
     floor(r, "arrival (right)", 0.6, |f| f.arrival_right);
-    // Issue 16 asks 0.99; measured worst 0.923 (drift-2: pale ink that the over-exposed paper
-    // hides until the exposure drops), 0.963 outside drift (bump-2). Before `[arrival]
-    // seen_share` a handle's shade read as ink closed intervals before the ink came: 0.898.
-    floor(r, "arrival (truth in interval)", 0.9, |f| f.interval_holds);
+    // Issue 16 asks 0.99; measured worst 0.986 (bump-2 and drift-2). Before `[arrival]
+    // clipped_grey` the over-exposed paper's 255 read as bare over pale ink: 0.946 (drift-2);
+    // before `bare_share` a reading between paper and ink started the interval: 0.923; before
+    // `seen_share` a handle's shade read as ink closed intervals before the ink came: 0.898.
+    floor(r, "arrival (truth in interval)", 0.98, |f| f.interval_holds);
 }
 
 #[test]

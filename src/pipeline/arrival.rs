@@ -194,6 +194,27 @@ pub struct ArrivalParams {
     /// 0.964); end to end (45 runs) mean IoU −0.003 to +0.002 (mean 0.919 → 0.918) and
     /// `worst_whole` −0.003 to +0.011.
     pub shared_edge: f64,
+    /// A cell's arrival interval starts at the last reading that saw its paper bare: with
+    /// nothing over it, and within this share of its dark test of its own bare level (0–1; 1:
+    /// any reading lighter than the dark test, as before; 0: at least as light as its bare
+    /// level). A reading between paper and ink says neither: an over-exposed camera (webcam,
+    /// drift: paper at grey 255) shows pale ink at 0.85–0.95 of the paper, lighter than its
+    /// dark test, for hundreds of frames after it came, and the interval started there.
+    /// Measured on the stage harness's 45 runs, the runs under 0.99 of truth in interval: 24
+    /// at 1 (worst 0.923, drift-2), 18 at 0.7, 13 at 0.5, 8 at 0.3 and 4 at 0 (worst 0.946);
+    /// the median width over the runs went from 20 to 21 frames (13–60 → 14–62). Only the
+    /// interval moves: hidden ink is taken back on any light reading (`lit`), so elements
+    /// are unchanged. Taken back on this one instead, the worst stroke held whole fell on
+    /// rice-paper-1 from 0.954 to 0.870, whose pale older ink, in sight all along, went
+    /// wholly to the older leaf.
+    pub bare_share: f32,
+    /// …and a reading this bright or brighter (grey levels) is clipped, not paper seen bare: an
+    /// over-exposed camera renders bare paper and pale ink alike at 255, a compressed frame at
+    /// 250–255 (drift's and webcam's peaks). Over the stage harness's 45 runs, the worst share
+    /// of truth in interval is 0.946 with none (256), 0.964 at 254, 0.986 at 250 and 0.986
+    /// at 245; the widest run's median width is 62, 112, 141 and 261 frames (webcam-1's
+    /// 16, 50, 100 and 261), for unclipped paper at 245–250 goes too.
+    pub clipped_grey: u16,
 }
 
 impl Default for ArrivalParams {
@@ -238,6 +259,8 @@ impl Default for ArrivalParams {
             dust_piece_cells: 2.0,
             rims_to_older: true,
             shared_edge: 0.25,
+            bare_share: 0.0,
+            clipped_grey: 250,
         }
     }
 }
@@ -316,19 +339,25 @@ pub struct Arrival {
     counted: Vec<u32>,
     counted_at_best: Vec<u32>,
     at: Vec<u32>,
-    /// Per ink cell: the last frame it was seen light with nothing over it, and that frame as
-    /// it stood when `at` was set: the arrival's interval is `since..=at`, the frames between
-    /// hidden (the arm, the sleeve or a shadow lay over the ink as it was painted).
+    /// Per ink cell: the last frame its paper was seen bare — as light as its own bare level,
+    /// with nothing over it ([`ArrivalParams::bare_share`]) — and that frame as it stood when
+    /// `at` was set: the arrival's interval is `since..=at`, the frames between hidden (the
+    /// arm, the sleeve or a shadow lay over the ink as it was painted) or read between paper
+    /// and ink.
     clear: Vec<u32>,
     since: Vec<u32>,
+    /// The same for the last frame it was read light at all with nothing over it: ink that
+    /// was in sight, however pale, was not hidden ([`Arrival::take_back_hidden`]).
+    lit: Vec<u32>,
+    since_lit: Vec<u32>,
     /// Per ink cell: the first frame after `at` it was read dark (0: not yet). The interval
     /// ends later when that reading was too light to be the ink ([`Arrival::see_dark`]).
     seen: Vec<u32>,
-    /// Per ink cell: the first dark run ([`ArrivalParams::first_run`]) as `(at, since, seen)`
+    /// Per ink cell: the first dark run ([`ArrivalParams::first_run`]) as `(at, since, since_lit, seen)`
     /// of the step fit had it ended there (0: none yet), the dark readings in a row, the last
     /// frame read light, and the darkening summed over the readings since that run (running,
     /// and as it stood when `at` was last set).
-    first: Vec<(u32, u32, u32)>,
+    first: Vec<(u32, u32, u32, u32)>,
     run: Vec<u8>,
     last_light: Vec<u32>,
     first_dark: Vec<(f32, u32)>,
@@ -399,8 +428,10 @@ impl Arrival {
             at: vec![0; n],
             clear: vec![0; n],
             since: vec![0; n],
+            lit: vec![0; n],
+            since_lit: vec![0; n],
             seen: vec![0; n],
-            first: vec![(0, 0, 0); n],
+            first: vec![(0, 0, 0, 0); n],
             run: vec![0; n],
             last_light: vec![0; n],
             first_dark: vec![(0.0, 0); n],
@@ -513,7 +544,13 @@ impl Arrival {
                 continue;
             }
             if !d && !hidden {
-                self.clear[j] = t;
+                self.lit[j] = t;
+                // Paper seen bare: as light as the cell's own bare level, and not clipped.
+                let bare = self.base_n[j] == 0
+                    || ratio >= self.base[j] * (1.0 - self.drop[j] * self.params.bare_share);
+                if bare && u16::from(grey[i]) < self.params.clipped_grey {
+                    self.clear[j] = t;
+                }
             }
             self.first_run(j, d, ratio, t);
             self.sum[j] += if d { 1 } else { -1 };
@@ -524,6 +561,7 @@ impl Arrival {
                 // Light under a hand may be the hand's shadow over wet ink: the interval reaches
                 // back to the last light reading with nothing over the cell.
                 self.since[j] = self.clear[j];
+                self.since_lit[j] = self.lit[j];
                 self.seen[j] = 0;
                 self.counted_at_best[j] = self.counted[j];
                 self.first_dark_at_best[j] = self.first_dark[j];
@@ -565,7 +603,7 @@ impl Arrival {
         self.run[j] += 1;
         if self.run[j] == 1 {
             // Where the interval would be, had the step fit ended at this run.
-            self.first[j] = (0, self.clear[j], t);
+            self.first[j] = (0, self.clear[j], self.lit[j], t);
         }
         if self.run[j] >= self.params.first_run.max(1) {
             self.first[j].0 = self.last_light[j].max(1);
@@ -580,7 +618,7 @@ impl Arrival {
             return;
         }
         for j in 0..self.cells.len() {
-            let (at, since, seen) = self.first[j];
+            let (at, since, since_lit, seen) = self.first[j];
             let (sum, n) = self.first_dark_at_best[j];
             // Only a step fit that is trusted dates ink late; an untrusted one is filled from
             // its neighbours.
@@ -602,6 +640,7 @@ impl Arrival {
             if before >= self.params.keep_dark && after - before < self.drop[j] * 0.5 {
                 self.at[j] = at;
                 self.since[j] = since;
+                self.since_lit[j] = since_lit;
                 self.seen[j] = seen;
                 // Reliable: it has been ink from then on.
                 self.sum[j] = self.best[j] + self.counted[j] as i32;
@@ -862,7 +901,7 @@ impl Arrival {
                 if ln == u32::MAX || ln <= b || jn == u32::MAX {
                     continue;
                 }
-                let since = self.since[jn as usize];
+                let since = self.since_lit[jn as usize];
                 if since < bursts[ln as usize].0 as u32 && since <= end {
                     label[n] = b;
                     queue.push_back(n);
@@ -1971,6 +2010,100 @@ mod tests {
                 since <= 9 + x as u64,
                 "cell {x}: last seen bare before the handle"
             );
+        }
+    }
+
+    #[test]
+    fn pale_ink_in_an_overexposed_frame_is_not_bare_paper_seen() {
+        // Row 2's cell x gets a pale ink at frame 20 + x, which the over-exposed camera shows
+        // at 185 on paper of 200: lighter than the dark test (176) but darker than the paper.
+        // At frame 60 the exposure falls and the ink reads 120.
+        let g = grid(16, 5);
+        let all = mask(g, |_, _| true);
+        let run = |share: f32| {
+            let params = ArrivalParams {
+                min_burst_cells: 1,
+                bare_share: share,
+                ..ArrivalParams::default()
+            };
+            let mut a = Arrival::new(g, &sure(&all), &all, params);
+            for t in 0..100u32 {
+                let grey: Vec<u8> = (0..g.len())
+                    .map(|i| match (i / g.width, t) {
+                        (2, t) if t >= 60 => 120,
+                        (2, t) if t >= 20 + (i % g.width) as u32 => 185,
+                        _ => 200,
+                    })
+                    .collect();
+                a.push_cells(&grey, &vec![200; g.len()]);
+            }
+            a.finish_stream(&Clock::constant(30.0)).intervals
+        };
+        let row = |share: f32| -> Vec<(u64, u64)> {
+            run(share)[2 * g.width..3 * g.width]
+                .iter()
+                .map(|iv| iv.expect("timed"))
+                .collect()
+        };
+        // Frames count from 1 in the method: cell x's last bare frame is its frame 20 + x.
+        for (x, &(since, seen)) in row(0.0).iter().enumerate() {
+            assert_eq!(
+                since,
+                20 + x as u64,
+                "cell {x}: last seen bare before its ink"
+            );
+            assert_eq!(seen, 61, "cell {x}: first seen dark when the exposure fell");
+        }
+        // Counting every reading lighter than the dark test as bare paper, the interval
+        // starts after the ink came.
+        for (x, &(since, _)) in row(1.0).iter().enumerate() {
+            assert_eq!(since, 60, "cell {x}: the pale ink read as paper");
+        }
+    }
+
+    #[test]
+    fn a_clipped_reading_is_not_paper_seen_bare() {
+        // Paper at 230 until frame 20, when the exposure rises and clips paper and row 2's ink
+        // (which cell x gets at frame 20 + x) alike to 255; at frame 60 it falls back, and the
+        // ink reads 120.
+        let g = grid(16, 5);
+        let all = mask(g, |_, _| true);
+        let run = |clipped_grey: u16| -> Vec<(u64, u64)> {
+            let params = ArrivalParams {
+                min_burst_cells: 1,
+                clipped_grey,
+                ..ArrivalParams::default()
+            };
+            let mut a = Arrival::new(g, &sure(&all), &all, params);
+            for t in 0..100u32 {
+                let paper = if (20..60).contains(&t) { 255 } else { 230 };
+                let grey: Vec<u8> = (0..g.len())
+                    .map(|i| {
+                        if i / g.width == 2 && t >= 60 {
+                            120
+                        } else {
+                            paper
+                        }
+                    })
+                    .collect();
+                a.push_cells(&grey, &vec![paper; g.len()]);
+            }
+            let intervals = a.finish_stream(&Clock::constant(30.0)).intervals;
+            intervals[2 * g.width..3 * g.width]
+                .iter()
+                .map(|iv| iv.expect("timed"))
+                .collect()
+        };
+        // Frames count from 1 in the method: the last unclipped bare frame is frame 20.
+        for (x, &(since, seen)) in run(250).iter().enumerate() {
+            assert_eq!(
+                (since, seen),
+                (20, 61),
+                "cell {x}: from the last paper seen"
+            );
+        }
+        for (x, &(since, _)) in run(256).iter().enumerate() {
+            assert_eq!(since, 60, "cell {x}: the clipped ink read as paper");
         }
     }
 
