@@ -1930,6 +1930,35 @@ mod tests {
         }
     }
 
+    /// Row 2's intervals, cell by cell, on a 16 × 5 sheet that is all ink (so no bare paper
+    /// shows an occluder), over `frames` frames in which cell `(x, y)` reads `grey(x, y, t)`
+    /// on paper of `paper(t)`.
+    fn row_intervals(
+        params: ArrivalParams,
+        frames: u32,
+        grey: impl Fn(usize, usize, u32) -> u8,
+        paper: impl Fn(u32) -> u8,
+    ) -> Vec<(u64, u64)> {
+        let g = grid(16, 5);
+        let all = mask(g, |_, _| true);
+        let params = ArrivalParams {
+            min_burst_cells: 1,
+            ..params
+        };
+        let mut a = Arrival::new(g, &sure(&all), &all, params);
+        for t in 0..frames {
+            let row: Vec<u8> = (0..g.len())
+                .map(|i| grey(i % g.width, i / g.width, t))
+                .collect();
+            a.push_cells(&row, &vec![paper(t); g.len()]);
+        }
+        let intervals = a.finish_stream(&Clock::constant(30.0)).intervals;
+        intervals[2 * g.width..3 * g.width]
+            .iter()
+            .map(|iv| iv.expect("the row's cells are timed"))
+            .collect()
+    }
+
     #[test]
     fn bursts_split_at_quiet_gaps_and_drop_noise() {
         let hist = [0, 5, 6, 0, 4, 0, 0, 0, 0, 7, 8, 0, 0, 0, 0, 0, 1, 0];
@@ -1957,55 +1986,31 @@ mod tests {
 
     #[test]
     fn a_handle_over_the_path_ahead_is_not_the_ink_seen() {
-        // A stroke along row 2 of a sheet that is all ink, so no bare paper shows an occluder:
-        // cell x gets its ink (50, a 0.75 darkening) at frame 20 + x. From 12 frames before
-        // that, the brush's handle (170, 0.15) lies over it.
-        let g = grid(16, 5);
-        let all = mask(g, |_, _| true);
-        let run = |share: f32| {
+        // A stroke along row 2: cell x gets its ink (50, a 0.75 darkening) at frame 20 + x.
+        // From 12 frames before that, the brush's handle (170, 0.15) lies over it.
+        let run = |seen_share: f32| {
             let params = ArrivalParams {
-                min_burst_cells: 1,
-                seen_share: share,
+                seen_share,
                 ..ArrivalParams::default()
             };
-            let mut a = Arrival::new(g, &sure(&all), &all, params);
-            for t in 0..80u32 {
-                let grey: Vec<u8> = (0..g.len())
-                    .map(|i| {
-                        let inks = 20 + (i % g.width) as u32;
-                        match (i / g.width, t) {
-                            (2, t) if t >= inks => 50,
-                            (2, t) if t + 12 >= inks => 170,
-                            _ => 200,
-                        }
-                    })
-                    .collect();
-                a.push_cells(&grey, &vec![200; g.len()]);
-            }
-            a.finish_stream(&Clock::constant(30.0)).intervals
+            let grey = |x: usize, y: usize, t: u32| {
+                let inks = 20 + x as u32;
+                match (y, t) {
+                    (2, t) if t >= inks => 50,
+                    (2, t) if t + 12 >= inks => 170,
+                    _ => 200,
+                }
+            };
+            row_intervals(params, 80, grey, |_| 200)
         };
-        let ends = |intervals: &[Option<(u64, u64)>]| -> Vec<u64> {
-            (0..g.width)
-                .filter_map(|x| intervals[2 * g.width + x].map(|(_, seen)| seen))
-                .collect()
-        };
-        let (with, without) = (run(0.5), run(0.0));
-        assert_eq!(
-            with.iter().flatten().count(),
-            g.width,
-            "the row's cells are timed"
-        );
         // Frames count from 1 in the method: cell x's ink is first read in its frame 21 + x.
-        for (x, (&end, &first_dark)) in ends(&with).iter().zip(&ends(&without)).enumerate() {
+        for (x, (&(since, end), &(_, first_dark))) in run(0.5).iter().zip(&run(0.0)).enumerate() {
             assert_eq!(end, 21 + x as u64, "cell {x}: seen when its ink came");
             assert_eq!(
                 first_dark,
                 9 + x as u64,
                 "cell {x}: read dark under the handle"
             );
-        }
-        for (x, iv) in with[2 * g.width..3 * g.width].iter().enumerate() {
-            let (since, _) = iv.expect("timed");
             assert!(
                 since <= 9 + x as u64,
                 "cell {x}: last seen bare before the handle"
@@ -2018,32 +2023,17 @@ mod tests {
         // Row 2's cell x gets a pale ink at frame 20 + x, which the over-exposed camera shows
         // at 185 on paper of 200: lighter than the dark test (176) but darker than the paper.
         // At frame 60 the exposure falls and the ink reads 120.
-        let g = grid(16, 5);
-        let all = mask(g, |_, _| true);
-        let run = |share: f32| {
+        let row = |bare_share: f32| {
             let params = ArrivalParams {
-                min_burst_cells: 1,
-                bare_share: share,
+                bare_share,
                 ..ArrivalParams::default()
             };
-            let mut a = Arrival::new(g, &sure(&all), &all, params);
-            for t in 0..100u32 {
-                let grey: Vec<u8> = (0..g.len())
-                    .map(|i| match (i / g.width, t) {
-                        (2, t) if t >= 60 => 120,
-                        (2, t) if t >= 20 + (i % g.width) as u32 => 185,
-                        _ => 200,
-                    })
-                    .collect();
-                a.push_cells(&grey, &vec![200; g.len()]);
-            }
-            a.finish_stream(&Clock::constant(30.0)).intervals
-        };
-        let row = |share: f32| -> Vec<(u64, u64)> {
-            run(share)[2 * g.width..3 * g.width]
-                .iter()
-                .map(|iv| iv.expect("timed"))
-                .collect()
+            let grey = |x: usize, y: usize, t: u32| match (y, t) {
+                (2, t) if t >= 60 => 120,
+                (2, t) if t >= 20 + x as u32 => 185,
+                _ => 200,
+            };
+            row_intervals(params, 100, grey, |_| 200)
         };
         // Frames count from 1 in the method: cell x's last bare frame is its frame 20 + x.
         for (x, &(since, seen)) in row(0.0).iter().enumerate() {
@@ -2066,33 +2056,14 @@ mod tests {
         // Paper at 230 until frame 20, when the exposure rises and clips paper and row 2's ink
         // (which cell x gets at frame 20 + x) alike to 255; at frame 60 it falls back, and the
         // ink reads 120.
-        let g = grid(16, 5);
-        let all = mask(g, |_, _| true);
-        let run = |clipped_grey: u16| -> Vec<(u64, u64)> {
+        let paper = |t: u32| if (20..60).contains(&t) { 255 } else { 230 };
+        let run = |clipped_grey: u16| {
             let params = ArrivalParams {
-                min_burst_cells: 1,
                 clipped_grey,
                 ..ArrivalParams::default()
             };
-            let mut a = Arrival::new(g, &sure(&all), &all, params);
-            for t in 0..100u32 {
-                let paper = if (20..60).contains(&t) { 255 } else { 230 };
-                let grey: Vec<u8> = (0..g.len())
-                    .map(|i| {
-                        if i / g.width == 2 && t >= 60 {
-                            120
-                        } else {
-                            paper
-                        }
-                    })
-                    .collect();
-                a.push_cells(&grey, &vec![paper; g.len()]);
-            }
-            let intervals = a.finish_stream(&Clock::constant(30.0)).intervals;
-            intervals[2 * g.width..3 * g.width]
-                .iter()
-                .map(|iv| iv.expect("timed"))
-                .collect()
+            let grey = |_: usize, y: usize, t: u32| if y == 2 && t >= 60 { 120 } else { paper(t) };
+            row_intervals(params, 100, grey, paper)
         };
         // Frames count from 1 in the method: the last unclipped bare frame is frame 20.
         for (x, &(since, seen)) in run(250).iter().enumerate() {
