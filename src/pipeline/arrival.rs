@@ -353,8 +353,9 @@ pub struct Arrival {
     /// Per ink cell: the first frame after `at` it was read dark (0: not yet). The interval
     /// ends later when that reading was too light to be the ink ([`Arrival::see_dark`]).
     seen: Vec<u32>,
-    /// Per ink cell: the first dark run ([`ArrivalParams::first_run`]) as `(at, since, since_lit, seen)`
-    /// of the step fit had it ended there (0: none yet), the dark readings in a row, the last
+    /// Per ink cell: the first dark run ([`ArrivalParams::first_run`]) as
+    /// `(at, since, since_lit, seen)` of the step fit had it ended there (0: none yet), the dark
+    /// readings in a row, the last
     /// frame read light, and the darkening summed over the readings since that run (running,
     /// and as it stood when `at` was last set).
     first: Vec<(u32, u32, u32, u32)>,
@@ -559,7 +560,7 @@ impl Arrival {
                 self.best[j] = self.sum[j];
                 self.at[j] = t;
                 // Light under a hand may be the hand's shadow over wet ink: the interval reaches
-                // back to the last light reading with nothing over the cell.
+                // back to the last reading that saw the cell's paper bare.
                 self.since[j] = self.clear[j];
                 self.since_lit[j] = self.lit[j];
                 self.seen[j] = 0;
