@@ -355,9 +355,8 @@ pub struct Arrival {
     seen: Vec<u32>,
     /// Per ink cell: the first dark run ([`ArrivalParams::first_run`]) as
     /// `(at, since, since_lit, seen)` of the step fit had it ended there (0: none yet), the dark
-    /// readings in a row, the last
-    /// frame read light, and the darkening summed over the readings since that run (running,
-    /// and as it stood when `at` was last set).
+    /// readings in a row, the last frame read light, and the darkening summed over the readings
+    /// since that run (running, and as it stood when `at` was last set).
     first: Vec<(u32, u32, u32, u32)>,
     run: Vec<u8>,
     last_light: Vec<u32>,
