@@ -1245,7 +1245,7 @@ fn two_leaves_painted_as_one_are_split_at_the_frame_the_second_began_and_the_sco
     assert!(after.problems.is_empty(), "{:?}", after.problems);
     assert!(after.recall >= 0.99, "recall {}", after.recall);
     assert!(after.precision >= 0.99, "precision {}", after.precision);
-    // Measured 0.800 (from 0.387). Not the pipeline's 0.89 on this capture: leaf 5 is painted
+    // Measured 0.799 (from 0.386). Not the pipeline's 0.89 on this capture: leaf 5 is painted
     // almost wholly over leaf 0, and timing/arrival.png keeps only the first arrival, so the
     // older ink under it stays with the part painted first and the stem loses its crossings.
     assert!(after.mean_iou >= 0.78, "mean IoU {}", after.mean_iou);

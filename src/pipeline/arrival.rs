@@ -96,6 +96,23 @@ pub struct ArrivalParams {
     /// A crossing's gap in a later stroke is closed across a run of older ink no longer than
     /// this (cells): the widest leaf crossed at 45°.
     pub crossing_max_run: usize,
+    /// A later element cut in pieces by older ink it crossed, wider than it or at a slant, is
+    /// closed across it between pieces of at least this many cells (0: off), along lines
+    /// within [`Self::crossing_max_run`]… A stroke whose first cells lie just before an older
+    /// stem (overlap-3's leaf 14) shows a piece of 5 cells there. Measured on the stage
+    /// harness's 45 runs, with the angle below: the runs with a stroke under 0.95 whole went
+    /// from 6 to 3 at 2, 3 and 5 cells (overlap-3 0.925 → 0.981, bamboo-3 0.947 → 0.983,
+    /// rice-paper-3 0.947 → 0.985), and to 4 at 8; at 1 a lone cell's lines crossed bump-3's
+    /// older leaves (mean IoU −0.009).
+    pub crossing_piece_cells: usize,
+    /// …that cross the older ink's own run at this angle or more (degrees, 0–90): a later
+    /// leaf laid along an older one meets it in pieces too, and lines between them run along
+    /// it. Measured on the same runs: from 30° to 60° the runs under 0.95 whole are 3 and
+    /// mean IoU moves by −0.003 at most (drift-2); at 10° to 25° a line along rice-paper-1's
+    /// leaf takes the shared edge the older leaf held (0.954 → 0.948 whole); with no angle
+    /// test, lines along the leaves where they meet at the base cost up to 0.021 of mean IoU
+    /// (bump-3, drift-1 0.017).
+    pub crossing_angle: f64,
     /// How many alternative keyframes to report per element, spread over its window.
     pub keyframe_alternatives: usize,
     /// Ink that no burst reaches — a piece on its own, too small or too slow for a burst (a
@@ -248,6 +265,8 @@ impl Default for ArrivalParams {
             darken_reach_min: 4,
             darken_min_cells: 3,
             crossing_max_run: 24,
+            crossing_piece_cells: 3,
+            crossing_angle: 40.0,
             keyframe_alternatives: 6,
             lone_min_cells: 6,
             keep_first: false,
@@ -800,6 +819,7 @@ impl Arrival {
             out.candidates.extend(cands);
             out.elements.push(e);
         }
+        fill_crossing_pieces(&mut out.elements, &self.params);
         fill_crossings(&mut out.elements, self.params.crossing_max_run);
         self.add_darkened(&mut out.elements, &windows);
         for e in &mut out.elements {
@@ -1799,6 +1819,101 @@ fn pick_keyframe(
     (best.0, cands)
 }
 
+/// Where a later element crossed older ink wider than it, the older ink cut it in pieces
+/// (8-connected): the straight lines across only older ink between two of its pieces, each
+/// of at least [`ArrivalParams::crossing_piece_cells`] and within
+/// [`ArrivalParams::crossing_max_run`], are the crossing, when they cross the older ink's
+/// own run at [`ArrivalParams::crossing_angle`] or more. A later element laid along an older
+/// one meets it in pieces too, but along it.
+fn fill_crossing_pieces(elements: &mut [GridElement], p: &ArrivalParams) {
+    if p.crossing_piece_cells == 0 {
+        return;
+    }
+    let max2 = (p.crossing_max_run * p.crossing_max_run) as i64;
+    for k in 1..elements.len() {
+        let (older, rest) = elements.split_at_mut(k);
+        let new = &mut rest[0].mask;
+        let (w, h) = (new.width, new.height);
+        let mut old = GridMask::new(w, h);
+        for e in older.iter() {
+            old.union_with(&e.mask);
+        }
+        let old = old.minus(new);
+        let mut piece = vec![usize::MAX; w * h];
+        for (n, cells) in new.components().iter().enumerate() {
+            if cells.len() >= p.crossing_piece_cells {
+                for &i in cells {
+                    piece[i] = n;
+                }
+            }
+        }
+        // The pieces' cells beside older ink, and where each lies.
+        let rim: Vec<(usize, i64, i64)> = new
+            .cells()
+            .filter(|&i| {
+                piece[i] != usize::MAX && side_neighbours(i, w, h).any(|n| old.data[n] != 0)
+            })
+            .map(|i| (i, (i % w) as i64, (i / w) as i64))
+            .collect();
+        let mut fill = Vec::new();
+        for (r, &(a, ax, ay)) in rim.iter().enumerate() {
+            for &(b, bx, by) in &rim[r + 1..] {
+                let (dx, dy) = (bx - ax, by - ay);
+                if piece[a] == piece[b] || dx * dx + dy * dy > max2 {
+                    continue;
+                }
+                let steps = dx.abs().max(dy.abs());
+                let line: Vec<usize> = (1..steps)
+                    .map(|s| {
+                        let x = ax + (dx * s + steps / 2).div_euclid(steps);
+                        let y = ay + (dy * s + steps / 2).div_euclid(steps);
+                        y as usize * w + x as usize
+                    })
+                    .filter(|&i| new.data[i] == 0)
+                    .collect();
+                if !line.is_empty()
+                    && line.iter().all(|&i| old.data[i] != 0)
+                    && crossing_angle(&old, (ax, ay), (bx, by)) >= p.crossing_angle
+                {
+                    fill.extend(line);
+                }
+            }
+        }
+        for i in fill {
+            new.data[i] = 255;
+        }
+    }
+}
+
+/// The angle (degrees, 0–90) between the line `a`→`b` and the run of `old` around its middle:
+/// the principal axis of `old`'s cells within 8 cells of it.
+fn crossing_angle(old: &GridMask, a: (i64, i64), b: (i64, i64)) -> f64 {
+    let (mx, my) = (i64::midpoint(a.0, b.0), i64::midpoint(a.1, b.1));
+    let (mut n, mut sx, mut sy, mut sxx, mut syy, mut sxy) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    for y in my - 8..=my + 8 {
+        for x in mx - 8..=mx + 8 {
+            if old.at(x, y) {
+                let (fx, fy) = (x as f64, y as f64);
+                n += 1.0;
+                sx += fx;
+                sy += fy;
+                sxx += fx * fx;
+                syy += fy * fy;
+                sxy += fx * fy;
+            }
+        }
+    }
+    if n < 2.0 {
+        return 90.0;
+    }
+    let (cx, cy) = (sx / n, sy / n);
+    let (vxx, vyy, vxy) = (sxx / n - cx * cx, syy / n - cy * cy, sxy / n - cx * cy);
+    let axis = 0.5 * (2.0 * vxy).atan2(vxx - vyy);
+    let line = ((b.1 - a.1) as f64).atan2((b.0 - a.0) as f64);
+    let off = (line - axis).rem_euclid(std::f64::consts::PI);
+    off.min(std::f64::consts::PI - off).to_degrees()
+}
+
 /// Where a later element crosses an earlier one, the crossing arrived with the earlier one;
 /// give it to the later element too, closing its gap across the older ink it crossed.
 fn fill_crossings(elements: &mut [GridElement], max_run: usize) {
@@ -1934,7 +2049,7 @@ mod tests {
     /// shows an occluder), over `frames` frames in which cell `(x, y)` reads `grey(x, y, t)`
     /// on paper of `paper(t)`.
     fn row_intervals(
-        params: ArrivalParams,
+        params: &ArrivalParams,
         frames: u32,
         grey: impl Fn(usize, usize, u32) -> u8,
         paper: impl Fn(u32) -> u8,
@@ -1943,7 +2058,7 @@ mod tests {
         let all = mask(g, |_, _| true);
         let params = ArrivalParams {
             min_burst_cells: 1,
-            ..params
+            ..*params
         };
         let mut a = Arrival::new(g, &sure(&all), &all, params);
         for t in 0..frames {
@@ -2001,7 +2116,7 @@ mod tests {
                     _ => 200,
                 }
             };
-            row_intervals(params, 80, grey, |_| 200)
+            row_intervals(&params, 80, grey, |_| 200)
         };
         // Frames count from 1 in the method: cell x's ink is first read in its frame 21 + x.
         for (x, (&(since, end), &(_, first_dark))) in run(0.5).iter().zip(&run(0.0)).enumerate() {
@@ -2033,7 +2148,7 @@ mod tests {
                 (2, t) if t >= 20 + x as u32 => 185,
                 _ => 200,
             };
-            row_intervals(params, 100, grey, |_| 200)
+            row_intervals(&params, 100, grey, |_| 200)
         };
         // Frames count from 1 in the method: cell x's last bare frame is its frame 20 + x.
         for (x, &(since, seen)) in row(0.0).iter().enumerate() {
@@ -2063,7 +2178,7 @@ mod tests {
                 ..ArrivalParams::default()
             };
             let grey = |_: usize, y: usize, t: u32| if y == 2 && t >= 60 { 120 } else { paper(t) };
-            row_intervals(params, 100, grey, paper)
+            row_intervals(&params, 100, grey, paper)
         };
         // Frames count from 1 in the method: the last unclipped bare frame is frame 20.
         for (x, &(since, seen)) in run(250).iter().enumerate() {
@@ -2312,6 +2427,62 @@ mod tests {
             .flat_map(|y| (9..=11).map(move |x| y * 21 + x))
             .collect();
         assert_eq!(gaps, want);
+    }
+
+    #[test]
+    fn a_stroke_cut_in_pieces_by_a_wide_stem_is_closed_across_it_but_one_laid_along_is_not() {
+        let g = grid(40, 30);
+        let el = |m: GridMask| GridElement {
+            mask: m,
+            keyframe: 0,
+            strokes: 1,
+            first_frame: 0,
+            last_frame: 0,
+            parts: Vec::new(),
+        };
+        let run = |older: &GridMask, later: &GridMask, angle: f64| -> Vec<usize> {
+            let mut els = vec![el(older.clone()), el(later.clone())];
+            let p = ArrivalParams {
+                crossing_angle: angle,
+                ..ArrivalParams::default()
+            };
+            fill_crossing_pieces(&mut els, &p);
+            (0..g.len())
+                .filter(|&i| els[1].mask.data[i] != later.data[i])
+                .collect()
+        };
+        // An older stem at x 15..=24. A later stroke starts just before it (6 cells at x
+        // 12..=14, rows 20..=21) and goes on beyond it, rising (x 25..=35, rows 14..=18).
+        let stem = mask(g, |x, _| (15..=24).contains(&x));
+        let crossing = mask(g, |x, y| {
+            ((12..=14).contains(&x) && (20..=21).contains(&y))
+                || ((25..=35).contains(&x) && (14..=18).contains(&y))
+        });
+        let closed = run(&stem, &crossing, 40.0);
+        assert!(
+            closed.iter().all(|&i| stem.is_set(i)),
+            "only the stem's ink is closed"
+        );
+        for (x, y) in [(15, 20), (20, 18), (24, 15)] {
+            assert!(closed.contains(&(y * 40 + x)), "({x}, {y}) is the crossing");
+        }
+        assert!(
+            !closed.contains(&(10 * 40 + 20)),
+            "far above the stroke is not"
+        );
+        // A later leaf laid along the stem (x 25..=28), cut where the stem's edge bulges into
+        // it (x 25..=26, rows 11..=15): the lines between its pieces run along the stem.
+        let bulging = stem.union(&mask(g, |x, y| {
+            (25..=26).contains(&x) && (11..=15).contains(&y)
+        }));
+        let along = mask(g, |x, y| {
+            (25..=28).contains(&x) && ((2..=10).contains(&y) || (16..=26).contains(&y))
+        });
+        assert_eq!(run(&bulging, &along, 40.0), Vec::<usize>::new());
+        assert!(
+            !run(&bulging, &along, 0.0).is_empty(),
+            "without the angle test, the bulge would be closed"
+        );
     }
 
     #[test]

@@ -333,7 +333,8 @@ fn cut(d: &mut Derived, session: &SessionFile, ink: &Ink, decision: &Decision) {
             into,
         } => {
             let Some(i) = d.holding(*element) else { return };
-            let (before, after) = split_cells(&d.elements[i].cells_in(ink), ink, *frame);
+            let since = d.elements[i].first_frame;
+            let (before, after) = split_cells(&d.elements[i].cells_in(ink), ink, *frame, since);
             if before.is_empty() || after.is_empty() || d.holding(*into).is_some() {
                 return;
             }
@@ -346,9 +347,11 @@ fn cut(d: &mut Derived, session: &SessionFile, ink: &Ink, decision: &Decision) {
             };
             e.strokes = e.strokes.saturating_sub(1).max(1);
             set_cells(e, ink, before);
+            date_own(e, ink, since);
             // Complete and not yet joined by the later ink: the frame before the cut.
             e.keyframe = frame.saturating_sub(1).max(e.last_frame);
             set_cells(&mut later, ink, after);
+            date_own(&mut later, ink, since);
             later.keyframe = keyframe.max(later.last_frame);
             d.elements.insert(i + 1, later);
         }
@@ -384,12 +387,65 @@ pub fn speck_region(s: &crate::scene::Speck, ink: &Ink) -> Vec<Point> {
         .to_vec()
 }
 
-/// `cells` split by arrival: before `frame`, and from `frame` on.
+/// `cells` split by arrival: before `frame`, and from `frame` on. Ink that arrived before
+/// `since`, the element's first frame, is older ink it shares where it crossed or lies over
+/// another element: it dates nothing, and goes with the part whose own ink is nearest
+/// (8-connected within `cells`; with the earlier part where none reaches it).
 #[must_use]
-pub fn split_cells(cells: &[u32], ink: &Ink, frame: u64) -> (Vec<u32>, Vec<u32>) {
-    cells
+pub fn split_cells(cells: &[u32], ink: &Ink, frame: u64, since: u64) -> (Vec<u32>, Vec<u32>) {
+    let at = |c: u32| ink.arrived_near(c, cells);
+    // Per cell of `cells`: `Some(true)` with the earlier part, `None` while undecided.
+    let mut early: Vec<Option<bool>> = cells
         .iter()
-        .partition(|&&c| ink.arrived_near(c, cells).is_none_or(|f| f < frame))
+        .map(|&c| match at(c) {
+            Some(f) if f < since => None,
+            f => Some(f.is_none_or(|f| f < frame)),
+        })
+        .collect();
+    let w = i64::from(ink.arrival.width);
+    let h = i64::from(ink.arrival.height);
+    let mut wave: Vec<usize> = (0..cells.len()).filter(|&k| early[k].is_some()).collect();
+    while !wave.is_empty() {
+        let mut next = Vec::new();
+        for k in wave {
+            let (cx, cy) = (i64::from(cells[k]) % w, i64::from(cells[k]) / w);
+            for (dx, dy) in (-1..=1).flat_map(|dy| (-1..=1).map(move |dx| (dx, dy))) {
+                let (x, y) = (cx + dx, cy + dy);
+                if x < 0 || y < 0 || x >= w || y >= h {
+                    continue;
+                }
+                if let Ok(n) = cells.binary_search(&((y * w + x) as u32))
+                    && early[n].is_none()
+                {
+                    early[n] = early[k];
+                    next.push(n);
+                }
+            }
+        }
+        wave = next;
+    }
+    let (before, after): (Vec<_>, Vec<_>) = cells
+        .iter()
+        .zip(&early)
+        .partition(|(_, e)| e.unwrap_or(true));
+    let cells = |v: Vec<(&u32, &Option<bool>)>| v.into_iter().map(|(&c, _)| c).collect();
+    (cells(before), cells(after))
+}
+
+/// Dates `e` by its own ink: the ink that arrived from `since` on, not the older ink it
+/// shares with an element painted before it.
+fn date_own(e: &mut Element, ink: &Ink, since: u64) {
+    let own: Vec<u32> = e
+        .cells
+        .iter()
+        .flatten()
+        .copied()
+        .filter(|&c| ink.arrived(c).is_none_or(|f| f >= since))
+        .collect();
+    if let Some((first, last)) = ink.span(&own) {
+        e.first_frame = first;
+        e.last_frame = last;
+    }
 }
 
 /// Moves `cells` from every element holding some of them to element `to` (made when new);
@@ -555,4 +611,36 @@ pub fn frame_corners(session: &SessionFile, frame_to_scan: &Mat3) -> Option<[Poi
 #[must_use]
 pub fn from_corners(session: &SessionFile, corners: &[Point; 4]) -> Option<Mat3> {
     homography(corners, &session.proposal.scan_sheet)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::timing::ArrivalMap;
+
+    #[test]
+    fn a_split_gives_older_shared_ink_to_the_part_beside_it_not_to_the_earlier_part() {
+        // One row of 10 cells: an element's first stroke (cells 0–2, frames 10–12), older ink
+        // it crossed or lies over (cells 3–6, frame 2), and its second stroke (cells 7–9,
+        // frames 50–52).
+        let mut a = ArrivalMap::empty(100, 10, 10);
+        for (c, f) in [(0, 10), (1, 11), (2, 12), (7, 50), (8, 51), (9, 52)] {
+            a.set(c, f);
+        }
+        for c in 3..=6 {
+            a.set(c, 2);
+        }
+        let ink = Ink::new(a, (100, 10), std::iter::empty());
+        let cells: Vec<u32> = (0..10).collect();
+        assert_eq!(
+            split_cells(&cells, &ink, 50, 10),
+            (vec![0, 1, 2, 3, 4], vec![5, 6, 7, 8, 9]),
+            "the older ink goes with the stroke nearest it"
+        );
+        assert_eq!(
+            split_cells(&cells, &ink, 50, 0),
+            ((0..7).collect(), vec![7, 8, 9]),
+            "dated by its own arrival, all of it went to the earlier part"
+        );
+    }
 }

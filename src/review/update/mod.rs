@@ -569,7 +569,7 @@ fn split_at_frame(r: &mut Review) -> Vec<Effect> {
     let merged =
         !e.edited() && (e.members.len() > 1 || derive::strokes_of(&r.session, id).len() > 1);
     let cells = e.cells_in(&ink);
-    let (before, after) = derive::split_cells(&cells, &ink, frame);
+    let (before, after) = derive::split_cells(&cells, &ink, frame, e.first_frame);
     if before.is_empty() || after.is_empty() {
         let span = ink.span(&cells).map_or_else(String::new, |(a, b)| {
             format!(" (its ink arrived in frames {a}–{b})")
