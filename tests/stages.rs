@@ -119,12 +119,13 @@ fn stage_elements_match_the_truths_one_to_one() {
 
 #[test]
 fn stage_elements_hold_each_stroke_mostly_in_one_piece() {
-    // Issue 16 asks 0.95; measured worst 0.898 (webcam-2), and 3 runs under 0.95: webcam-2,
-    // wet-2 0.917 and wet-1 0.944, each a leaf's base painted over two older bases. Before a
-    // stroke cut in pieces by older ink was closed across it (`[arrival]
-    // crossing_piece_cells`), overlap-3 gave 0.925 and bamboo-3 and rice-paper-3 0.947; before
-    // a later element held the older ink beside it (`shared_edge`), wet-3 gave 0.802.
-    floor(arrival_runs(), "strokes whole", 0.88, |f| {
+    // Issue 16's bar; measured worst 0.954 (wet-2). Before a leaf's base laid over two older
+    // bases held the third layer it darkened by 4 levels or more (`[arrival] darken_levels`,
+    // 8 before), webcam-2 gave 0.898, wet-2 0.917 and wet-1 0.944; before a stroke cut in
+    // pieces by older ink was closed across it (`crossing_piece_cells`), overlap-3 gave 0.925
+    // and bamboo-3 and rice-paper-3 0.947; before a later element held the older ink beside
+    // it (`shared_edge`), wet-3 gave 0.802.
+    floor(arrival_runs(), "strokes whole", 0.95, |f| {
         f.worst_stroke_whole
     });
 }

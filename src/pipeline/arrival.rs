@@ -83,8 +83,17 @@ pub struct ArrivalParams {
     pub bare_clear_edge: usize,
     /// Older ink an element painted over: at most this share of its brightness before…
     pub darken_ratio: f32,
-    /// …and at least this many grey levels darker (on the 0–255 paper-relative scale).
+    /// …and at least this many grey levels darker (on the 0–255 paper-relative scale), its
+    /// level in the element's quiet window against the one before. A leaf's base laid over two
+    /// older bases darkens a third layer of ink by only 4–6 levels (webcam-2, wet-1, wet-2).
+    /// Measured on the stage harness's 45 runs: the runs with a stroke under 0.95 whole are 3
+    /// at 8 (webcam-2 0.898, wet-2 0.917, wet-1 0.944), 1 at 6 (wet-2 0.924) and none from 5
+    /// down to 2 (worst 0.954), with mean IoU unchanged to within 0.001 and precision 1.000.
     pub darken_levels: f32,
+    /// The same for a reading against a settled cell's own level, where a leaf painted over
+    /// an older one darkens it again ([`Self::redarken_min_cells`]): one reading is noisier
+    /// than a quiet window's level.
+    pub redarken_levels: f32,
     /// A leaf laid along an older one hides up to this share of the sheet's width of itself
     /// (~40 mm on a 300 mm sheet): darkened ink is grown from the element this far and no
     /// further…
@@ -152,7 +161,7 @@ pub struct ArrivalParams {
     /// (precision 0.833 → 0.909).
     pub keep_dark: f32,
     /// A leaf painted largely over an older one arrives, over the older ink, only as that ink
-    /// darkening again when it passes (by [`Self::darken_ratio`] and [`Self::darken_levels`],
+    /// darkening again when it passes (by [`Self::darken_ratio`] and [`Self::redarken_levels`],
     /// a cell's settled ink against its readings after, in a step fit of its own). A burst of
     /// such second darkenings holding at least this many cells is a stroke's ink over older
     /// ink: the element painted then holds its pieces that come within
@@ -260,7 +269,8 @@ impl Default for ArrivalParams {
             bare_clear_ink: 2,
             bare_clear_edge: 4,
             darken_ratio: 0.7,
-            darken_levels: 8.0,
+            darken_levels: 4.0,
+            redarken_levels: 8.0,
             darken_reach_share: 0.125,
             darken_reach_min: 4,
             darken_min_cells: 3,
@@ -1162,12 +1172,12 @@ impl Arrival {
     /// Per ink cell, when its settled ink darkened again for good (0: it did not): a step fit
     /// like the arrival's over its unoccluded readings from `settle` frames after its ink was
     /// first seen, against the mean of its first [`ArrivalParams::base_frames`] of them, a
-    /// reading darker by [`ArrivalParams::darken_ratio`] and [`ArrivalParams::darken_levels`]
+    /// reading darker by [`ArrivalParams::darken_ratio`] and [`ArrivalParams::redarken_levels`]
     /// counting +1 and any other −1; trusted by [`ArrivalParams::reliable_margin`] as arrivals
     /// are, with at least `base_frames` readings before it and after it.
     fn redarkening(&mut self, reliable: &[bool], settle: u32) -> Vec<u32> {
         let n = self.cells.len();
-        let (ratio, levels) = (self.params.darken_ratio, self.params.darken_levels);
+        let (ratio, levels) = (self.params.darken_ratio, self.params.redarken_levels);
         let base_frames = self.params.base_frames.max(1);
         let from: Vec<u32> = (0..n)
             .map(|j| self.at[j].max(self.seen[j]) + settle)
@@ -2414,6 +2424,56 @@ mod tests {
         assert_eq!(b.mask.intersection(&b_own).count(), b_own.count());
         assert_eq!(a.mask.intersection(&a_ink).count(), a_ink.count());
         assert_eq!(a.mask.intersection(&b_own).count(), 0);
+    }
+
+    #[test]
+    fn a_base_laid_over_two_older_layers_holds_the_third_layer_it_darkened_a_little() {
+        // Older ink A (rows 2..=6, x 2..=12), already two layers deep, reads 12 of 200 from
+        // frame 10 on. A later leaf B (rows 2..=6, x 10..=25) is painted from frame 100; where
+        // it lies on A (x 10..=12, 15 cells) the third layer reads 7: 6 levels darker on the
+        // paper-relative scale, at 0.58 of its brightness.
+        let g = grid(30, 10);
+        let a_ink = mask(g, |x, y| (2..=6).contains(&y) && (2..=12).contains(&x));
+        let b_ink = mask(g, |x, y| (2..=6).contains(&y) && (10..=25).contains(&x));
+        let ink = a_ink.union(&b_ink);
+        let over = a_ink.intersection(&b_ink);
+        let sheet = mask(g, |_, _| true);
+        let run = |darken_levels: f32| {
+            let params = ArrivalParams {
+                min_burst_cells: 1,
+                min_stroke_fraction: 0.05,
+                darken_levels,
+                ..ArrivalParams::default()
+            };
+            let mut a = Arrival::new(g, &sure(&ink), &sheet, params);
+            for t in 0..200u32 {
+                let grey: Vec<u8> = (0..g.len())
+                    .map(|i| {
+                        let x = (i % 30) as u32;
+                        let (a_on, b_on) = (t >= 10 + x / 2, t >= 100 + x / 2);
+                        match (a_ink.is_set(i) && a_on, b_ink.is_set(i) && b_on) {
+                            (true, true) => 7,
+                            (true, false) => 12,
+                            (false, true) => 60,
+                            (false, false) => 200,
+                        }
+                    })
+                    .collect();
+                a.push_cells(&grey, &vec![200; g.len()]);
+            }
+            a.finish_stream(&Clock::constant(30.0)).elements
+        };
+        let held = |els: &[GridElement]| {
+            assert_eq!(els.len(), 2, "A and B");
+            assert!(els[1].first_frame >= 100, "{:?}", els[1]);
+            els[1].mask.intersection(&over).count()
+        };
+        assert_eq!(
+            held(&run(ArrivalParams::default().darken_levels)),
+            over.count()
+        );
+        // At 8 levels B held only the column beside its own, the edge the two share.
+        assert_eq!(held(&run(8.0)), 5);
     }
 
     #[test]
