@@ -2376,6 +2376,46 @@ mod tests {
         );
     }
 
+    /// A one-stroke element of `mask`, painted at frame 0.
+    fn element(mask: GridMask) -> GridElement {
+        GridElement {
+            mask,
+            keyframe: 0,
+            strokes: 1,
+            first_frame: 0,
+            last_frame: 0,
+            parts: Vec::new(),
+        }
+    }
+
+    /// Two leaves on a 30-cell-wide sheet that is all paper, painted left to right from frames
+    /// 10 (A) and 100 (B), half a column a frame, over 200 frames on paper of 200: cell `i`
+    /// reads `grey(i, A there yet, B there yet)`.
+    fn two_leaves(
+        g: Grid,
+        ink: &GridMask,
+        params: &ArrivalParams,
+        grey: impl Fn(usize, bool, bool) -> u8,
+    ) -> Outcome {
+        let params = ArrivalParams {
+            min_burst_cells: 1,
+            min_stroke_fraction: 0.05,
+            ..*params
+        };
+        let sheet = mask(g, |_, _| true);
+        let mut a = Arrival::new(g, &sure(ink), &sheet, params);
+        for t in 0..200u32 {
+            let row: Vec<u8> = (0..g.len())
+                .map(|i| {
+                    let x = (i % g.width) as u32;
+                    grey(i, t >= 10 + x / 2, t >= 100 + x / 2)
+                })
+                .collect();
+            a.push_cells(&row, &vec![200; g.len()]);
+        }
+        a.finish_stream(&Clock::constant(30.0))
+    }
+
     #[test]
     fn a_leaf_painted_over_an_older_one_holds_the_ink_it_darkened() {
         // Leaf A (rows 2..=6, x 2..=25) painted over frames 10..22; a second later, leaf B lies
@@ -2387,31 +2427,19 @@ mod tests {
         let b_own = mask(g, |x, y| y == 7 && (10..=12).contains(&x));
         let mut ink = a_ink.clone();
         ink.union_with(&b_own);
-        let sheet = mask(g, |_, _| true);
         let run = |redarken_min_cells: usize| {
             let params = ArrivalParams {
-                min_burst_cells: 1,
-                min_stroke_fraction: 0.05,
                 redarken_min_cells,
                 ..ArrivalParams::default()
             };
-            let mut a = Arrival::new(g, &sure(&ink), &sheet, params);
-            for t in 0..200u32 {
-                let grey: Vec<u8> = (0..g.len())
-                    .map(|i| {
-                        let x = (i % 30) as u32;
-                        let (a_on, b_on) = (t >= 10 + x / 2, t >= 100 + x / 2);
-                        let over = b_over.is_set(i) && b_on;
-                        match (a_ink.is_set(i) && a_on, over || (b_own.is_set(i) && b_on)) {
-                            (true, true) => 20,
-                            (true, false) | (false, true) => 60,
-                            (false, false) => 200,
-                        }
-                    })
-                    .collect();
-                a.push_cells(&grey, &vec![200; g.len()]);
-            }
-            a.finish_stream(&Clock::constant(30.0))
+            two_leaves(g, &ink, &params, |i, a_on, b_on| {
+                let over = b_over.is_set(i) && b_on;
+                match (a_ink.is_set(i) && a_on, over || (b_own.is_set(i) && b_on)) {
+                    (true, true) => 20,
+                    (true, false) | (false, true) => 60,
+                    (false, false) => 200,
+                }
+            })
         };
         // Without the rule B is hidden in A.
         assert_eq!(run(0).elements.len(), 1);
@@ -2437,31 +2465,18 @@ mod tests {
         let b_ink = mask(g, |x, y| (2..=6).contains(&y) && (10..=25).contains(&x));
         let ink = a_ink.union(&b_ink);
         let over = a_ink.intersection(&b_ink);
-        let sheet = mask(g, |_, _| true);
         let run = |darken_levels: f32| {
             let params = ArrivalParams {
-                min_burst_cells: 1,
-                min_stroke_fraction: 0.05,
                 darken_levels,
                 ..ArrivalParams::default()
             };
-            let mut a = Arrival::new(g, &sure(&ink), &sheet, params);
-            for t in 0..200u32 {
-                let grey: Vec<u8> = (0..g.len())
-                    .map(|i| {
-                        let x = (i % 30) as u32;
-                        let (a_on, b_on) = (t >= 10 + x / 2, t >= 100 + x / 2);
-                        match (a_ink.is_set(i) && a_on, b_ink.is_set(i) && b_on) {
-                            (true, true) => 7,
-                            (true, false) => 12,
-                            (false, true) => 60,
-                            (false, false) => 200,
-                        }
-                    })
-                    .collect();
-                a.push_cells(&grey, &vec![200; g.len()]);
-            }
-            a.finish_stream(&Clock::constant(30.0)).elements
+            let reading = |i, a_on, b_on| match (a_ink.is_set(i) && a_on, b_ink.is_set(i) && b_on) {
+                (true, true) => 7,
+                (true, false) => 12,
+                (false, true) => 60,
+                (false, false) => 200,
+            };
+            two_leaves(g, &ink, &params, reading).elements
         };
         let held = |els: &[GridElement]| {
             assert_eq!(els.len(), 2, "A and B");
@@ -2492,16 +2507,8 @@ mod tests {
     #[test]
     fn a_stroke_cut_in_pieces_by_a_wide_stem_is_closed_across_it_but_one_laid_along_is_not() {
         let g = grid(40, 30);
-        let el = |m: GridMask| GridElement {
-            mask: m,
-            keyframe: 0,
-            strokes: 1,
-            first_frame: 0,
-            last_frame: 0,
-            parts: Vec::new(),
-        };
         let run = |older: &GridMask, later: &GridMask, angle: f64| -> Vec<usize> {
-            let mut els = vec![el(older.clone()), el(later.clone())];
+            let mut els = vec![element(older.clone()), element(later.clone())];
             let p = ArrivalParams {
                 crossing_angle: angle,
                 ..ArrivalParams::default()
@@ -2550,18 +2557,10 @@ mod tests {
         use opencv::core::Mat;
         use opencv::prelude::*;
         let g = grid(12, 3);
-        let el = |m: GridMask| GridElement {
-            mask: m,
-            keyframe: 0,
-            strokes: 1,
-            first_frame: 0,
-            last_frame: 0,
-            parts: Vec::new(),
-        };
         // Older ink at x 0..=5, the later stroke at x 6..=8 on row 1 only.
         let older = mask(g, |x, _| x <= 5);
         let later = mask(g, |x, y| (6..=8).contains(&x) && y == 1);
-        let mut els = vec![el(older.clone()), el(later.clone())];
+        let mut els = vec![element(older.clone()), element(later.clone())];
         share_edges(&mut els, 0.0);
         assert_eq!(els[1].mask, later, "0 shares nothing");
         share_edges(&mut els, 0.25);
