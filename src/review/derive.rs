@@ -402,19 +402,12 @@ pub fn split_cells(cells: &[u32], ink: &Ink, frame: u64, since: u64) -> (Vec<u32
             f => Some(f.is_none_or(|f| f < frame)),
         })
         .collect();
-    let w = i64::from(ink.arrival.width);
-    let h = i64::from(ink.arrival.height);
     let mut wave: Vec<usize> = (0..cells.len()).filter(|&k| early[k].is_some()).collect();
     while !wave.is_empty() {
         let mut next = Vec::new();
         for k in wave {
-            let (cx, cy) = (i64::from(cells[k]) % w, i64::from(cells[k]) / w);
-            for (dx, dy) in (-1..=1).flat_map(|dy| (-1..=1).map(move |dx| (dx, dy))) {
-                let (x, y) = (cx + dx, cy + dy);
-                if x < 0 || y < 0 || x >= w || y >= h {
-                    continue;
-                }
-                if let Ok(n) = cells.binary_search(&((y * w + x) as u32))
+            for c in ink.around(cells[k]) {
+                if let Ok(n) = cells.binary_search(&c)
                     && early[n].is_none()
                 {
                     early[n] = early[k];

@@ -204,27 +204,25 @@ impl Ink {
         if let Some(f) = self.arrived(c) {
             return Some(f);
         }
+        self.around(c)
+            .filter(|n| set.binary_search(n).is_ok())
+            .filter_map(|n| self.arrived(n))
+            .min()
+    }
+
+    /// The cells beside cell `c`, diagonals included, cut to the map.
+    pub fn around(&self, c: u32) -> impl Iterator<Item = u32> + use<> {
         let (w, h) = (
             i64::from(self.arrival.width),
             i64::from(self.arrival.height),
         );
         let (cx, cy) = (i64::from(c) % w, i64::from(c) / w);
-        let mut best: Option<u64> = None;
-        for dy in -1..=1 {
-            for dx in -1..=1 {
-                let (x, y) = (cx + dx, cy + dy);
-                if (dx, dy) == (0, 0) || x < 0 || y < 0 || x >= w || y >= h {
-                    continue;
-                }
-                let n = (y * w + x) as u32;
-                if set.binary_search(&n).is_ok()
-                    && let Some(f) = self.arrived(n)
-                {
-                    best = Some(best.map_or(f, |b| b.min(f)));
-                }
-            }
-        }
-        best
+        (-1..=1)
+            .flat_map(|dy| (-1..=1).map(move |dx| (dx, dy)))
+            .filter(|&d| d != (0, 0))
+            .map(move |(dx, dy)| (cx + dx, cy + dy))
+            .filter(move |&(x, y)| x >= 0 && y >= 0 && x < w && y < h)
+            .map(move |(x, y)| (y * w + x) as u32)
     }
 
     /// The ink cells whose centres lie inside `polygon` (scan pixels): cells the video timed
