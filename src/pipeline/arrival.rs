@@ -43,6 +43,22 @@ pub struct ArrivalParams {
     pub min_burst_fraction: f64,
     /// …and this many cells.
     pub min_burst_cells: usize,
+    /// A burst is split where, for longer than a stroke gap, no front arrives: a front being at
+    /// least this many 8-adjacent cells arriving within [`Self::front_s`] of their neighbours
+    /// (0: off). A loaded brush goes straight on from one element to the next, and the shade
+    /// of the hand coming dates a few of the next one's cells early, a few a frame, so the
+    /// burst count never sees the gap; the brush itself lays fronts. Measured over the stage
+    /// harness's 45 runs and 15 loaded ones (orchid, bamboo, calligraphy, flower, wet at seeds
+    /// 1–3), with fronts 0.1 s apart: at 10 cells loaded recall rose on 6 runs (mean 0.400 →
+    /// 0.433), at 20 on 7 (mean 0.451), none fell, and no ordinary run moved by more than 0.01;
+    /// at 40 two ordinary runs held a stroke under 0.95 whole. The crossing's reach is
+    /// [`Self::crossing_max_run`]: at 12 cells drift-3's stem, quiet while it crossed two older
+    /// leaves, came out in two (a stroke 0.762 whole); at 24 and 36 nothing split that should not.
+    pub front_cells: usize,
+    /// Seconds between neighbouring cells' arrivals within one front. Measured as above, with
+    /// fronts of 20 cells: loaded recall's mean is 0.460 at 0.05 (8 runs up), 0.451 at 0.1 and
+    /// 0.424 at 0.2 (4 up) and 0.400 at 0.3 (no gain); the ordinary runs are the same at all four.
+    pub front_s: f64,
     /// Strokes smaller than this share of the ink are noise, folded into neighbours.
     pub min_stroke_fraction: f64,
     /// A cell's arrival is trusted when, after it, dark readings outnumber light ones by this
@@ -255,6 +271,8 @@ impl Default for ArrivalParams {
             stroke_gap_s: 0.25,
             min_burst_fraction: 0.0005,
             min_burst_cells: 2,
+            front_cells: 20,
+            front_s: 0.05,
             min_stroke_fraction: 0.006,
             reliable_margin: 0.2,
             tail_quantile: 0.97,
@@ -717,6 +735,22 @@ impl Arrival {
             (total as f64 * self.params.min_stroke_fraction) as usize,
         );
 
+        let bursts = {
+            let mut at = vec![None; self.grid.len()];
+            for (j, &i) in self.cells.iter().enumerate().filter(|(j, _)| reliable[*j]) {
+                at[i as usize] = Some(self.at[j]);
+            }
+            let within = (self.params.front_s * clock.fps).round() as u32;
+            let fronts = fronts(&at, self.grid, within, self.params.front_cells);
+            let quiet = Quiet {
+                gap,
+                min_cells: (total as f64 * self.params.min_stroke_fraction) as usize,
+                reach: self.params.crossing_max_run,
+            };
+            quiet.split(bursts, &fronts, &at, &is_ink, self.grid, |a, b| {
+                clock.span(a as u64, b as u64)
+            })
+        };
         // Label each cell with its burst; cells outside any burst take a neighbour's later.
         let mut label = vec![u32::MAX; self.grid.len()];
         for (j, &i) in self.cells.iter().enumerate() {
@@ -1508,6 +1542,141 @@ pub fn bursts(
         .collect()
 }
 
+/// Per frame, the cells that arrived in it as part of a front: a piece of at least
+/// `min_cells` 8-adjacent cells each arriving within `within` frames of a neighbour (none with
+/// `min_cells` 0). `at` is each grid cell's arrival, `None` for no timed ink.
+fn fronts(at: &[Option<u32>], grid: Grid, within: u32, min_cells: usize) -> Vec<Vec<usize>> {
+    let frames = at.iter().flatten().max().map_or(0, |&t| t as usize + 1);
+    let mut out = vec![Vec::new(); frames];
+    if min_cells == 0 {
+        return out;
+    }
+    let timed = GridMask::from_fn(grid.width, grid.height, |x, y| {
+        at[y * grid.width + x].is_some()
+    });
+    let arrived = |i: usize| at[i].unwrap_or(0);
+    let near = |i: usize| {
+        timed
+            .neighbours(i, 1)
+            .filter(move |&n| arrived(n).abs_diff(arrived(i)) <= within)
+    };
+    // Largest first: the rest are smaller than a front.
+    for piece in timed.pieces_by(near) {
+        if piece.len() < min_cells {
+            break;
+        }
+        for i in piece {
+            out[arrived(i) as usize].push(i);
+        }
+    }
+    out
+}
+
+/// How a burst is split at a quiet spell of its fronts ([`ArrivalParams::front_cells`]).
+struct Quiet {
+    /// A spell longer than this many frames splits (the stroke gap)…
+    gap: usize,
+    /// …between pieces whose fronts hold this many cells each…
+    min_cells: usize,
+    /// …unless the fronts after it go on from those before it across older ink, along a line
+    /// of at most this many cells over ink only: the brush crossed an older stem, its ink
+    /// already there, and painted on.
+    reach: usize,
+}
+
+impl Quiet {
+    /// `bursts` split where their fronts fall quiet; `span(a, b)` is the time between frames.
+    fn split(
+        &self,
+        bursts: Vec<(usize, usize)>,
+        fronts: &[Vec<usize>],
+        at: &[Option<u32>],
+        ink: &[bool],
+        grid: Grid,
+        span: impl Fn(usize, usize) -> f64,
+    ) -> Vec<(usize, usize)> {
+        let mut out = Vec::new();
+        for (s, e) in bursts {
+            // Runs of frames with fronts, with the front cells each holds.
+            let mut runs: Vec<(usize, usize, usize)> = Vec::new();
+            for (t, f) in fronts.iter().enumerate().take(e + 1).skip(s) {
+                if f.is_empty() {
+                    continue;
+                }
+                match runs.last_mut() {
+                    Some(r) if span(r.1, t) <= self.gap as f64 => *r = (r.0, t, r.2 + f.len()),
+                    _ => runs.push((t, t, f.len())),
+                }
+            }
+            let mut pieces: Vec<(usize, usize, usize)> = Vec::new();
+            for r in runs {
+                match pieces.last_mut() {
+                    Some(p)
+                        if p.2 < self.min_cells
+                            || r.2 < self.min_cells
+                            || self.goes_on(fronts, at, ink, grid, (p.1, r.0)) =>
+                    {
+                        *p = (p.0, r.1, p.2 + r.2);
+                    }
+                    _ => pieces.push(r),
+                }
+            }
+            let last = pieces.len().saturating_sub(1);
+            if last == 0 {
+                out.push((s, e));
+                continue;
+            }
+            for (k, p) in pieces.iter().enumerate() {
+                out.push((
+                    if k == 0 { s } else { p.0 },
+                    if k == last { e } else { p.1 },
+                ));
+            }
+        }
+        out
+    }
+
+    /// Whether the fronts from frame `b` go on from those up to frame `a` across older ink
+    /// (arrived before `a`'s stroke gap): a line of at most [`Self::reach`] cells from one of
+    /// the first to one of the second, over ink only and crossing some of that older ink.
+    fn goes_on(
+        &self,
+        fronts: &[Vec<usize>],
+        at: &[Option<u32>],
+        ink: &[bool],
+        grid: Grid,
+        (a, b): (usize, usize),
+    ) -> bool {
+        let older = a.saturating_sub(self.gap) as u32;
+        let before: Vec<usize> = fronts[a.saturating_sub(self.gap)..=a].concat();
+        let after: Vec<usize> = fronts[b..=(b + self.gap).min(fronts.len() - 1)].concat();
+        let w = grid.width;
+        let xy = |i: usize| ((i % w) as i64, (i / w) as i64);
+        before.iter().any(|&p| {
+            let (px, py) = xy(p);
+            after.iter().any(|&q| {
+                let (qx, qy) = xy(q);
+                let n = (qx - px).abs().max((qy - py).abs());
+                if n > self.reach as i64 {
+                    return false;
+                }
+                let line = (0..=n).map(|k| {
+                    let (x, y) = (px + (qx - px) * k / n.max(1), py + (qy - py) * k / n.max(1));
+                    y as usize * w + x as usize
+                });
+                let mut crossed = false;
+                for i in line {
+                    if !ink[i] {
+                        return false;
+                    }
+                    crossed |= at[i].is_some_and(|t| t < older);
+                }
+                crossed
+            })
+        })
+    }
+}
+
 /// The edge of older ink that a change of light darkened reads as ink arriving late, and
 /// comes out as cells of a later burst cut off from its stroke. A piece of one burst's labels
 /// (4-connected) every cell of which lies between ink of an earlier burst and bare paper is
@@ -2092,6 +2261,74 @@ mod tests {
         // Timed by a clock on which frames 4 to 9 are a moment apart, they are one burst.
         let squeezed = |a: usize, b: usize| if a == 4 && b == 9 { 1.0 } else { frames(a, b) };
         assert_eq!(bursts(&hist, 2, (2, squeezed), 3), vec![(1, 10)]);
+    }
+
+    /// Arrivals on a 30 × 10 grid: `(x, y, frame)` for each timed cell.
+    fn timed(cells: impl IntoIterator<Item = (usize, usize, u32)>) -> Vec<Option<u32>> {
+        let mut at = vec![None; 300];
+        for (x, y, t) in cells {
+            at[y * 30 + x] = Some(t);
+        }
+        at
+    }
+
+    #[test]
+    fn a_burst_held_together_by_stray_cells_splits_where_its_fronts_fall_quiet() {
+        // Stroke A along row 2 (frames 10–23), stroke B along row 7 (30–43): the brush went
+        // straight on, and a stray cell a frame in between (24–29) joins them in one burst.
+        let g = grid(30, 10);
+        let a = (0..14).map(|x| (x, 2, 10 + x as u32));
+        let b = (0..14).map(|x| (x, 7, 30 + x as u32));
+        let strays = (24..30).map(|t| (16 + (t as usize - 24) * 2, 5, t));
+        let at = timed(a.chain(b).chain(strays));
+        let ink: Vec<bool> = at.iter().map(Option::is_some).collect();
+        let frames = |a: usize, b: usize| b as f64 - a as f64;
+        let quiet = Quiet {
+            gap: 3,
+            min_cells: 5,
+            reach: 24,
+        };
+        let split = |min_cells| {
+            let fronts = fronts(&at, g, 1, min_cells);
+            quiet.split(vec![(10, 43)], &fronts, &at, &ink, g, frames)
+        };
+        assert_eq!(split(5), vec![(10, 23), (30, 43)]);
+        // The stray cells are no front: with every cell one, the burst stays whole.
+        assert_eq!(split(1), vec![(10, 43)]);
+        assert_eq!(split(0), vec![(10, 43)]);
+    }
+
+    #[test]
+    fn a_stroke_quiet_while_it_crosses_older_ink_is_not_split() {
+        // A stem along row 4 crosses an older leaf (x 12–17, painted at frame 2): its fronts
+        // fall quiet from 21 to 34 while the brush goes over ink already there.
+        let g = grid(30, 10);
+        let stem = (0..30)
+            .filter(|x| !(12..18).contains(x))
+            .map(|x| (x, 4, if x < 12 { 10 + x as u32 } else { 16 + x as u32 }));
+        let leaf = (12..18).flat_map(|x| (1..8).map(move |y| (x, y, 2)));
+        let at = timed(stem.chain(leaf));
+        let quiet = Quiet {
+            gap: 3,
+            min_cells: 5,
+            reach: 24,
+        };
+        let fronts = fronts(&at, g, 1, 5);
+        let frames = |a: usize, b: usize| b as f64 - a as f64;
+        let ink: Vec<bool> = at.iter().map(Option::is_some).collect();
+        let bursts = vec![(2, 2), (10, 45)];
+        assert_eq!(
+            quiet.split(bursts.clone(), &fronts, &at, &ink, g, frames),
+            bursts
+        );
+        // With bare paper where the leaf was, the brush lifted: two strokes.
+        let bare: Vec<bool> = (0..300)
+            .map(|i| ink[i] && !(12..18).contains(&(i % 30)))
+            .collect();
+        assert_eq!(
+            quiet.split(vec![(10, 45)], &fronts, &at, &bare, g, frames),
+            vec![(10, 21), (34, 45)]
+        );
     }
 
     #[test]

@@ -268,7 +268,10 @@ impl GridMask {
     }
 
     /// The pieces of the set cells joined through `near(i)`, largest first.
-    fn pieces_by<I: Iterator<Item = usize>>(&self, near: impl Fn(usize) -> I) -> Vec<Vec<usize>> {
+    pub(crate) fn pieces_by<I: Iterator<Item = usize>>(
+        &self,
+        near: impl Fn(usize) -> I,
+    ) -> Vec<Vec<usize>> {
         let mut seen = vec![false; self.data.len()];
         let mut out = Vec::new();
         for start in self.cells() {
