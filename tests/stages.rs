@@ -10,6 +10,7 @@ use std::sync::OnceLock;
 
 use sumie::pipeline::{Method, Params};
 use sumie::stages::{self, StageFigures};
+use sumie::synth::Knobs;
 use sumie::synth::preset::PRESETS;
 
 use crate::common::{KNOWN_SHORT, known_short};
@@ -18,13 +19,19 @@ const SEEDS: [u64; 3] = [1, 2, 3];
 
 /// Each capture's figures for `method`, made once per test run (two captures at a time).
 fn runs(method: Method, seeds: &[u64]) -> Vec<StageFigures> {
+    let presets: Vec<&str> = PRESETS.iter().map(|p| p.name).collect();
+    runs_of(method, &presets, seeds, &Knobs::default())
+}
+
+/// The figures of `presets` at `seeds` with `knobs`, two captures at a time.
+fn runs_of(method: Method, presets: &[&str], seeds: &[u64], knobs: &Knobs) -> Vec<StageFigures> {
     let params = Params {
         method,
         ..Params::default()
     };
-    let jobs: Vec<(&str, u64)> = PRESETS
+    let jobs: Vec<(&str, u64)> = presets
         .iter()
-        .flat_map(|p| seeds.iter().map(move |s| (p.name, *s)))
+        .flat_map(|p| seeds.iter().map(move |s| (*p, *s)))
         .collect();
     let next = std::sync::atomic::AtomicUsize::new(0);
     let out = std::sync::Mutex::new(Vec::new());
@@ -34,7 +41,7 @@ fn runs(method: Method, seeds: &[u64]) -> Vec<StageFigures> {
                 loop {
                     let k = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
                     let Some(&(p, s)) = jobs.get(k) else { break };
-                    let capture = stages::capture(p, s).expect("the preset renders");
+                    let capture = stages::capture_with(p, s, knobs).expect("the preset renders");
                     let (f, _) = stages::run(&capture, &params).expect("the method runs");
                     out.lock().unwrap().push((k, f));
                 }
@@ -155,6 +162,44 @@ fn stage_leaves_painted_over_older_ones_come_out_whole() {
     floor(&runs, "overlap: overlaps", 0.9, |f| f.overlap);
     floor(&runs, "overlap: keyframes", 0.9, |f| f.keyframe_in_window);
     floor(&runs, "overlap: order", 0.95, |f| f.order);
+}
+
+/// A loaded brush (issue 12): one dip for every 2–4 elements, the brush going straight on
+/// between them, so only the brush's fronts tell one element's end from the next one's start
+/// ([`sumie::pipeline::arrival::ArrivalParams::front_cells`]). Each preset's runs are held to
+/// floors under their measured worst (`sumie stages --preset P --loaded`, seeds 1–3): recall
+/// orchid 0.7, bamboo 0.333, flower 0.3, wet 0.467 and stroke recall 0.6 at worst (0.333–0.7
+/// and 0.333 without the fronts: orchid-1, wet-1 and bamboo-3 fall below these). Calligraphy's
+/// strokes still come out as one per dip (recall 0) and is not held here; the issue stays open.
+#[test]
+fn stage_a_loaded_brushs_elements_come_apart() {
+    let floors = [
+        ("orchid", 0.65),
+        ("bamboo", 0.3),
+        ("flower", 0.25),
+        ("wet", 0.4),
+    ];
+    let presets: Vec<&str> = floors.iter().map(|f| f.0).collect();
+    let knobs = Knobs {
+        loaded: true,
+        ..Knobs::default()
+    };
+    let runs = &runs_of(Method::Arrival, &presets, &SEEDS, &knobs);
+    assert_eq!(runs.len(), floors.len() * SEEDS.len());
+    for (preset, recall) in floors {
+        let of: Vec<StageFigures> = runs
+            .iter()
+            .filter(|r| r.preset == preset)
+            .cloned()
+            .collect();
+        floor(
+            &of,
+            &format!("{preset}+loaded: elements (recall)"),
+            recall,
+            |f| f.recall,
+        );
+    }
+    floor(runs, "loaded: strokes (recall)", 0.5, |f| f.stroke_recall);
 }
 
 #[test]
