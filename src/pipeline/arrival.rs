@@ -736,10 +736,7 @@ impl Arrival {
         );
 
         let bursts = {
-            let mut at = vec![None; self.grid.len()];
-            for (j, &i) in self.cells.iter().enumerate().filter(|(j, _)| reliable[*j]) {
-                at[i as usize] = Some(self.at[j]);
-            }
+            let at = self.arrivals_on_grid(&reliable);
             let within = (self.params.front_s * clock.fps).round() as u32;
             let fronts = fronts(&at, self.grid, within, self.params.front_cells);
             let quiet = Quiet {
@@ -891,6 +888,15 @@ impl Arrival {
 }
 
 impl Arrival {
+    /// Per grid cell, the arrival of its ink where that is `reliable` (`None` elsewhere).
+    fn arrivals_on_grid(&self, reliable: &[bool]) -> Vec<Option<u32>> {
+        let mut at = vec![None; self.grid.len()];
+        for (j, &i) in self.cells.iter().enumerate().filter(|(j, _)| reliable[*j]) {
+            at[i as usize] = Some(self.at[j]);
+        }
+        at
+    }
+
     /// Pieces of ink (4-connected) that no burst's label reached, of at least
     /// [`ArrivalParams::lone_min_cells`] cells with a reliable arrival: each becomes a burst
     /// of its own, from its cells' earliest reliable arrival to their tail quantile.
@@ -902,12 +908,7 @@ impl Arrival {
         reliable: &[bool],
     ) {
         let (w, h) = (self.grid.width, self.grid.height);
-        let mut at = vec![None; w * h];
-        for (j, &i) in self.cells.iter().enumerate() {
-            if reliable[j] {
-                at[i as usize] = Some(self.at[j] as usize);
-            }
-        }
+        let at = self.arrivals_on_grid(reliable);
         let mut seen = vec![false; w * h];
         for start in 0..w * h {
             if seen[start] || !is_ink[start] || label[start] != u32::MAX {
@@ -925,7 +926,10 @@ impl Arrival {
                 }
                 k += 1;
             }
-            let times: Vec<usize> = piece.iter().filter_map(|&i| at[i]).collect();
+            let times: Vec<usize> = piece
+                .iter()
+                .filter_map(|&i| at[i].map(|t| t as usize))
+                .collect();
             if times.len() < self.params.lone_min_cells.max(1) {
                 continue;
             }
