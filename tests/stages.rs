@@ -168,8 +168,9 @@ fn stage_leaves_painted_over_older_ones_come_out_whole() {
 /// between them, so only the brush's fronts tell one element's end from the next one's start
 /// ([`sumie::pipeline::arrival::ArrivalParams::front_cells`]). Each preset's runs are held to
 /// floors under their measured worst (`sumie stages --preset P --loaded`, seeds 1–3): recall
-/// orchid 0.7, bamboo 0.333, flower 0.3, wet 0.467 and stroke recall 0.6 at worst (0.333–0.7
-/// and 0.333 without the fronts: orchid-1, wet-1 and bamboo-3 fall below these). Calligraphy's
+/// orchid 0.7, bamboo 0.333, flower 0.3, wet 0.467 and stroke recall 0.533 at worst (0.333–0.7
+/// and 0.333 without the fronts: orchid-1 and wet-1 fall below the recall floors, wet-1 and
+/// bamboo-3 below the stroke floor). Calligraphy's
 /// strokes still come out as one per dip (recall 0) and is not held here; the issue stays open.
 #[test]
 fn stage_a_loaded_brushs_elements_come_apart() {
