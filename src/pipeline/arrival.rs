@@ -257,6 +257,19 @@ pub struct ArrivalParams {
     /// at 245; the widest run's median width is 62, 112, 141 and 261 frames (webcam-1's
     /// 16, 50, 100 and 261), for unclipped paper at 245–250 goes too.
     pub clipped_grey: u16,
+    /// A reading whose paper light is under this share of the cell's usual light says nothing
+    /// of a second darkening (0–1; 0: every reading does; see [`Self::redarken_min_cells`]).
+    /// A light sleeve wider than the light estimate's window pulls the estimate down to
+    /// itself, to 0.9–0.95 of the usual light (over [`Self::shade_ratio`]), and reads lighter
+    /// than the ink it lies on. When it lifted, that ink darkened again, as older ink does
+    /// under a leaf painted over it, and the darkening, with the ink the arm hid, became an
+    /// element of its own. Measured over the stage harness's 45 runs, the same 45 with `--arm`
+    /// and 15 loaded ones: from 0.91 to 0.96 the `--arm` runs' precision rises from a mean of
+    /// 0.924 to 0.949–0.950, and the runs with a stroke under 0.95 whole fall from 21 to
+    /// 15–16; the ordinary runs' mean IoU moves by 0.004 at most (flower-3: −0.016 at 0.91);
+    /// loaded recall's mean goes 0.460 → 0.453 (at 0.93–0.95). At 0.97 orchid-1's worst
+    /// stroke falls to 0.940 whole.
+    pub log_shade_ratio: f32,
 }
 
 impl Default for ArrivalParams {
@@ -308,6 +321,7 @@ impl Default for ArrivalParams {
             shared_edge: 0.25,
             bare_share: 0.0,
             clipped_grey: 250,
+            log_shade_ratio: 0.94,
         }
     }
 }
@@ -552,6 +566,8 @@ impl Arrival {
                 f32::from(*v.select_nth_unstable(mid).1)
             }
         };
+        // A bit per ink cell, set where its light was faint.
+        let mut faint = vec![0u8; self.cells.len().div_ceil(8)];
         for j in 0..self.cells.len() {
             let i = self.cells[j] as usize;
             if grey[i] == 0 || paper[i] == 0 {
@@ -564,6 +580,10 @@ impl Arrival {
             } else {
                 1.0
             };
+            // Faint light, brighter than deep shade, may be a light sleeve's over the cell.
+            if self.light_n[j] > 0 && light < self.light[j] * self.params.log_shade_ratio {
+                faint[j / 8] |= 1 << (j % 8);
+            }
             // In deep shade (the hand, the arm or their shadow over the cell) a reading says
             // nothing, light or dark: the light estimate there is the occluder's.
             if self.light_n[j] > 0 && light < self.light[j] * self.params.shade_ratio {
@@ -628,7 +648,7 @@ impl Arrival {
                 }
             })
             .collect();
-        self.log.append(&rec, &occ);
+        self.log.append(&rec, &occ, &faint);
         self.frames += 1;
     }
 
@@ -1208,8 +1228,9 @@ impl Arrival {
     }
 
     /// Per ink cell, when its settled ink darkened again for good (0: it did not): a step fit
-    /// like the arrival's over its unoccluded readings from `settle` frames after its ink was
-    /// first seen, against the mean of its first [`ArrivalParams::base_frames`] of them, a
+    /// like the arrival's over its unoccluded readings in full light
+    /// ([`ArrivalParams::log_shade_ratio`]) from `settle` frames after its ink was first
+    /// seen, against the mean of its first [`ArrivalParams::base_frames`] of them, a
     /// reading darker by [`ArrivalParams::darken_ratio`] and [`ArrivalParams::redarken_levels`]
     /// counting +1 and any other −1; trusted by [`ArrivalParams::reliable_margin`] as arrivals
     /// are, with at least `base_frames` readings before it and after it.
@@ -1225,13 +1246,17 @@ impl Arrival {
         let mut fit = vec![(0i32, 0i32, 0u32, 0u32, 0u32); n];
         let of = self.occlusion_cells();
         for f in 0..self.frames {
-            let Some((cells, occ)) = self.log.read(u64::from(f)) else {
+            let Some((cells, occ, faint)) = self.log.read_all(u64::from(f)) else {
                 break;
             };
             let t = f + 1;
             let hidden = self.occlusion.hidden(&occ);
             for j in 0..n {
                 if !reliable[j] || cells[j] == 0 || t < from[j] || hidden[of[j]] {
+                    continue;
+                }
+                // In faint light (a light sleeve over the ink) a reading says nothing of it.
+                if faint[j / 8] & (1 << (j % 8)) != 0 {
                     continue;
                 }
                 let r = f32::from(cells[j]);
@@ -1423,7 +1448,8 @@ fn grow_into(set: &[bool], mask: &GridMask, reach: usize, min: usize) -> Vec<usi
 }
 
 /// Per-frame records in a temporary file: each ink cell's brightness relative to the paper
-/// (0 = unseen), then each occlusion cell's count of dark bare-paper pixels. Without a
+/// (0 = unseen), then each occlusion cell's count of dark bare-paper pixels, then a bit per ink
+/// cell set where its paper light was faint ([`ArrivalParams::log_shade_ratio`]). Without a
 /// temporary folder the method still runs, picking keyframes at completion and skipping the
 /// darkening step.
 struct Log {
@@ -1443,10 +1469,17 @@ impl Log {
         }
     }
 
-    fn append(&mut self, cells: &[u8], occ: &[u8]) {
+    fn faint_len(&self) -> usize {
+        self.cells.div_ceil(8)
+    }
+
+    fn append(&mut self, cells: &[u8], occ: &[u8], faint: &[u8]) {
         use std::io::Write;
         if let Some(w) = self.writer.as_mut()
-            && w.write_all(cells).and_then(|()| w.write_all(occ)).is_err()
+            && w.write_all(cells)
+                .and_then(|()| w.write_all(occ))
+                .and_then(|()| w.write_all(faint))
+                .is_err()
         {
             self.writer = None;
         }
@@ -1457,15 +1490,22 @@ impl Log {
         self.file = self.writer.take().and_then(|w| w.into_inner().ok());
     }
 
-    fn read(&mut self, frame: u64) -> Option<(Vec<u8>, Vec<u8>)> {
+    /// One frame's record: the cells' readings, the occlusion counts and the faint bits.
+    fn read_all(&mut self, frame: u64) -> Option<(Vec<u8>, Vec<u8>, Vec<u8>)> {
         use std::io::{Read, Seek, SeekFrom};
+        let (cells, occ, faint) = (self.cells, self.occ, self.faint_len());
         let f = self.file.as_mut()?;
-        let size = (self.cells + self.occ) as u64;
+        let size = (cells + occ + faint) as u64;
         f.seek(SeekFrom::Start(frame * size)).ok()?;
-        let mut buf = vec![0; self.cells + self.occ];
+        let mut buf = vec![0; cells + occ + faint];
         f.read_exact(&mut buf).ok()?;
-        let occ = buf.split_off(self.cells);
-        Some((buf, occ))
+        let bits = buf.split_off(cells + occ);
+        let occ = buf.split_off(cells);
+        Some((buf, occ, bits))
+    }
+
+    fn read(&mut self, frame: u64) -> Option<(Vec<u8>, Vec<u8>)> {
+        self.read_all(frame).map(|(cells, occ, _)| (cells, occ))
     }
 }
 
@@ -2693,6 +2733,42 @@ mod tests {
         assert_eq!(b.mask.intersection(&b_own).count(), b_own.count());
         assert_eq!(a.mask.intersection(&a_ink).count(), a_ink.count());
         assert_eq!(a.mask.intersection(&b_own).count(), 0);
+    }
+
+    #[test]
+    fn ink_darkening_again_as_a_light_sleeve_lifts_off_it_is_no_leaf_painted_over_it() {
+        // Leaf A (rows 2..=6, x 2..=25: 120 cells, 40 of 200) painted over frames 10..22 and
+        // covered by a light sleeve two frames after each cell came, until frame 100: there it
+        // reads 150 in a light of 185 (0.925 of the paper's 200), lighter than the ink. When
+        // the sleeve lifts, the ink reads 40 again, darker than it did under the sleeve.
+        let g = grid(30, 10);
+        let ink = mask(g, |x, y| (2..=6).contains(&y) && (2..=25).contains(&x));
+        let sheet = mask(g, |_, _| true);
+        let run = |log_shade_ratio: f32| {
+            let params = ArrivalParams {
+                log_shade_ratio,
+                ..ArrivalParams::default()
+            };
+            let mut a = Arrival::new(g, &sure(&ink), &sheet, params);
+            for t in 0..200u32 {
+                let (mut grey, mut paper) = (vec![200u8; g.len()], vec![200u8; g.len()]);
+                for i in ink.cells() {
+                    let came = 10 + (i % g.width) as u32 / 2;
+                    if t >= came + 2 && t < 100 {
+                        (grey[i], paper[i]) = (150, 185);
+                    } else if t >= came {
+                        grey[i] = 40;
+                    }
+                }
+                a.push_cells(&grey, &paper);
+            }
+            a.finish_stream(&Clock::constant(30.0)).elements
+        };
+        let found = run(ArrivalParams::default().log_shade_ratio);
+        assert_eq!(found.len(), 1, "{found:?}");
+        assert_eq!(found[0].mask.count(), ink.count());
+        // Read in the sleeve's light, the lift is a second darkening: an element of its own.
+        assert_eq!(run(0.0).len(), 2);
     }
 
     #[test]
