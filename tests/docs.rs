@@ -85,12 +85,21 @@ fn render(root: &Path) -> String {
             let _ = writeln!(
                 md,
                 "| `{field}` | `{}` | {} |",
-                obj[field],
+                shown(&obj[field]),
                 doc.replace('|', "\\|")
             );
         }
     }
     md
+}
+
+/// A default as `sumie params` prints it: an `f32` field's value (JSON holds it widened, as
+/// 0.8999999761581421) in its own shortest digits, 0.9.
+fn shown(value: &serde_json::Value) -> String {
+    match value.as_f64() {
+        Some(x) if value.is_f64() && f64::from(x as f32) == x => format!("{:?}", x as f32),
+        _ => value.to_string(),
+    }
 }
 
 fn doc_of(fields: &[(String, String)], name: &str) -> String {
