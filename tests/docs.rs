@@ -97,7 +97,9 @@ fn render(root: &Path) -> String {
 /// 0.8999999761581421) in its own shortest digits, 0.9.
 fn shown(value: &serde_json::Value) -> String {
     match value.as_f64() {
-        Some(x) if value.is_f64() && f64::from(x as f32) == x => format!("{:?}", x as f32),
+        Some(x) if value.is_f64() && f64::from(x as f32).to_bits() == x.to_bits() => {
+            format!("{:?}", x as f32)
+        }
         _ => value.to_string(),
     }
 }
