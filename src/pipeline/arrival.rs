@@ -567,7 +567,7 @@ impl Arrival {
             }
         };
         // A bit per ink cell, set where its light was faint.
-        let mut faint = vec![0u8; self.cells.len().div_ceil(8)];
+        let mut faint = vec![0u8; self.log.faint_len()];
         for j in 0..self.cells.len() {
             let i = self.cells[j] as usize;
             if grey[i] == 0 || paper[i] == 0 {
