@@ -207,8 +207,8 @@ fn stage_a_loaded_brushs_elements_come_apart() {
 /// own: a light sleeve reads lighter than the ink it lies on, so that ink darkens again as it
 /// lifts, as older ink does under a leaf painted over it. Issue 16's bars for precision and
 /// mean IoU hold on every run of the presets where such elements were made; strokes whole is
-/// held to 0.9, under its 0.95 (calligraphy+arm-3 is at 0.946). Measured worst: precision
-/// 0.923 (calligraphy+arm-3), whole 0.915 and mean IoU 0.927 (flower+arm-1). With
+/// held to 0.9, under its 0.95 (calligraphy+arm-3 is at 0.934). Measured worst: precision
+/// 0.923 and mean IoU 0.955 (calligraphy+arm-3), whole 0.918 (flower+arm-1). With
 /// `[arrival] log_shade_ratio` at 0: precision 0.857 (calligraphy+arm-3) and whole 0.718
 /// (turned-scan+arm-3).
 #[test]
@@ -223,6 +223,42 @@ fn stage_the_arm_lifting_off_ink_makes_no_element() {
     floor(runs, "arm: elements (precision)", 0.9, |f| f.precision);
     floor(runs, "arm: elements (mean IoU)", 0.9, |f| f.mean_iou);
     floor(runs, "arm: strokes whole", 0.9, |f| f.worst_stroke_whole);
+}
+
+/// With the arm resting on the paper, older ink it lay over through one element's quiet
+/// window is not taken by the next element, and ink it hid there is still seen darkening under
+/// a later leaf ([`sumie::pipeline::arrival::ArrivalParams::quiet_faint_share`]). The runs are
+/// those where it broke strokes apart: strokes whole was 0.547–0.812 on them before (mean IoU
+/// 0.807 on skewed-scan+arm-2). Measured now: whole 0.968 (wet+arm-3) to 0.985, mean IoU
+/// 0.883 (bump+arm-3) to 0.946. Held to issue 16's whole bar, and mean IoU to issue 12's.
+#[test]
+fn stage_older_ink_the_arm_lay_over_stays_with_its_leaf() {
+    let knobs = Knobs {
+        arm: true,
+        ..Knobs::default()
+    };
+    let with_arm = [
+        ("orchid", 2),
+        ("bump", 3),
+        ("skewed-scan", 1),
+        ("skewed-scan", 2),
+        ("wet", 3),
+    ];
+    let mut runs: Vec<StageFigures> = with_arm
+        .iter()
+        .flat_map(|(p, s)| runs_of(Method::Arrival, &[p], &[*s], &knobs))
+        .collect();
+    runs.extend(runs_of(Method::Arrival, &["arm"], &[6], &Knobs::default()));
+    assert_eq!(runs.len(), with_arm.len() + 1);
+    floor(&runs, "arm over older ink: strokes whole", WHOLE_BAR, |f| {
+        f.worst_stroke_whole
+    });
+    floor(
+        &runs,
+        "arm over older ink: elements (mean IoU)",
+        0.85,
+        |f| f.mean_iou,
+    );
 }
 
 #[test]

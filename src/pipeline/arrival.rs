@@ -270,6 +270,20 @@ pub struct ArrivalParams {
     /// loaded recall's mean goes 0.460 → 0.453 (at 0.93–0.95). At 0.97 orchid-1's worst
     /// stroke falls to 0.940 whole.
     pub log_shade_ratio: f32,
+    /// A reading in faint light ([`Self::log_shade_ratio`]) lighter than this share of the
+    /// cell's ink darkening says nothing of its level in a quiet window (0: every reading
+    /// does; see [`Arrival::add_darkened`]): a light sleeve over the ink, or the arm itself
+    /// reading as its own paper, not the ink. The arm lying over older leaves through one
+    /// element's quiet window made that ink look bare paper there, and darkened in the next
+    /// window, so the next element took the older leaf's ink (skewed-scan+arm-2: 850 cells of
+    /// two older leaves, 78 now). A hand's shade over finished work keeps the ink's share of the
+    /// light, so it still counts. Measured over the stage harness's 45 runs, the same 45 with
+    /// `--arm` and the arm preset at seeds 4–8: from 0.25 to 0.75 the figures are the same;
+    /// against 0, the `--arm` runs' mean IoU rises from a mean of 0.948 to 0.952
+    /// (skewed-scan+arm-2 0.893 → 0.946, orchid+arm-1 0.910 → 0.948) and arm-8's from 0.725
+    /// to 0.915, while the ordinary runs do not move. At 1 the hovering hand's shade over the
+    /// flower's washes is left out too: 4 ordinary runs fall under 0.95 whole (0.920).
+    pub quiet_faint_share: f32,
 }
 
 impl Default for ArrivalParams {
@@ -322,6 +336,7 @@ impl Default for ArrivalParams {
             bare_share: 0.0,
             clipped_grey: 250,
             log_shade_ratio: 0.94,
+            quiet_faint_share: 0.5,
         }
     }
 }
@@ -1089,17 +1104,32 @@ impl Arrival {
         }
     }
 
-    /// Per ink cell, the median of its unoccluded readings over `frames` (0: never seen).
+    /// Per ink cell, the median of its unoccluded readings over `frames` (0: never seen),
+    /// leaving out those in faint light lighter than [`ArrivalParams::quiet_faint_share`] of
+    /// the cell's ink darkening.
     fn quiet_level(&mut self, frames: (u64, u64)) -> Vec<u8> {
         let n = self.cells.len();
         let of = self.occlusion_cells();
+        // Per cell, the lightest reading (0–255 of the paper's light) faint light may give.
+        let share = self.params.quiet_faint_share;
+        let lightest: Vec<f32> = (0..n)
+            .map(|j| {
+                let (sum, k) = self.first_dark[j];
+                let ink = if k > 0 { sum / k as f32 } else { 0.0 };
+                255.0 * self.base[j] * (1.0 - share * ink)
+            })
+            .collect();
         let mut readings: Vec<Vec<u8>> = vec![Vec::new(); n];
         for f in frames.0..=frames.1.min(u64::from(self.frames.saturating_sub(1))) {
-            let Some((cells, occ)) = self.log.read(f) else {
+            let Some((cells, occ, faint)) = self.log.read_all(f) else {
                 break;
             };
             let hidden = self.occlusion.hidden(&occ);
             for j in 0..n {
+                let faint = faint[j / 8] & (1 << (j % 8)) != 0;
+                if faint && share > 0.0 && f32::from(cells[j]) > lightest[j] {
+                    continue;
+                }
                 if cells[j] != 0 && !hidden[of[j]] {
                     readings[j].push(cells[j]);
                 }
@@ -1133,7 +1163,8 @@ impl Arrival {
     }
 
     /// Older ink that an element painted over: darker in the element's quiet window than in
-    /// the previous element's (only this element was painted in between), next to the
+    /// the previous element's (or, where that window did not see it, the last that did: only
+    /// this element was painted in between), next to the
     /// element's own ink. This is the paper's differencing between keyframes, done on the
     /// median unoccluded brightness inside the scan's ink, so overlaps along a stroke and joins
     /// at a base are found, not just crossings.
@@ -1169,7 +1200,16 @@ impl Arrival {
             for (o, v) in older.iter_mut().zip(&elements[k].mask.data) {
                 *o |= *v != 0;
             }
-            before = after;
+            // A cell unseen in this window keeps its level from the last window that saw it.
+            if k > 0 {
+                for (b, a) in before.iter_mut().zip(after) {
+                    if a > 0 {
+                        *b = a;
+                    }
+                }
+            } else {
+                before = after;
+            }
         }
     }
 }
@@ -2769,6 +2809,99 @@ mod tests {
         assert_eq!(found[0].mask.count(), ink.count());
         // Read in the sleeve's light, the lift is a second darkening: an element of its own.
         assert_eq!(run(0.0).len(), 2);
+    }
+
+    #[test]
+    fn older_ink_unseen_through_a_quiet_window_is_still_seen_darkened_by_a_later_leaf() {
+        // Leaf A (rows 2..=6, x 2..=15) is painted from frame 10, leaf B (rows 9..=10) from
+        // 100, leaf C (rows 2..=6, x 12..=30) from 200, over A's last four columns (20 cells:
+        // 40 → 15 of 200). The camera does not see A from B's painting until C's (105..205), so
+        // the level C's window is held against is the one A's own window saw.
+        let g = grid(34, 13);
+        let a_ink = mask(g, |x, y| (2..=6).contains(&y) && (2..=15).contains(&x));
+        let b_ink = mask(g, |x, y| (9..=10).contains(&y) && (2..=30).contains(&x));
+        let c_ink = mask(g, |x, y| (2..=6).contains(&y) && (12..=30).contains(&x));
+        let over = a_ink.intersection(&c_ink);
+        let ink = a_ink.union(&b_ink).union(&c_ink);
+        let sheet = mask(g, |_, _| true);
+        let mut a = Arrival::new(g, &sure(&ink), &sheet, ArrivalParams::default());
+        for t in 0..300u32 {
+            let (mut grey, mut paper) = (vec![200u8; g.len()], vec![200u8; g.len()]);
+            for i in ink.cells() {
+                let x = (i % g.width) as u32;
+                let on = |leaf: &GridMask, from: u32| leaf.is_set(i) && t >= from;
+                if a_ink.is_set(i) && (105..205).contains(&t) {
+                    (grey[i], paper[i]) = (0, 0);
+                } else if on(&a_ink, 10 + x / 2) && on(&c_ink, 200 + x.saturating_sub(12) / 2) {
+                    grey[i] = 15;
+                } else if on(&a_ink, 10 + x / 2)
+                    || on(&b_ink, 100 + x / 2)
+                    || on(&c_ink, 200 + x.saturating_sub(12) / 2)
+                {
+                    grey[i] = 40;
+                }
+            }
+            a.push_cells(&grey, &paper);
+        }
+        let els = a.finish_stream(&Clock::constant(30.0)).elements;
+        assert_eq!(els.len(), 3, "A, B and C: {els:?}");
+        assert!(els[2].first_frame >= 200, "{:?}", els[2]);
+        assert_eq!(els[2].mask.intersection(&over).count(), over.count());
+    }
+
+    #[test]
+    fn older_ink_under_a_light_sleeve_through_a_quiet_window_is_not_painted_over_after_it() {
+        // Leaf A (rows 2..=6, x 2..=15) is painted from frame 10, leaf B (rows 9..=10) from
+        // 100, leaf C (rows 2..=6, x 16..=30, beside A) from 200. A light sleeve
+        // lies over A through B's quiet window (frames 110..190): A reads 150 in a light of 185
+        // (0.925 of the paper's 200), lighter than its ink (40). After it, A reads 40 again,
+        // which is darker than B's window saw it, but C was not painted over it.
+        let g = grid(34, 13);
+        let a_ink = mask(g, |x, y| (2..=6).contains(&y) && (2..=15).contains(&x));
+        let b_ink = mask(g, |x, y| (9..=10).contains(&y) && (2..=30).contains(&x));
+        let c_ink = mask(g, |x, y| (2..=6).contains(&y) && (16..=30).contains(&x));
+        let ink = a_ink.union(&b_ink).union(&c_ink);
+        let sheet = mask(g, |_, _| true);
+        let run = |quiet_faint_share: f32, sleeve: bool| {
+            let params = ArrivalParams {
+                quiet_faint_share,
+                ..ArrivalParams::default()
+            };
+            let mut a = Arrival::new(g, &sure(&ink), &sheet, params);
+            for t in 0..300u32 {
+                let (mut grey, mut paper) = (vec![200u8; g.len()], vec![200u8; g.len()]);
+                for i in ink.cells() {
+                    let x = (i % g.width) as u32;
+                    let came = if a_ink.is_set(i) {
+                        10 + x / 2
+                    } else if b_ink.is_set(i) {
+                        100 + x / 2
+                    } else {
+                        200 + (x - 16) / 2
+                    };
+                    if sleeve && a_ink.is_set(i) && (110..190).contains(&t) {
+                        (grey[i], paper[i]) = (150, 185);
+                    } else if t >= came {
+                        grey[i] = 40;
+                    }
+                }
+                a.push_cells(&grey, &paper);
+            }
+            a.finish_stream(&Clock::constant(30.0)).elements
+        };
+        let c_holds_of_a = |els: &[GridElement]| {
+            assert_eq!(els.len(), 3, "A, B and C: {els:?}");
+            assert!(els[2].first_frame >= 200, "{:?}", els[2]);
+            els[2].mask.intersection(&a_ink).count()
+        };
+        // C holds A's edge beside it, as it does with no sleeve…
+        let share = ArrivalParams::default().quiet_faint_share;
+        let edge = c_holds_of_a(&run(share, false));
+        assert_eq!(edge, 5, "its column x 15");
+        assert_eq!(c_holds_of_a(&run(share, true)), edge);
+        // …but read in the sleeve's light, A looked paler in B's window: C took five of its
+        // columns.
+        assert_eq!(c_holds_of_a(&run(0.0, true)), 5 * edge);
     }
 
     #[test]
