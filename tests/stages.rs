@@ -101,7 +101,7 @@ fn stage_arrival_times_most_ink_cells_within_their_span() {
     let r = arrival_runs();
     floor(r, "arrival (timed)", 0.99, |f| f.arrival_timed);
     floor(r, "arrival (right)", 0.6, |f| f.arrival_right);
-    // Issue 16 asks 0.99; measured worst 0.986 (bump-2 and drift-2). Before `[arrival]
+    // Issue 16 asks 0.99; measured worst 0.987 (bump-2 and drift-2). Before `[arrival]
     // clipped_grey` the over-exposed paper's 255 read as bare over pale ink: 0.946 (drift-2);
     // before `bare_share` a reading between paper and ink started the interval: 0.923; before
     // `seen_share` a handle's shade read as ink closed intervals before the ink came: 0.898.
@@ -207,8 +207,8 @@ fn stage_a_loaded_brushs_elements_come_apart() {
 /// own: a light sleeve reads lighter than the ink it lies on, so that ink darkens again as it
 /// lifts, as older ink does under a leaf painted over it. Issue 16's bars for precision and
 /// mean IoU hold on every run of the presets where such elements were made; strokes whole is
-/// held to 0.9, under its 0.95 (calligraphy+arm-3 is at 0.934). Measured worst: precision
-/// 0.923 and mean IoU 0.955 (calligraphy+arm-3), whole 0.918 (flower+arm-1). With
+/// held to 0.9, under its 0.95 (flower+arm-1 is at 0.918). Measured worst: precision 1.0,
+/// mean IoU 0.960 (calligraphy+arm-1), whole 0.918 (flower+arm-1). With
 /// `[arrival] log_shade_ratio` at 0: precision 0.857 (calligraphy+arm-3) and whole 0.718
 /// (turned-scan+arm-3).
 #[test]
@@ -225,12 +225,43 @@ fn stage_the_arm_lifting_off_ink_makes_no_element() {
     floor(runs, "arm: strokes whole", 0.9, |f| f.worst_stroke_whole);
 }
 
+/// With the arm resting on the paper, fresh ink a light sleeve lay over, reading as paper in
+/// the sleeve's faint light, goes back to its stroke when the sleeve lifts
+/// ([`sumie::pipeline::arrival::ArrivalParams::lit_shade_ratio`]): those readings no longer
+/// say the paper was seen bare. Before, the intervals started after the ink came (truth in
+/// interval 0.917 on bump+arm-2, 0.921 on skewed-scan+arm-2) and the hidden ink came out as
+/// an element of its own (precision 0.923 calligraphy+arm-3, 0.875 skewed-scan+arm-2, 0.889
+/// drift+arm-2). Measured now: precision 1.0 on those three, truth in interval 0.957
+/// (bump+arm-2) to 0.997.
+#[test]
+fn stage_ink_a_light_sleeve_hid_goes_back_to_its_stroke() {
+    let knobs = Knobs {
+        arm: true,
+        ..Knobs::default()
+    };
+    let of = |runs: &[(&str, u64)]| -> Vec<StageFigures> {
+        runs.iter()
+            .flat_map(|(p, s)| runs_of(Method::Arrival, &[p], &[*s], &knobs))
+            .collect()
+    };
+    let split = of(&[("calligraphy", 3), ("skewed-scan", 2), ("drift", 2)]);
+    assert_eq!(split.len(), 3);
+    floor(&split, "sleeve: elements (precision)", 0.95, |f| {
+        f.precision
+    });
+    let mut late = split;
+    late.extend(of(&[("bump", 2)]));
+    floor(&late, "sleeve: truth in interval", 0.95, |f| {
+        f.interval_holds
+    });
+}
+
 /// With the arm resting on the paper, older ink it lay over through one element's quiet
 /// window is not taken by the next element, and ink it hid there is still seen darkening under
 /// a later leaf ([`sumie::pipeline::arrival::ArrivalParams::quiet_faint_share`]). The runs are
 /// those where it broke strokes apart: strokes whole was 0.547–0.812 on them before (mean IoU
 /// 0.807 on skewed-scan+arm-2). Measured now: whole 0.968 (wet+arm-3) to 0.985, mean IoU
-/// 0.883 (bump+arm-3) to 0.946. Held to issue 16's whole bar, and mean IoU to issue 12's.
+/// 0.883 (bump+arm-3) to 0.949. Held to issue 16's whole bar, and mean IoU to issue 12's.
 #[test]
 fn stage_older_ink_the_arm_lay_over_stays_with_its_leaf() {
     let knobs = Knobs {

@@ -284,6 +284,21 @@ pub struct ArrivalParams {
     /// to 0.915, while the ordinary runs do not move. At 1 the hovering hand's shade over the
     /// flower's washes is left out too: 4 ordinary runs fall under 0.95 whole (0.920).
     pub quiet_faint_share: f32,
+    /// A light reading whose paper light is under this share of the cell's usual light does
+    /// not say its paper was seen bare, nor its ink in sight (0–1; 0: every light reading
+    /// does): a light sleeve over fresh ink pulls the light estimate down to 0.9–0.93 of the
+    /// usual light and reads as paper there, ratio 1.0 (bump+arm-2, frames 107–123 after the
+    /// ink came at 96). The interval then started after the ink came, and the ink the sleeve
+    /// hid, seen when it lifted, was not taken back to its stroke: bump+arm-2's first leaf came
+    /// out as two elements (814 + 466 cells). Measured over the stage harness's 45 runs and
+    /// the same 45 with `--arm`: from 0.92 to 0.94 the `--arm` runs' precision rises from a
+    /// mean of 0.953 to 0.963–0.966 (under 0.9: 10 → 7–8), the runs under 0.95 whole fall
+    /// from 12 to 9 and the worst truth in interval rises from 0.895 to 0.924–0.979, while
+    /// the ordinary runs' mean IoU moves by 0.0005 at most; at 0.96 drift-3's two-stroke leaf
+    /// comes apart (precision 0.889). At 0.93: the arm preset at seeds 4–8 is unchanged but
+    /// for truth in interval (0.982 → 0.986 at worst), and 45 loaded runs' mean precision goes
+    /// 0.770 → 0.780.
+    pub lit_shade_ratio: f32,
 }
 
 impl Default for ArrivalParams {
@@ -337,6 +352,7 @@ impl Default for ArrivalParams {
             clipped_grey: 250,
             log_shade_ratio: 0.94,
             quiet_faint_share: 0.5,
+            lit_shade_ratio: 0.93,
         }
     }
 }
@@ -599,6 +615,8 @@ impl Arrival {
             if self.light_n[j] > 0 && light < self.light[j] * self.params.log_shade_ratio {
                 faint[j / 8] |= 1 << (j % 8);
             }
+            // …and a light reading there may be that sleeve over the ink, not its paper.
+            let sleeve = self.light_n[j] > 0 && light < self.light[j] * self.params.lit_shade_ratio;
             // In deep shade (the hand, the arm or their shadow over the cell) a reading says
             // nothing, light or dark: the light estimate there is the occluder's.
             if self.light_n[j] > 0 && light < self.light[j] * self.params.shade_ratio {
@@ -625,7 +643,7 @@ impl Arrival {
             if d && hidden {
                 continue;
             }
-            if !d && !hidden {
+            if !d && !hidden && !sleeve {
                 self.lit[j] = t;
                 // Paper seen bare: as light as the cell's own bare level, and not clipped.
                 let bare = self.base_n[j] == 0
@@ -2809,6 +2827,51 @@ mod tests {
         assert_eq!(found[0].mask.count(), ink.count());
         // Read in the sleeve's light, the lift is a second darkening: an element of its own.
         assert_eq!(run(0.0).len(), 2);
+    }
+
+    #[test]
+    fn fresh_ink_under_a_light_sleeve_that_reads_as_paper_goes_back_to_its_stroke() {
+        // Leaf A (rows 2..=6, x 2..=25) painted over frames 11..22. A light sleeve lies over
+        // its first half (x < 14) two frames after each cell came, until frame 80: there it
+        // reads as paper (185 in a light of 185, 0.925 of the paper's 200). When it lifts,
+        // the ink it hid reads 40.
+        let g = grid(30, 10);
+        let ink = mask(g, |x, y| (2..=6).contains(&y) && (2..=25).contains(&x));
+        let under = mask(g, |x, y| ink.is_set(y * 30 + x) && x < 14);
+        let sheet = mask(g, |_, _| true);
+        let run = |lit_shade_ratio: f32| {
+            let params = ArrivalParams {
+                lit_shade_ratio,
+                ..ArrivalParams::default()
+            };
+            let mut a = Arrival::new(g, &sure(&ink), &sheet, params);
+            for t in 0..200u32 {
+                let (mut grey, mut paper) = (vec![200u8; g.len()], vec![200u8; g.len()]);
+                for i in ink.cells() {
+                    let came = 10 + (i % g.width) as u32 / 2;
+                    if under.is_set(i) && t >= came + 2 && t < 80 {
+                        (grey[i], paper[i]) = (185, 185);
+                    } else if t >= came {
+                        grey[i] = 40;
+                    }
+                }
+                a.push_cells(&grey, &paper);
+            }
+            a.finish_stream(&Clock::constant(30.0))
+        };
+        let out = run(ArrivalParams::default().lit_shade_ratio);
+        assert_eq!(out.elements.len(), 1, "{:?}", out.elements);
+        assert_eq!(out.elements[0].mask.count(), ink.count());
+        // Each hidden cell's interval starts before its ink came (frame 10 + x / 2, + 1 as
+        // pushed), for the sleeve's light said nothing of its paper.
+        for i in under.cells() {
+            let (since, _) = out.intervals[i].expect("timed");
+            assert!(since <= 11 + (i % 30) as u64 / 2, "{i}: {since}");
+        }
+        // Read as paper seen bare, the sleeve's frames start the interval after the ink came,
+        // and the ink it hid is a stroke of its own when it lifts.
+        let out = run(0.0);
+        assert_eq!(out.elements.len(), 2, "{:?}", out.elements);
     }
 
     #[test]
