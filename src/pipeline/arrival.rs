@@ -2793,78 +2793,79 @@ mod tests {
         assert_eq!(a.mask.intersection(&b_own).count(), 0);
     }
 
-    #[test]
-    fn ink_darkening_again_as_a_light_sleeve_lifts_off_it_is_no_leaf_painted_over_it() {
-        // Leaf A (rows 2..=6, x 2..=25: 120 cells, 40 of 200) painted over frames 10..22 and
-        // covered by a light sleeve two frames after each cell came, until frame 100: there it
-        // reads 150 in a light of 185 (0.925 of the paper's 200), lighter than the ink. When
-        // the sleeve lifts, the ink reads 40 again, darker than it did under the sleeve.
+    /// 200 frames of leaf A (rows 2..=6, x 2..=25 of a 30 × 10 sheet, all ink in the scan),
+    /// each cell inked (40 of 200) from frame 10 + x / 2, reading `sleeve(cell, frame, came)`
+    /// as (grey, paper light) where that gives one.
+    fn a_leaf_under_a_sleeve(
+        params: ArrivalParams,
+        sleeve: impl Fn(usize, u32, u32) -> Option<(u8, u8)>,
+    ) -> Outcome {
         let g = grid(30, 10);
         let ink = mask(g, |x, y| (2..=6).contains(&y) && (2..=25).contains(&x));
         let sheet = mask(g, |_, _| true);
+        let mut a = Arrival::new(g, &sure(&ink), &sheet, params);
+        for t in 0..200u32 {
+            let (mut grey, mut paper) = (vec![200u8; g.len()], vec![200u8; g.len()]);
+            for i in ink.cells() {
+                let came = 10 + (i % g.width) as u32 / 2;
+                if let Some(reading) = sleeve(i, t, came) {
+                    (grey[i], paper[i]) = reading;
+                } else if t >= came {
+                    grey[i] = 40;
+                }
+            }
+            a.push_cells(&grey, &paper);
+        }
+        a.finish_stream(&Clock::constant(30.0))
+    }
+
+    #[test]
+    fn ink_darkening_again_as_a_light_sleeve_lifts_off_it_is_no_leaf_painted_over_it() {
+        // Leaf A (120 cells) covered by a light sleeve two frames after each cell came, until
+        // frame 100: there it reads 150 in a light of 185 (0.925 of the paper's 200), lighter
+        // than the ink. When the sleeve lifts, the ink reads 40 again, darker than it did
+        // under the sleeve.
         let run = |log_shade_ratio: f32| {
             let params = ArrivalParams {
                 log_shade_ratio,
                 ..ArrivalParams::default()
             };
-            let mut a = Arrival::new(g, &sure(&ink), &sheet, params);
-            for t in 0..200u32 {
-                let (mut grey, mut paper) = (vec![200u8; g.len()], vec![200u8; g.len()]);
-                for i in ink.cells() {
-                    let came = 10 + (i % g.width) as u32 / 2;
-                    if t >= came + 2 && t < 100 {
-                        (grey[i], paper[i]) = (150, 185);
-                    } else if t >= came {
-                        grey[i] = 40;
-                    }
-                }
-                a.push_cells(&grey, &paper);
-            }
-            a.finish_stream(&Clock::constant(30.0)).elements
+            a_leaf_under_a_sleeve(params, |_, t, came| {
+                (t >= came + 2 && t < 100).then_some((150, 185))
+            })
+            .elements
         };
         let found = run(ArrivalParams::default().log_shade_ratio);
         assert_eq!(found.len(), 1, "{found:?}");
-        assert_eq!(found[0].mask.count(), ink.count());
+        assert_eq!(found[0].mask.count(), 120);
         // Read in the sleeve's light, the lift is a second darkening: an element of its own.
         assert_eq!(run(0.0).len(), 2);
     }
 
     #[test]
     fn fresh_ink_under_a_light_sleeve_that_reads_as_paper_goes_back_to_its_stroke() {
-        // Leaf A (rows 2..=6, x 2..=25) painted over frames 11..22. A light sleeve lies over
-        // its first half (x < 14) two frames after each cell came, until frame 80: there it
-        // reads as paper (185 in a light of 185, 0.925 of the paper's 200). When it lifts,
-        // the ink it hid reads 40.
-        let g = grid(30, 10);
-        let ink = mask(g, |x, y| (2..=6).contains(&y) && (2..=25).contains(&x));
-        let under = mask(g, |x, y| ink.is_set(y * 30 + x) && x < 14);
-        let sheet = mask(g, |_, _| true);
+        // Leaf A (120 cells) painted over frames 11..22. A light sleeve lies over its first
+        // half (x < 14) two frames after each cell came, until frame 80: there it reads as
+        // paper (185 in a light of 185, 0.925 of the paper's 200). When it lifts, the ink it
+        // hid reads 40.
+        let under = |i: usize| i % 30 < 14;
         let run = |lit_shade_ratio: f32| {
             let params = ArrivalParams {
                 lit_shade_ratio,
                 ..ArrivalParams::default()
             };
-            let mut a = Arrival::new(g, &sure(&ink), &sheet, params);
-            for t in 0..200u32 {
-                let (mut grey, mut paper) = (vec![200u8; g.len()], vec![200u8; g.len()]);
-                for i in ink.cells() {
-                    let came = 10 + (i % g.width) as u32 / 2;
-                    if under.is_set(i) && t >= came + 2 && t < 80 {
-                        (grey[i], paper[i]) = (185, 185);
-                    } else if t >= came {
-                        grey[i] = 40;
-                    }
-                }
-                a.push_cells(&grey, &paper);
-            }
-            a.finish_stream(&Clock::constant(30.0))
+            a_leaf_under_a_sleeve(params, |i, t, came| {
+                (under(i) && t >= came + 2 && t < 80).then_some((185, 185))
+            })
         };
         let out = run(ArrivalParams::default().lit_shade_ratio);
         assert_eq!(out.elements.len(), 1, "{:?}", out.elements);
-        assert_eq!(out.elements[0].mask.count(), ink.count());
+        assert_eq!(out.elements[0].mask.count(), 120);
         // Each hidden cell's interval starts before its ink came (frame 10 + x / 2, + 1 as
         // pushed), for the sleeve's light said nothing of its paper.
-        for i in under.cells() {
+        let hidden: Vec<usize> = out.elements[0].mask.cells().filter(|&i| under(i)).collect();
+        assert_eq!(hidden.len(), 60);
+        for i in hidden {
             let (since, _) = out.intervals[i].expect("timed");
             assert!(since <= 11 + (i % 30) as u64 / 2, "{i}: {since}");
         }
