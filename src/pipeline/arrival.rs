@@ -2797,13 +2797,13 @@ mod tests {
     /// each cell inked (40 of 200) from frame 10 + x / 2, reading `sleeve(cell, frame, came)`
     /// as (grey, paper light) where that gives one.
     fn a_leaf_under_a_sleeve(
-        params: ArrivalParams,
+        params: &ArrivalParams,
         sleeve: impl Fn(usize, u32, u32) -> Option<(u8, u8)>,
     ) -> Outcome {
         let g = grid(30, 10);
         let ink = mask(g, |x, y| (2..=6).contains(&y) && (2..=25).contains(&x));
         let sheet = mask(g, |_, _| true);
-        let mut a = Arrival::new(g, &sure(&ink), &sheet, params);
+        let mut a = Arrival::new(g, &sure(&ink), &sheet, *params);
         for t in 0..200u32 {
             let (mut grey, mut paper) = (vec![200u8; g.len()], vec![200u8; g.len()]);
             for i in ink.cells() {
@@ -2830,7 +2830,7 @@ mod tests {
                 log_shade_ratio,
                 ..ArrivalParams::default()
             };
-            a_leaf_under_a_sleeve(params, |_, t, came| {
+            a_leaf_under_a_sleeve(&params, |_, t, came| {
                 (t >= came + 2 && t < 100).then_some((150, 185))
             })
             .elements
@@ -2854,7 +2854,7 @@ mod tests {
                 lit_shade_ratio,
                 ..ArrivalParams::default()
             };
-            a_leaf_under_a_sleeve(params, |i, t, came| {
+            a_leaf_under_a_sleeve(&params, |i, t, came| {
                 (under(i) && t >= came + 2 && t < 80).then_some((185, 185))
             })
         };
