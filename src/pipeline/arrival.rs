@@ -611,15 +611,17 @@ impl Arrival {
             } else {
                 1.0
             };
-            // Faint light, brighter than deep shade, may be a light sleeve's over the cell.
-            if self.light_n[j] > 0 && light < self.light[j] * self.params.log_shade_ratio {
+            // Whether the light is under this share of the cell's usual light.
+            let under = |share: f32| self.light_n[j] > 0 && light < self.light[j] * share;
+            // Faint light, brighter than deep shade, may be a light sleeve's over the cell…
+            if under(self.params.log_shade_ratio) {
                 faint[j / 8] |= 1 << (j % 8);
             }
             // …and a light reading there may be that sleeve over the ink, not its paper.
-            let sleeve = self.light_n[j] > 0 && light < self.light[j] * self.params.lit_shade_ratio;
+            let sleeve = under(self.params.lit_shade_ratio);
             // In deep shade (the hand, the arm or their shadow over the cell) a reading says
             // nothing, light or dark: the light estimate there is the occluder's.
-            if self.light_n[j] > 0 && light < self.light[j] * self.params.shade_ratio {
+            if under(self.params.shade_ratio) {
                 continue;
             }
             if self.light_n[j] < self.params.base_frames {
