@@ -292,6 +292,38 @@ fn stage_older_ink_the_arm_lay_over_stays_with_its_leaf() {
     );
 }
 
+/// With the arm over a two-stroke leaf's turn, the second stroke's first cells go into the
+/// first (their interval reaches back into it), so the second starts farther from the first's
+/// end than 3 widths; it still lies far nearer that end than the first's start
+/// ([`sumie::pipeline::arrival::ArrivalParams::merge_end_ratio`]). The runs are those where such
+/// a leaf came out as two elements: precision 0.800 (drift+arm-3) to 0.938 before, strokes whole
+/// 0.880 (overlap+arm-2) to 0.983. Measured now: precision 1.0 on each, whole 0.978 to 0.989.
+#[test]
+fn stage_a_leaf_whose_turn_the_arm_hid_stays_one_element() {
+    let knobs = Knobs {
+        arm: true,
+        ..Knobs::default()
+    };
+    let turns = [
+        ("orchid", 2),
+        ("bump", 2),
+        ("drift", 3),
+        ("signed", 2),
+        ("overlap", 2),
+    ];
+    let runs: Vec<StageFigures> = turns
+        .iter()
+        .flat_map(|(p, s)| runs_of(Method::Arrival, &[p], &[*s], &knobs))
+        .collect();
+    assert_eq!(runs.len(), turns.len());
+    floor(&runs, "arm over a turn: elements (precision)", 0.95, |f| {
+        f.precision
+    });
+    floor(&runs, "arm over a turn: strokes whole", WHOLE_BAR, |f| {
+        f.worst_stroke_whole
+    });
+}
+
 #[test]
 fn stage_keyframes_lie_in_their_windows() {
     floor(arrival_runs(), "keyframes", 0.9, |f| f.keyframe_in_window);

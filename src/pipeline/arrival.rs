@@ -88,6 +88,16 @@ pub struct ArrivalParams {
     /// precision is 0.945 at 2 and 0.959 at 3); the one pair of distinct elements meeting so
     /// lay 0.14 widths apart (arm-3), which no reach separates.
     pub merge_reach: f64,
+    /// …or, farther than that, within this share of its distance to the first's start (0:
+    /// never). Where the arm hid the turn, the second's first cells are first seen while it is
+    /// painted, but their interval reaches back into the first, which takes them: the second
+    /// then starts farther along. Over `sumie stages --arm`, 9 pairs that were soon, touching
+    /// and with the hand staying started more than 3 widths from the first's end, at 0.33–0.46
+    /// of their distance to its start, all of them a leaf's two strokes (in the ordinary runs
+    /// every such pair is within reach). A stroke from the first's base, as an orchid's next
+    /// leaf, gives far above 1. From 0.5 to 1.0 the figures are the same (orchid+arm-2's
+    /// precision 0.833 → 1.0); at 0.4 two leaves split again.
+    pub merge_end_ratio: f64,
     /// Side of the square cells (grid px) over which occlusion is counted.
     pub occlusion_cell: usize,
     /// More dark bare-paper pixels than this in a cell (or its neighbours) hide the ink there.
@@ -324,6 +334,7 @@ impl Default for ArrivalParams {
             merge_gap_s: 1.5,
             merge_hand_share: 0.8,
             merge_reach: 3.0,
+            merge_end_ratio: 0.6,
             occlusion_cell: 8,
             occluded_px: 2,
             bare_clear_ink: 2,
@@ -1967,9 +1978,10 @@ struct Group {
 }
 
 /// Groups strokes into elements: a stroke that starts soon after, and right where, the previous
-/// one ended, while the hand stayed there, is its continuation (a turning leaf painted in two
-/// strokes). `hand_stayed[k]` is the share of the gap before stroke `k + 1` in which the hand
-/// was near the end of stroke `k`: between elements the hand goes to the ink dish.
+/// one ended (or far nearer its end than its start), while the hand stayed there, is its
+/// continuation (a turning leaf painted in two strokes). `hand_stayed[k]` is the share of the
+/// gap before stroke `k + 1` in which the hand was near the end of stroke `k`: between
+/// elements the hand goes to the ink dish.
 fn group(strokes: &[Stroke], hand_stayed: &[f64], p: &ArrivalParams, clock: &Clock) -> Vec<Group> {
     let mut out: Vec<Group> = Vec::new();
     for (k, s) in strokes.iter().enumerate() {
@@ -1982,7 +1994,9 @@ fn group(strokes: &[Stroke], hand_stayed: &[f64], p: &ArrivalParams, clock: &Clo
             let soon =
                 clock.span(prev.last, s.first).max(0.0) <= p.merge_gap_s * clock.fps && stayed;
             let reach = p.merge_reach * 2.0 * prev.half_width.max(s.half_width);
-            let near = (s.start.0 - prev.end.0).hypot(s.start.1 - prev.end.1) <= reach;
+            let from_end = (s.start.0 - prev.end.0).hypot(s.start.1 - prev.end.1);
+            let from_start = (s.start.0 - prev.start.0).hypot(s.start.1 - prev.start.1);
+            let near = from_end <= reach || from_end <= p.merge_end_ratio * from_start;
             if p.merge && soon && near && prev.mask.touches(&s.mask) {
                 g.strokes.push(s.clone());
                 continue;
@@ -2681,6 +2695,65 @@ mod tests {
         let p = ArrivalParams::default().dust_piece_cells;
         assert!((dust.count() as f64) < p * dust.side_components().len() as f64);
         assert!((stroke.count() as f64) >= p * stroke.side_components().len() as f64);
+    }
+
+    /// A stroke down column x 10..=14 from `from` to `to` (rows), painted at frames
+    /// `first..=last`, on a 30 × 100 grid.
+    fn column_stroke(from: usize, to: usize, (first, last): (u64, u64)) -> Stroke {
+        let (top, bottom) = (from.min(to), from.max(to));
+        Stroke {
+            mask: mask(grid(30, 100), |x, y| {
+                (10..=14).contains(&x) && (top..=bottom).contains(&y)
+            }),
+            first,
+            last,
+            latest: last,
+            start: (12.0, from as f64),
+            end: (12.0, to as f64),
+            half_width: 2.5,
+        }
+    }
+
+    #[test]
+    fn a_second_stroke_whose_first_cells_went_into_the_first_still_continues_it() {
+        // A leaf from its base (row 90) up to its turn (row 30), then on to its tip. Under the
+        // arm the second stroke's first cells (rows 21-29) went into the first, whose end is
+        // now at row 40, and the second starts at row 20: 20 cells on, past the reach of 3
+        // widths (15), but a third of its way from the first's start. A stroke from the base
+        // is a new leaf.
+        let first = Stroke {
+            end: (12.0, 40.0),
+            ..column_stroke(90, 21, (0, 20))
+        };
+        let next = column_stroke(20, 0, (24, 40));
+        let from_base = column_stroke(88, 60, (24, 40));
+        let clock = Clock::constant(30.0);
+        let groups = |p: &ArrivalParams, second: &Stroke| -> Vec<usize> {
+            group(&[first.clone(), second.clone()], &[1.0], p, &clock)
+                .iter()
+                .map(|g| g.strokes.len())
+                .collect()
+        };
+        let params = ArrivalParams::default();
+        assert_eq!(
+            groups(&params, &next),
+            [2],
+            "the leaf's two strokes are one element"
+        );
+        assert_eq!(
+            groups(&params, &from_base),
+            [1, 1],
+            "the next leaf is its own"
+        );
+        let reach_only = ArrivalParams {
+            merge_end_ratio: 0.0,
+            ..params
+        };
+        assert_eq!(
+            groups(&reach_only, &next),
+            [1, 1],
+            "by reach alone the leaf splits"
+        );
     }
 
     #[test]
