@@ -324,6 +324,30 @@ fn stage_a_leaf_whose_turn_the_arm_hid_stays_one_element() {
     });
 }
 
+/// A burst left mostly as rims of older ink (the arm lifting off a leaf whose edge bled under
+/// it, light drifting over older edges) is no element: what is left of it joins the stroke it
+/// touches ([`sumie::pipeline::arrival::ArrivalParams::fold_rimmed`]). Before, it took the
+/// older ink it darkened again as an element of its own: precision 0.889 and whole 0.790 on
+/// drift+arm-1, precision 0.833 on wet+arm-3. Measured now: 1.0 / 0.973 and 0.909 / 0.968.
+#[test]
+fn stage_a_burst_left_mostly_as_rims_is_no_element() {
+    let knobs = Knobs {
+        arm: true,
+        ..Knobs::default()
+    };
+    let runs: Vec<StageFigures> = [("drift", 1), ("wet", 3)]
+        .iter()
+        .flat_map(|(p, s)| runs_of(Method::Arrival, &[p], &[*s], &knobs))
+        .collect();
+    assert_eq!(runs.len(), 2);
+    floor(&runs, "rims' burst: elements (precision)", 0.9, |f| {
+        f.precision
+    });
+    floor(&runs, "rims' burst: strokes whole", WHOLE_BAR, |f| {
+        f.worst_stroke_whole
+    });
+}
+
 #[test]
 fn stage_keyframes_lie_in_their_windows() {
     floor(arrival_runs(), "keyframes", 0.9, |f| f.keyframe_in_window);

@@ -225,6 +225,16 @@ pub struct ArrivalParams {
     /// 0.773 → 0.901. The pieces it moves over the stage harness (every preset, seeds 1–3)
     /// are 1–12 cells, four in five of them a single cell.
     pub rims_to_older: bool,
+    /// A stroke left with fewer cells than a stroke ([`Self::min_stroke_fraction`]) once more
+    /// of it went to older ink as rims than is left is no stroke: its cells join the stroke
+    /// they touch most, which keeps its own timing ([`fold_rimmed`]). The arm lifting off a
+    /// leaf whose edge bled under it, or light drifting over older edges, makes a burst that is
+    /// mostly such rims, and what is left took the older ink it darkened again as an element
+    /// of its own. With `sumie stages --arm`, the strokes folded so were left with 0.08–0.42 of
+    /// their cells (drift+arm-1 0.790 → 0.973 whole, wet+arm-3 0.833 → 0.909 precision). A
+    /// loaded brush's leaf laid mostly over an older one kept 0.57 (signed+loaded-2): folding
+    /// it too loses that leaf (recall 0.800 → 0.733).
+    pub fold_rimmed: bool,
     /// Older ink side by side with a later element's cells is where the later stroke was
     /// painted over the older one's edge: that cell was dark already, so it hardly darkens
     /// again, yet both strokes cover it. The later element holds it too, as this share of the
@@ -358,6 +368,7 @@ impl Default for ArrivalParams {
             brush_share: 0.2,
             dust_piece_cells: 2.0,
             rims_to_older: true,
+            fold_rimmed: true,
             shared_edge: 0.25,
             bare_share: 0.0,
             clipped_grey: 250,
@@ -860,11 +871,16 @@ impl Arrival {
             })
             .collect();
         // A rim moves to the older ink's stroke, which keeps its own timing.
+        let mut rimmed = vec![0; strokes.len()];
         for (piece, from, to) in rims {
+            rimmed[from as usize] += piece.len();
             for i in piece {
                 strokes[from as usize].mask.data[i] = 0;
                 strokes[to as usize].mask.data[i] = 255;
             }
+        }
+        if self.params.fold_rimmed {
+            fold_rimmed(&mut strokes, &rimmed, min_cells);
         }
         strokes.retain(|s| s.mask.count() > 0);
         self.log.seal();
@@ -1861,6 +1877,35 @@ fn fill_labels(label: &mut [u32], ink: &[bool], w: usize, h: usize) {
     }
 }
 
+/// A stroke left with fewer than `min_cells` cells once more of it went to older strokes as
+/// rims (`rimmed[k]` cells) than is left, ink the arm hid that was most of it an older leaf's
+/// rim, is no stroke: its cells join the stroke of at least `min_cells` they touch most
+/// (8-connected; the earliest of equals), whose timing stays its own. A stroke touching none
+/// stays.
+fn fold_rimmed(strokes: &mut [Stroke], rimmed: &[usize], min_cells: usize) {
+    for k in 0..strokes.len() {
+        let n = strokes[k].mask.count();
+        if n == 0 || n >= min_cells || rimmed[k] <= n {
+            continue;
+        }
+        let small = &strokes[k].mask;
+        let best = strokes
+            .iter()
+            .enumerate()
+            .filter(|(o, s)| *o != k && s.mask.count() >= min_cells)
+            .map(|(o, s)| (small.cells().filter(|&i| s.mask.near(i, 1)).count(), o))
+            .filter(|(t, _)| *t > 0)
+            .max_by_key(|&(t, o)| (t, std::cmp::Reverse(o)));
+        if let Some((_, o)) = best {
+            let cells: Vec<usize> = strokes[k].mask.cells().collect();
+            for i in cells {
+                strokes[o].mask.data[i] = 255;
+                strokes[k].mask.data[i] = 0;
+            }
+        }
+    }
+}
+
 /// A burst left with fewer than `min_cells` cells once its hidden ink went back to earlier
 /// strokes (a tip's last cells, seen late) is no stroke: its cells take their neighbours'
 /// labels, as noise does.
@@ -2712,6 +2757,27 @@ mod tests {
             end: (12.0, to as f64),
             half_width: 2.5,
         }
+    }
+
+    #[test]
+    fn a_stroke_left_mostly_as_rims_of_older_ink_joins_the_stroke_it_touches() {
+        // An older leaf down column 10..=14, rows 20..=90, and beside it a later burst of 8
+        // cells (column 15, rows 50..=57). 30 more of that burst's cells went to the leaf as
+        // its rims: what is left is no stroke and joins the leaf. Had only 5 gone, the burst
+        // was mostly its own ink (a leaf painted mostly over the older one) and stays.
+        let leaf = column_stroke(90, 20, (0, 20));
+        let rest = Stroke {
+            mask: mask(grid(30, 100), |x, y| x == 15 && (50..=57).contains(&y)),
+            ..column_stroke(57, 50, (60, 64))
+        };
+        let fold = |rims: usize| -> Vec<usize> {
+            let mut strokes = vec![leaf.clone(), rest.clone()];
+            fold_rimmed(&mut strokes, &[0, rims], 20);
+            strokes.iter().map(|s| s.mask.count()).collect()
+        };
+        let whole = leaf.mask.count();
+        assert_eq!(fold(30), [whole + 8, 0], "the rims' burst joins the leaf");
+        assert_eq!(fold(5), [whole, 8], "a burst mostly of its own ink stays");
     }
 
     #[test]
