@@ -225,6 +225,21 @@ fn stage_the_arm_lifting_off_ink_makes_no_element() {
     floor(runs, "arm: strokes whole", 0.9, |f| f.worst_stroke_whole);
 }
 
+/// The stage runs of these presets at these seeds with the arm resting on the paper
+/// (`--arm`), one per pair.
+fn arm_runs(pairs: &[(&str, u64)]) -> Vec<StageFigures> {
+    let knobs = Knobs {
+        arm: true,
+        ..Knobs::default()
+    };
+    let runs: Vec<StageFigures> = pairs
+        .iter()
+        .flat_map(|(p, s)| runs_of(Method::Arrival, &[p], &[*s], &knobs))
+        .collect();
+    assert_eq!(runs.len(), pairs.len());
+    runs
+}
+
 /// With the arm resting on the paper, fresh ink a light sleeve lay over, reading as paper in
 /// the sleeve's faint light, goes back to its stroke when the sleeve lifts
 /// ([`sumie::pipeline::arrival::ArrivalParams::lit_shade_ratio`]): those readings no longer
@@ -235,22 +250,12 @@ fn stage_the_arm_lifting_off_ink_makes_no_element() {
 /// (bump+arm-2) to 0.997.
 #[test]
 fn stage_ink_a_light_sleeve_hid_goes_back_to_its_stroke() {
-    let knobs = Knobs {
-        arm: true,
-        ..Knobs::default()
-    };
-    let of = |runs: &[(&str, u64)]| -> Vec<StageFigures> {
-        runs.iter()
-            .flat_map(|(p, s)| runs_of(Method::Arrival, &[p], &[*s], &knobs))
-            .collect()
-    };
-    let split = of(&[("calligraphy", 3), ("skewed-scan", 2), ("drift", 2)]);
-    assert_eq!(split.len(), 3);
+    let split = arm_runs(&[("calligraphy", 3), ("skewed-scan", 2), ("drift", 2)]);
     floor(&split, "sleeve: elements (precision)", 0.95, |f| {
         f.precision
     });
     let mut late = split;
-    late.extend(of(&[("bump", 2)]));
+    late.extend(arm_runs(&[("bump", 2)]));
     floor(&late, "sleeve: truth in interval", 0.95, |f| {
         f.interval_holds
     });
@@ -264,23 +269,16 @@ fn stage_ink_a_light_sleeve_hid_goes_back_to_its_stroke() {
 /// 0.883 (bump+arm-3) to 0.949. Held to issue 16's whole bar, and mean IoU to issue 12's.
 #[test]
 fn stage_older_ink_the_arm_lay_over_stays_with_its_leaf() {
-    let knobs = Knobs {
-        arm: true,
-        ..Knobs::default()
-    };
-    let with_arm = [
+    let mut runs = arm_runs(&[
         ("orchid", 2),
         ("bump", 3),
         ("skewed-scan", 1),
         ("skewed-scan", 2),
         ("wet", 3),
-    ];
-    let mut runs: Vec<StageFigures> = with_arm
-        .iter()
-        .flat_map(|(p, s)| runs_of(Method::Arrival, &[p], &[*s], &knobs))
-        .collect();
-    runs.extend(runs_of(Method::Arrival, &["arm"], &[6], &Knobs::default()));
-    assert_eq!(runs.len(), with_arm.len() + 1);
+    ]);
+    let arm_6 = runs_of(Method::Arrival, &["arm"], &[6], &Knobs::default());
+    assert_eq!(arm_6.len(), 1);
+    runs.extend(arm_6);
     floor(&runs, "arm over older ink: strokes whole", WHOLE_BAR, |f| {
         f.worst_stroke_whole
     });
@@ -300,22 +298,13 @@ fn stage_older_ink_the_arm_lay_over_stays_with_its_leaf() {
 /// 0.880 (overlap+arm-2) to 0.983. Measured now: precision 1.0 on each, whole 0.978 to 0.989.
 #[test]
 fn stage_a_leaf_whose_turn_the_arm_hid_stays_one_element() {
-    let knobs = Knobs {
-        arm: true,
-        ..Knobs::default()
-    };
-    let turns = [
+    let runs = arm_runs(&[
         ("orchid", 2),
         ("bump", 2),
         ("drift", 3),
         ("signed", 2),
         ("overlap", 2),
-    ];
-    let runs: Vec<StageFigures> = turns
-        .iter()
-        .flat_map(|(p, s)| runs_of(Method::Arrival, &[p], &[*s], &knobs))
-        .collect();
-    assert_eq!(runs.len(), turns.len());
+    ]);
     floor(&runs, "arm over a turn: elements (precision)", 0.95, |f| {
         f.precision
     });
@@ -331,15 +320,7 @@ fn stage_a_leaf_whose_turn_the_arm_hid_stays_one_element() {
 /// drift+arm-1, precision 0.833 on wet+arm-3. Measured now: 1.0 / 0.973 and 0.909 / 0.968.
 #[test]
 fn stage_a_burst_left_mostly_as_rims_is_no_element() {
-    let knobs = Knobs {
-        arm: true,
-        ..Knobs::default()
-    };
-    let runs: Vec<StageFigures> = [("drift", 1), ("wet", 3)]
-        .iter()
-        .flat_map(|(p, s)| runs_of(Method::Arrival, &[p], &[*s], &knobs))
-        .collect();
-    assert_eq!(runs.len(), 2);
+    let runs = arm_runs(&[("drift", 1), ("wet", 3)]);
     floor(&runs, "rims' burst: elements (precision)", 0.9, |f| {
         f.precision
     });
