@@ -13,6 +13,7 @@ use super::scan::InkCells;
 /// Tunables of the arrival method.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
+#[allow(clippy::struct_excessive_bools)] // independent switches of one rule each, as `--params` sets them
 pub struct ArrivalParams {
     /// A cell is dark when it is this share darker than its own bare paper (0–1) at most:
     /// sensor noise and paper fibre move a cell by a few percent, dark ink by most of it…
