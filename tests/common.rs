@@ -9,6 +9,14 @@ use sumie::synth::truth::Truth;
 
 /// The folder of a synthetic capture for `preset`/`seed`, made on first use in this test run.
 /// Different captures are made in parallel; the same one only once.
+///
+/// Each is made by `sumie synth` in a process of its own, as the README's commands make it.
+/// Made in this process's threads, while another thread encoded another capture, OpenCV's
+/// H.264 writer gave drift-2 a different video from the same frames (frame 0's input and
+/// recorded images byte for byte equal, every encoded frame different, the table's grain by
+/// up to 37 levels), and its registration error went from 0.135 to 1.6 px. That happened in 2
+/// of 4 tries of three threads, and failed one whole test run. Three `sumie synth` processes
+/// at once, one after another capture, gave the same file.
 pub fn capture(preset: &str, seed: u64) -> PathBuf {
     type Slot = Arc<OnceLock<PathBuf>>;
     static SLOTS: OnceLock<Mutex<HashMap<(String, u64), Slot>>> = OnceLock::new();
@@ -23,7 +31,16 @@ pub fn capture(preset: &str, seed: u64) -> PathBuf {
     };
     slot.get_or_init(|| {
         let dir = root.path().join(format!("{preset}-{seed}"));
-        sumie::synth::synthesize(preset, seed, &dir, &mut |_, _, _| {}).expect("synth works");
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_sumie"))
+            .args(["synth", "--preset", preset, "--seed", &seed.to_string()])
+            .arg(&dir)
+            .output()
+            .expect("sumie synth runs");
+        assert!(
+            out.status.success(),
+            "sumie synth --preset {preset} --seed {seed}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         dir
     })
     .clone()
