@@ -101,11 +101,13 @@ fn stage_arrival_times_most_ink_cells_within_their_span() {
     let r = arrival_runs();
     floor(r, "arrival (timed)", 0.99, |f| f.arrival_timed);
     floor(r, "arrival (right)", 0.6, |f| f.arrival_right);
-    // Issue 16 asks 0.99; measured worst 0.987 (bump-2 and drift-2). Before `[arrival]
-    // clipped_grey` the over-exposed paper's 255 read as bare over pale ink: 0.946 (drift-2);
-    // before `bare_share` a reading between paper and ink started the interval: 0.923; before
-    // `seen_share` a handle's shade read as ink closed intervals before the ink came: 0.898.
-    floor(r, "arrival (truth in interval)", 0.98, |f| f.interval_holds);
+    // Issue 16's bar. Measured worst 0.991 (drift-2: pale ink at the sheet's moving edge seen
+    // bare again). Before `[arrival] seen_tip_s` the hand's shade ahead of the brush read as
+    // pale ink seen: 0.987 (bump-2, drift-2); before `clipped_grey` the over-exposed paper's
+    // 255 read as bare over pale ink: 0.946 (drift-2); before `bare_share` a reading between
+    // paper and ink started the interval: 0.923; before `seen_share` a handle's shade read as
+    // ink closed intervals before the ink came: 0.898.
+    floor(r, "arrival (truth in interval)", 0.99, |f| f.interval_holds);
 }
 
 #[test]

@@ -180,6 +180,25 @@ pub struct ArrivalParams {
     /// handle, and wet ink, which dries by up to a third, is seen as it lands. Only the
     /// interval's end moves: the arrival and the elements are unchanged.
     pub seen_share: f32,
+    /// …unless the brush's tip passes over the cell within this long after that reading
+    /// (seconds; 0: off): then that reading was a shade ahead of the brush, and the ink is
+    /// seen at the first such reading from the tip on. Over pale ink, which darkens its cell by
+    /// 0.08–0.27, the hand's shade ahead of the brush reads 0.74–0.88 of the paper: as dark as
+    /// the ink or darker, so no share of the ink's darkening tells them apart. On the stage
+    /// harness's bump-2 it ended 38 cells' intervals up to 20 frames before the tip laid their
+    /// ink. Over the 45 runs the worst share of cells whose truth lies in their interval rose
+    /// from 0.987 (bump-2, drift-2) to 0.991 (drift-2; bump-2 0.995), and the median width's
+    /// mean from 33.0 to 33.1 frames. The margin: at 0.3 s no run moves; from 0.5 s every
+    /// figure is the same but the widths, which at 2 s grow to 37.2 frames on average (webcam-3
+    /// 20 → 67) as a later pass of the brush is taken for the tip. Only the interval's end moves.
+    pub seen_tip_s: f64,
+    /// A reading is the brush's tip over a cell when it is darker than the cell's ink's mean
+    /// since its first dark run, and its light under this share of that ink's light (0–1;
+    /// 0: off). The tip reads 0.08–0.10 of the paper, 0.1–0.2 of a pale ink's light; the
+    /// shade ahead of it 0.8–1.2. Over the harness's 45 runs every figure is the same from 0.2
+    /// to 0.6 but the widths (mean 33.07 frames at 0.2–0.4, 33.29 at 0.6). A reading that is
+    /// itself that dark may be the ink seen; only a lighter sight before the tip is the shade.
+    pub seen_tip_ratio: f32,
     /// …and keeps that arrival when, until the step fit's later (trusted) one, it stayed on
     /// average this share darker than its bare paper (0–1) and did not darken at that later
     /// one: drying ink lightens (by up to a third) but stays ink. Measured on the stage
@@ -364,6 +383,8 @@ impl Default for ArrivalParams {
             keep_first: false,
             first_run: 3,
             seen_share: 0.5,
+            seen_tip_s: 1.0,
+            seen_tip_ratio: 0.4,
             keep_dark: 0.02,
             redarken_min_cells: 40,
             brush_share: 0.2,
@@ -885,7 +906,8 @@ impl Arrival {
         }
         strokes.retain(|s| s.mask.count() > 0);
         self.log.seal();
-        let seen_ink = self.see_dark(&reliable);
+        let tip_frames = (self.params.seen_tip_s * clock.fps).round().max(0.0) as u32;
+        let seen_ink = self.see_dark(&reliable, tip_frames);
         self.fold_brushless(&mut strokes);
         // Lone pieces were added after the bursts: every stroke in the order it was painted.
         strokes.sort_by_key(|s| (s.first, s.last));
@@ -1266,29 +1288,44 @@ impl Arrival {
     /// Per ink cell, where its arrival interval ends: its first reading after its arrival,
     /// with nothing over it, at least [`ArrivalParams::seen_share`] as dark as its ink's mean
     /// darkening since its first dark run (a handle or a shade over the cell before the ink
-    /// came is not the ink seen), or its first dark reading when it has no such reading.
-    fn see_dark(&mut self, reliable: &[bool]) -> Vec<u32> {
+    /// came is not the ink seen), or its first dark reading when it has no such reading. When
+    /// the brush's tip passes over the cell within [`ArrivalParams::seen_tip_s`] after that
+    /// reading (a reading under [`ArrivalParams::seen_tip_ratio`] of the ink's mean light), the
+    /// reading was a shade ahead of the brush: the ink is seen at the first such reading after
+    /// the tip.
+    fn see_dark(&mut self, reliable: &[bool], tip_frames: u32) -> Vec<u32> {
         let mut seen = self.seen.clone();
         let share = self.params.seen_share;
         if share <= 0.0 {
             return seen;
         }
         let n = self.cells.len();
-        // The darkening each cell's ink must show, for the cells with a first dark reading.
-        let need: Vec<Option<f32>> = (0..n)
+        // The darkening each cell's ink must show, for the cells with a first dark reading,
+        // and the darkening from which a reading is the tip over it.
+        let need: Vec<Option<(f32, f32)>> = (0..n)
             .map(|j| {
                 let (sum, k) = self.first_dark[j];
-                (reliable[j] && k > 0 && self.seen[j] != 0).then(|| share * sum / k as f32)
+                (reliable[j] && k > 0 && self.seen[j] != 0).then(|| {
+                    let ink = sum / k as f32;
+                    let tip = if self.params.seen_tip_ratio > 0.0 {
+                        1.0 - self.params.seen_tip_ratio * (1.0 - ink)
+                    } else {
+                        f32::INFINITY
+                    };
+                    (share * ink, tip)
+                })
             })
             .collect();
         let mut pending: Vec<usize> = (0..n).filter(|&j| need[j].is_some()).collect();
         pending.sort_unstable_by_key(|&j| std::cmp::Reverse(self.at[j]));
-        let mut open: Vec<usize> = Vec::new();
+        // Open cells, with the frame a reading seemed to see their ink (0: none yet) and
+        // whether that reading was lighter than the tip.
+        let mut open: Vec<(usize, u32, bool)> = Vec::new();
         let of = self.occlusion_cells();
         for f in 0..self.frames {
             let t = f + 1;
             while pending.last().is_some_and(|&j| self.at[j] < t) {
-                open.extend(pending.pop());
+                open.extend(pending.pop().map(|j| (j, 0, false)));
             }
             if open.is_empty() {
                 if pending.is_empty() {
@@ -1300,17 +1337,38 @@ impl Arrival {
                 break;
             };
             let hidden = self.occlusion.hidden(&occ);
-            open.retain(|&j| {
+            open.retain_mut(|(j, sight, pale)| {
+                let j = *j;
+                let Some((need, tip)) = need[j] else {
+                    return false;
+                };
                 let r = f32::from(cells[j]) / 255.0;
                 let darkening = 1.0 - r / self.base[j].max(1e-3);
-                let dark = cells[j] != 0
-                    && !hidden[of[j]]
-                    && need[j].is_some_and(|need| darkening >= need);
-                if dark {
-                    seen[j] = seen[j].max(t);
+                let under_tip = cells[j] != 0 && darkening >= tip;
+                if *sight != 0 {
+                    if *pale && under_tip {
+                        *sight = 0;
+                    } else if t - *sight < tip_frames {
+                        return true;
+                    } else {
+                        seen[j] = seen[j].max(*sight);
+                        return false;
+                    }
                 }
-                !dark
+                if cells[j] != 0 && !hidden[of[j]] && darkening >= need {
+                    if tip_frames == 0 {
+                        seen[j] = seen[j].max(t);
+                        return false;
+                    }
+                    (*sight, *pale) = (t, !under_tip);
+                }
+                true
             });
+        }
+        for (j, sight, _) in open {
+            if sight != 0 {
+                seen[j] = seen[j].max(sight);
+            }
         }
         seen
     }
@@ -2540,6 +2598,43 @@ mod tests {
             assert!(
                 since <= 9 + x as u64,
                 "cell {x}: last seen bare before the handle"
+            );
+        }
+    }
+
+    #[test]
+    fn a_shade_ahead_of_the_brush_over_pale_ink_is_not_the_ink_seen() {
+        // A stroke of pale ink along row 2: cell x gets it (170 on paper of 200, a 0.15
+        // darkening) at frame 20 + x, under the brush's tip (20) for that frame and the one
+        // before. From 12 frames before, the hand's shade (140, 0.3) lies over the cell: darker
+        // than the ink, so by level alone it reads as the ink seen.
+        let run = |seen_tip_s: f64| {
+            let params = ArrivalParams {
+                seen_tip_s,
+                ..ArrivalParams::default()
+            };
+            let grey = |x: usize, y: usize, t: u32| {
+                let inks = 20 + x as u32;
+                match (y, t) {
+                    (2, t) if t > inks => 170,
+                    (2, t) if t + 1 >= inks => 20,
+                    (2, t) if t + 12 >= inks => 140,
+                    _ => 200,
+                }
+            };
+            row_intervals(&params, 80, grey, |_| 200)
+        };
+        // Frames count from 1 in the method: cell x's tip is read in its frames 20 + x and
+        // 21 + x, and its ink alone from 22 + x.
+        for (x, (&(since, end), &(_, shade))) in run(1.0).iter().zip(&run(0.0)).enumerate() {
+            assert!(
+                (20 + x as u64..=22 + x as u64).contains(&end),
+                "cell {x}: seen at the tip or after it, not at {end}"
+            );
+            assert_eq!(shade, 9 + x as u64, "cell {x}: read as ink under the shade");
+            assert!(
+                since <= 9 + x as u64,
+                "cell {x}: last seen bare before the shade"
             );
         }
     }
