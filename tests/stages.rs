@@ -248,8 +248,10 @@ fn arm_runs(pairs: &[(&str, u64)]) -> Vec<StageFigures> {
 /// say the paper was seen bare. Before, the intervals started after the ink came (truth in
 /// interval 0.917 on bump+arm-2, 0.921 on skewed-scan+arm-2) and the hidden ink came out as
 /// an element of its own (precision 0.923 calligraphy+arm-3, 0.875 skewed-scan+arm-2, 0.889
-/// drift+arm-2). Measured now: precision 1.0 on those three, truth in interval 0.957
-/// (bump+arm-2) to 0.997.
+/// drift+arm-2). At 0.93 a sleeve reading 0.930–0.932 of the usual light still said so
+/// (truth in interval 0.948 on overlap+arm-3, 0.957 on bump+arm-2). Measured now: precision
+/// 1.0 on the first three, truth in interval 0.996 (bump+arm-2, overlap+arm-3) to 0.998:
+/// issue 16's 0.99.
 #[test]
 fn stage_ink_a_light_sleeve_hid_goes_back_to_its_stroke() {
     let split = arm_runs(&[("calligraphy", 3), ("skewed-scan", 2), ("drift", 2)]);
@@ -257,8 +259,8 @@ fn stage_ink_a_light_sleeve_hid_goes_back_to_its_stroke() {
         f.precision
     });
     let mut late = split;
-    late.extend(arm_runs(&[("bump", 2)]));
-    floor(&late, "sleeve: truth in interval", 0.95, |f| {
+    late.extend(arm_runs(&[("bump", 2), ("overlap", 3)]));
+    floor(&late, "sleeve: truth in interval", 0.99, |f| {
         f.interval_holds
     });
 }

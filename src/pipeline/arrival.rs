@@ -334,10 +334,20 @@ pub struct ArrivalParams {
     /// the same 45 with `--arm`: from 0.92 to 0.94 the `--arm` runs' precision rises from a
     /// mean of 0.953 to 0.963–0.966 (under 0.9: 10 → 7–8), the runs under 0.95 whole fall
     /// from 12 to 9 and the worst truth in interval rises from 0.895 to 0.924–0.979, while
-    /// the ordinary runs' mean IoU moves by 0.0005 at most; at 0.96 drift-3's two-stroke leaf
-    /// comes apart (precision 0.889). At 0.93: the arm preset at seeds 4–8 is unchanged but
-    /// for truth in interval (0.982 → 0.986 at worst), and 45 loaded runs' mean precision goes
-    /// 0.770 → 0.780.
+    /// the ordinary runs' mean IoU moved by 0.0005 at most; at 0.96 drift-3's two-stroke leaf
+    /// came apart (precision 0.889). At 0.93: the arm preset at seeds 4–8 was unchanged but
+    /// for truth in interval (0.982 → 0.986 at worst), and 45 loaded runs' mean precision went
+    /// 0.770 → 0.780. Raised to 0.95 (2026-12-24): over overlap+arm-3's leaf a sleeve read
+    /// 0.930–0.932 of the usual light for 8 frames, just above 0.93, and started 324 cells'
+    /// intervals 20 frames after their ink came. Over `--arm`'s 45 runs, 0.94, 0.95, 0.96 and
+    /// 0.97 leave 5, 3, 2 and 1 runs under 0.99 truth in interval (the worst 0.948 → 0.984;
+    /// bump+arm-2 0.957 → 0.996 from 0.95). Every other figure of both sets moves by 0.003,
+    /// 0.007, 0.008 and 0.021 at most (turned-scan-2's mean IoU falls 0.979 → 0.958 at 0.97),
+    /// and the ordinary runs' mean IoU's mean goes 0.9634 → 0.9634, 0.9633, 0.9630 and 0.9624.
+    /// End to end,
+    /// drift+arm-3 goes from precision 0.889 and 0.583 whole to 1.0 and 0.994 at 0.94–0.96,
+    /// and the 45 ordinary captures move by 0.005 at most (turned-scan-2's whole 0.974 →
+    /// 0.969; mean IoU's mean 0.9170 → 0.9168). 0.95 is the middle of that range.
     pub lit_shade_ratio: f32,
 }
 
@@ -396,7 +406,7 @@ impl Default for ArrivalParams {
             clipped_grey: 250,
             log_shade_ratio: 0.94,
             quiet_faint_share: 0.5,
-            lit_shade_ratio: 0.93,
+            lit_shade_ratio: 0.95,
         }
     }
 }
