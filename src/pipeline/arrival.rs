@@ -349,6 +349,19 @@ pub struct ArrivalParams {
     /// and the 45 ordinary captures move by 0.005 at most (turned-scan-2's whole 0.974 →
     /// 0.969; mean IoU's mean 0.9170 → 0.9168). 0.95 is the middle of that range.
     pub lit_shade_ratio: f32,
+    /// Ink arrives once and stays: a cell whose paper is seen bare this many times with no dark
+    /// reading between, after the dark its step fit took for its ink, was not inked then; its
+    /// arrival is looked for again from there (readings; 0: off). On the stage harness's
+    /// flower+arm-1 the arm lay over the flower's centre, all ink in the scan so no bare paper
+    /// showed it, for 48 frames (0.48–0.76 of the paper), then the paper there was seen bare
+    /// for 41 (35 readings at its bare level) before the fourth petal inked it at 273: the
+    /// longer dark spell won the step fit, which dated 100 cells at 177. Over the 45 runs with
+    /// `--arm`, flower+arm-1's truth in interval rises 0.984 → 0.998, its mean IoU 0.963 →
+    /// 0.974 and its worst stroke 0.918 → 0.943 whole (flower+arm-2 0.990 → 0.997 in
+    /// interval); the runs under 0.99 in interval fall from 3 to 2. The margin: every figure of the 45 ordinary runs is the same from 10 to 60;
+    /// with `--arm` 10–30 agree within 0.005, and from 45 flower+arm-1 is as before.
+    /// The 45 loaded runs and the arm preset at seeds 4–8 move by 0.001 at most.
+    pub rebare_readings: u32,
 }
 
 impl Default for ArrivalParams {
@@ -407,6 +420,7 @@ impl Default for ArrivalParams {
             log_shade_ratio: 0.94,
             quiet_faint_share: 0.5,
             lit_shade_ratio: 0.95,
+            rebare_readings: 20,
         }
     }
 }
@@ -491,6 +505,8 @@ pub struct Arrival {
     /// arm, the sleeve or a shadow lay over the ink as it was painted) or read between paper
     /// and ink.
     clear: Vec<u32>,
+    /// Per ink cell, its readings of bare paper since its last dark reading.
+    bare_run: Vec<u32>,
     since: Vec<u32>,
     /// The same for the last frame it was read light at all with nothing over it: ink that
     /// was in sight, however pale, was not hidden ([`Arrival::take_back_hidden`]).
@@ -573,6 +589,7 @@ impl Arrival {
             counted_at_best: vec![0; n],
             at: vec![0; n],
             clear: vec![0; n],
+            bare_run: vec![0; n],
             since: vec![0; n],
             lit: vec![0; n],
             since_lit: vec![0; n],
@@ -706,7 +723,21 @@ impl Arrival {
                     || ratio >= self.base[j] * (1.0 - self.drop[j] * self.params.bare_share);
                 if bare && u16::from(grey[i]) < self.params.clipped_grey {
                     self.clear[j] = t;
+                    self.bare_run[j] += 1;
                 }
+            }
+            if d {
+                self.bare_run[j] = 0;
+            } else if self.bare_run[j] == self.params.rebare_readings
+                && self.params.rebare_readings > 0
+                && self.sum[j] > self.best[j]
+            {
+                // Ink arrives once and stays: paper seen bare this long after the dark the
+                // step fit took for it was something over the cell, not its ink.
+                self.best[j] = self.sum[j];
+                self.first[j] = (0, 0, 0, 0);
+                self.run[j] = 0;
+                self.first_dark[j] = (0.0, 0);
             }
             self.first_run(j, d, ratio, t);
             self.sum[j] += if d { 1 } else { -1 };
@@ -2646,6 +2677,31 @@ mod tests {
                 since <= 9 + x as u64,
                 "cell {x}: last seen bare before the shade"
             );
+        }
+    }
+
+    #[test]
+    fn paper_seen_bare_long_after_a_dark_spell_was_not_inked_in_it() {
+        // Row 2: a dark sleeve (100 on paper of 200) lies over the cells from frame 10 to 54,
+        // where no bare paper shows it; their paper is then seen bare for 40 frames, and the
+        // ink (60) lands at frame 95. The spell is longer than the bare run after it, so a
+        // step fit alone dates the ink at the sleeve.
+        let row = |rebare_readings: u32| {
+            let params = ArrivalParams {
+                rebare_readings,
+                ..ArrivalParams::default()
+            };
+            let grey = |_: usize, y: usize, t: u32| match (y, t) {
+                (2, 95..) => 60,
+                (2, 10..55) => 100,
+                _ => 200,
+            };
+            row_intervals(&params, 160, grey, |_| 200)
+        };
+        // Frames count from 1 in the method: the last bare reading is frame 95, the ink 96.
+        for (x, (&(since, seen), &(old_since, _))) in row(20).iter().zip(&row(0)).enumerate() {
+            assert_eq!((since, seen), (95, 96), "cell {x}: inked when the ink came");
+            assert!(old_since <= 10, "cell {x}: without it, dated at the sleeve");
         }
     }
 
