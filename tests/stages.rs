@@ -265,6 +265,21 @@ fn stage_ink_a_light_sleeve_hid_goes_back_to_its_stroke() {
     });
 }
 
+/// With the arm resting over ink where no bare paper shows it (a flower's centre), its dark
+/// spell is not the ink's arrival once the paper there is seen bare after it
+/// ([`sumie::pipeline::arrival::ArrivalParams::rebare_readings`]). Before, the spell outlasted
+/// the bare paper seen after it, and the step fit dated 100 cells of a later petal 96 frames
+/// early: flower+arm-1's truth in interval was 0.984 and its mean IoU 0.963. Measured now:
+/// 0.998 and 0.974.
+#[test]
+fn stage_paper_seen_bare_after_the_arm_undoes_its_dark() {
+    let runs = arm_runs(&[("flower", 1)]);
+    floor(&runs, "arm's dark spell: truth in interval", 0.99, |f| {
+        f.interval_holds
+    });
+    floor(&runs, "arm's dark spell: mean IoU", 0.97, |f| f.mean_iou);
+}
+
 /// With the arm resting on the paper, older ink it lay over through one element's quiet
 /// window is not taken by the next element, and ink it hid there is still seen darkening under
 /// a later leaf ([`sumie::pipeline::arrival::ArrivalParams::quiet_faint_share`]). The runs are
