@@ -101,12 +101,13 @@ fn stage_arrival_times_most_ink_cells_within_their_span() {
     let r = arrival_runs();
     floor(r, "arrival (timed)", 0.99, |f| f.arrival_timed);
     floor(r, "arrival (right)", 0.6, |f| f.arrival_right);
-    // Issue 16's bar. Measured worst 0.991 (drift-2: pale ink at the sheet's moving edge seen
-    // bare again). Before `[arrival] seen_tip_s` the hand's shade ahead of the brush read as
-    // pale ink seen: 0.987 (bump-2, drift-2); before `clipped_grey` the over-exposed paper's
-    // 255 read as bare over pale ink: 0.946 (drift-2); before `bare_share` a reading between
-    // paper and ink started the interval: 0.923; before `seen_share` a handle's shade read as
-    // ink closed intervals before the ink came: 0.898.
+    // Issue 16's bar. Measured worst 0.993 (drift-2: pale ink at the sheet's moving edge seen
+    // bare again); 0.991 before `[arrival] lit_shade_ratio` rose to 0.95. Before `seen_tip_s`
+    // the hand's shade ahead of the brush read as pale ink seen: 0.987 (bump-2, drift-2);
+    // before `clipped_grey` the over-exposed paper's 255 read as bare over pale ink: 0.946
+    // (drift-2); before `bare_share` a reading between paper and ink started the interval:
+    // 0.923; before `seen_share` a handle's shade read as ink closed intervals before the ink
+    // came: 0.898.
     floor(r, "arrival (truth in interval)", 0.99, |f| f.interval_holds);
 }
 
