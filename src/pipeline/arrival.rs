@@ -344,10 +344,9 @@ pub struct ArrivalParams {
     /// bump+arm-2 0.957 → 0.996 from 0.95). Every other figure of both sets moves by 0.003,
     /// 0.007, 0.008 and 0.021 at most (turned-scan-2's mean IoU falls 0.979 → 0.958 at 0.97),
     /// and the ordinary runs' mean IoU's mean goes 0.9634 → 0.9634, 0.9633, 0.9630 and 0.9624.
-    /// End to end,
-    /// drift+arm-3 goes from precision 0.889 and 0.583 whole to 1.0 and 0.994 at 0.94–0.96,
-    /// and the 45 ordinary captures move by 0.005 at most (turned-scan-2's whole 0.974 →
-    /// 0.969; mean IoU's mean 0.9170 → 0.9168). 0.95 is the middle of that range.
+    /// End to end, drift+arm-3 goes from precision 0.889 and 0.583 whole to 1.0 and 0.994 at
+    /// 0.94–0.96, and the 45 ordinary captures move by 0.005 at most (turned-scan-2's whole
+    /// 0.974 → 0.969; mean IoU's mean 0.9170 → 0.9168). 0.95 is the middle of that range.
     pub lit_shade_ratio: f32,
     /// Ink arrives once and stays: a cell whose paper is seen bare this many times with no dark
     /// reading between, after the dark its step fit took for its ink, was not inked then; its
@@ -358,9 +357,10 @@ pub struct ArrivalParams {
     /// longer dark spell won the step fit, which dated 100 cells at 177. Over the 45 runs with
     /// `--arm`, flower+arm-1's truth in interval rises 0.984 → 0.998, its mean IoU 0.963 →
     /// 0.974 and its worst stroke 0.918 → 0.943 whole (flower+arm-2 0.990 → 0.997 in
-    /// interval); the runs under 0.99 in interval fall from 3 to 2. The margin: every figure of the 45 ordinary runs is the same from 10 to 60;
-    /// with `--arm` 10–30 agree within 0.005, and from 45 flower+arm-1 is as before.
-    /// The 45 loaded runs and the arm preset at seeds 4–8 move by 0.001 at most.
+    /// interval); the runs under 0.99 in interval fall from 3 to 2. The margin: every figure
+    /// of the 45 ordinary runs is the same from 10 to 60; with `--arm` 10–30 agree within
+    /// 0.005, and from 45 flower+arm-1 is as before. The 45 loaded runs and the arm preset at
+    /// seeds 4–8 move by 0.001 at most.
     pub rebare_readings: u32,
 }
 
