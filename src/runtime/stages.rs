@@ -153,7 +153,7 @@ fn row(f: &StageFigures) -> String {
 pub fn default_params_toml() -> String {
     format!(
         "# sumie's pipeline parameters and their defaults. Keep the lines you change; every\n\
-         # field's unit and reason is documented in docs/method.md.\n{}",
+         # field's unit and reason is given in docs/params.md.\n{}",
         toml::to_string_pretty(&Params::default()).expect("params serialise")
     )
 }
