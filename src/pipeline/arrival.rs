@@ -1332,8 +1332,8 @@ impl Arrival {
     /// came is not the ink seen), or its first dark reading when it has no such reading. When
     /// the brush's tip passes over the cell within [`ArrivalParams::seen_tip_s`] after that
     /// reading (a reading under [`ArrivalParams::seen_tip_ratio`] of the ink's mean light), the
-    /// reading was a shade ahead of the brush: the ink is seen at the first such reading after
-    /// the tip.
+    /// reading was a shade ahead of the brush: the ink is seen at the first such reading from
+    /// the tip on (the tip itself may be it).
     fn see_dark(&mut self, reliable: &[bool], tip_frames: u32) -> Vec<u32> {
         let mut seen = self.seen.clone();
         let share = self.params.seen_share;
