@@ -29,6 +29,11 @@ fn runs_of(method: Method, presets: &[&str], seeds: &[u64], knobs: &Knobs) -> Ve
         method,
         ..Params::default()
     };
+    runs_with(&params, presets, seeds, knobs)
+}
+
+/// The figures of `presets` at `seeds` with `knobs`, run with `params`, two captures at a time.
+fn runs_with(params: &Params, presets: &[&str], seeds: &[u64], knobs: &Knobs) -> Vec<StageFigures> {
     let jobs: Vec<(&str, u64)> = presets
         .iter()
         .flat_map(|p| seeds.iter().map(move |s| (*p, *s)))
@@ -42,7 +47,7 @@ fn runs_of(method: Method, presets: &[&str], seeds: &[u64], knobs: &Knobs) -> Ve
                     let k = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
                     let Some(&(p, s)) = jobs.get(k) else { break };
                     let capture = stages::capture_with(p, s, knobs).expect("the preset renders");
-                    let (f, _) = stages::run(&capture, &params).expect("the method runs");
+                    let (f, _) = stages::run(&capture, params).expect("the method runs");
                     out.lock().unwrap().push((k, f));
                 }
             });
@@ -231,13 +236,18 @@ fn stage_the_arm_lifting_off_ink_makes_no_element() {
 /// The stage runs of these presets at these seeds with the arm resting on the paper
 /// (`--arm`), one per pair.
 fn arm_runs(pairs: &[(&str, u64)]) -> Vec<StageFigures> {
+    arm_runs_with(&Params::default(), pairs)
+}
+
+/// [`arm_runs`] with `params`.
+fn arm_runs_with(params: &Params, pairs: &[(&str, u64)]) -> Vec<StageFigures> {
     let knobs = Knobs {
         arm: true,
         ..Knobs::default()
     };
     let runs: Vec<StageFigures> = pairs
         .iter()
-        .flat_map(|(p, s)| runs_of(Method::Arrival, &[p], &[*s], &knobs))
+        .flat_map(|(p, s)| runs_with(params, &[p], &[*s], &knobs))
         .collect();
     assert_eq!(runs.len(), pairs.len());
     runs
@@ -345,6 +355,25 @@ fn stage_a_burst_left_mostly_as_rims_is_no_element() {
         f.precision
     });
     floor(&runs, "rims' burst: strokes whole", WHOLE_BAR, |f| {
+        f.worst_stroke_whole
+    });
+}
+
+/// Asked to ([`sumie::pipeline::arrival::ArrivalParams::tip_arrival_s`] at 0.8 s), ink a
+/// sleeve's shade lay over until the brush's tip came arrives with the tip, and a stem whose
+/// lower half the shade reached first is one element. Off (the default), the shade's early
+/// dates are a burst of their own: whole 0.753 on splatter+arm-2 and 0.803 on signed+arm-3,
+/// precision 0.909 and 0.933. Measured on: whole 0.987 and 0.977, precision 1.0. It stays off
+/// for what it costs elsewhere (its documentation).
+#[test]
+fn stage_ink_under_a_shade_arrives_with_the_tip_when_asked() {
+    let mut params = Params::default();
+    params.arrival.tip_arrival_s = 0.8;
+    let runs = arm_runs_with(&params, &[("splatter", 2), ("signed", 3)]);
+    floor(&runs, "tip arrival: elements (precision)", 0.95, |f| {
+        f.precision
+    });
+    floor(&runs, "tip arrival: strokes whole", WHOLE_BAR, |f| {
         f.worst_stroke_whole
     });
 }

@@ -199,6 +199,27 @@ pub struct ArrivalParams {
     /// to 0.6 but the widths (mean 33.07 frames at 0.2–0.4, 33.29 at 0.6). A reading that is
     /// itself that dark may be the ink seen; only a lighter sight before the tip is the shade.
     pub seen_tip_ratio: f32,
+    /// A cell whose step fit dates its arrival at the start of a spell that shows no ink
+    /// (hidden, or lighter than [`Self::seen_share`] of it: a sleeve's or a hand's shade over
+    /// it) arrives when the brush's tip ([`Self::seen_tip_ratio`]) passes over it, if that is
+    /// within this long (seconds; 0, the default: off, the step fit's date stands). On the
+    /// stage harness with `--arm` the sleeve's shade lay over a stem's cells 9–18 frames
+    /// before the tip (splatter+arm-2, signed+arm-3): their early dates made a burst of their
+    /// own, and the stem two elements. At 0.8 s, over `sumie stages --arm`, splatter+arm-2's
+    /// worst stroke goes 0.753 → 0.987 whole and signed+arm-3's 0.803 → 0.977 (both precision
+    /// 1.0), flower+arm-1's 0.943 → 0.974; arrivals within 10 frames before to 15 after their
+    /// truth rise from 0.867 to 0.894 of the ink cells (ordinary runs) and from 0.847 to 0.875
+    /// (`--arm`). It stays off because it costs runs that hold their bars today:
+    /// rice-paper-3's worst stroke 0.965 → 0.944 (a cell it dates right no longer holds a
+    /// crossing's piece together), a loaded brush's petals joined across the gap a passing
+    /// tip fills (`--loaded` recall mean 0.537 → 0.514; orchid+loaded-3 0.7 → 0.6,
+    /// flower+loaded-3 0.4 → 0.2, under their floors), and end to end signed-3's precision
+    /// 1.0 → 0.909 (a leaf's rim, left at its early date, is an element of its own). At 0.4
+    /// s and 0.6 s the same stage runs are lost (at 1.0 s rice-paper-3 too); signed+arm-3
+    /// needs more than 0.6 s. Per cell, over the 45 ordinary and 45 `--arm` runs, a tip
+    /// 0.1–0.8 s after the spell's start moves 6 and 22 cells closer to their truth for each
+    /// it moves away; with `--arm`, from 0.9 s most are a later pass of the brush.
+    pub tip_arrival_s: f64,
     /// …and keeps that arrival when, until the step fit's later (trusted) one, it stayed on
     /// average this share darker than its bare paper (0–1) and did not darken at that later
     /// one: drying ink lightens (by up to a third) but stays ink. Measured on the stage
@@ -408,6 +429,7 @@ impl Default for ArrivalParams {
             seen_share: 0.5,
             seen_tip_s: 1.0,
             seen_tip_ratio: 0.4,
+            tip_arrival_s: 0.0,
             keep_dark: 0.02,
             redarken_min_cells: 40,
             brush_share: 0.2,
@@ -842,6 +864,7 @@ impl Arrival {
         // The frames pushed, timed: the video's clock at every stride-th frame.
         let clock = &clock.every(self.stride);
         self.keep_first_arrivals();
+        self.log.seal();
         let n = self.cells.len();
         let frames = self.frames as usize;
         // A cell that never settles dark (margin ≤ 0) has no trustworthy arrival.
@@ -852,6 +875,7 @@ impl Arrival {
                 f64::from(self.sum[j] - self.best[j]) / after > self.params.reliable_margin
             })
             .collect();
+        self.tip_arrivals(&reliable, clock.frames(self.params.tip_arrival_s));
         // Ink is what the scan is sure of, and what it doubted but the video saw arrive.
         let is_ink = {
             let mut v = vec![false; self.grid.len()];
@@ -946,9 +970,7 @@ impl Arrival {
             fold_rimmed(&mut strokes, &rimmed, min_cells);
         }
         strokes.retain(|s| s.mask.count() > 0);
-        self.log.seal();
-        let tip_frames = (self.params.seen_tip_s * clock.fps).round().max(0.0) as u32;
-        let seen_ink = self.see_dark(&reliable, tip_frames);
+        let seen_ink = self.see_dark(&reliable, clock.frames(self.params.seen_tip_s));
         self.fold_brushless(&mut strokes);
         // Lone pieces were added after the bursts: every stroke in the order it was painted.
         strokes.sort_by_key(|s| (s.first, s.last));
@@ -1326,6 +1348,94 @@ impl Arrival {
 }
 
 impl Arrival {
+    /// Per ink cell that is `reliable`, has a first dark reading and passes `with`: the
+    /// darkening a reading must show to see its ink ([`ArrivalParams::seen_share`] of its
+    /// ink's mean darkening since its first dark run), and the darkening from which a reading
+    /// is the brush's tip over it ([`ArrivalParams::seen_tip_ratio`]).
+    fn sights(&self, reliable: &[bool], with: impl Fn(usize) -> bool) -> Vec<Option<(f32, f32)>> {
+        (0..self.cells.len())
+            .map(|j| {
+                let (sum, k) = self.first_dark[j];
+                (reliable[j] && k > 0 && with(j)).then(|| {
+                    let ink = sum / k as f32;
+                    let tip = if self.params.seen_tip_ratio > 0.0 {
+                        1.0 - self.params.seen_tip_ratio * (1.0 - ink)
+                    } else {
+                        f32::INFINITY
+                    };
+                    (self.params.seen_share * ink, tip)
+                })
+            })
+            .collect()
+    }
+
+    /// Ink arrives under the brush ([`ArrivalParams::tip_arrival_s`]). A cell whose step fit
+    /// dates its arrival at the start of a spell of readings that show no ink (hidden by an
+    /// occluder near it, or lighter than [`ArrivalParams::seen_share`] of its ink: a shade
+    /// ahead of the brush), ended within `tip_frames` by the brush's tip over it
+    /// ([`ArrivalParams::seen_tip_ratio`]), arrives at that tip. A tip from where its paper
+    /// was last seen bare to the step fit's arrival laid its ink then, and a reading that sees
+    /// the ink before any tip keeps the step fit's date. Its interval still starts where its
+    /// paper was last seen bare.
+    fn tip_arrivals(&mut self, reliable: &[bool], tip_frames: u32) {
+        if tip_frames == 0 || self.params.seen_share <= 0.0 {
+            return;
+        }
+        let need = self.sights(reliable, |j| self.at[j] != 0);
+        let from: Vec<u32> = (0..self.cells.len())
+            .map(|j| {
+                if self.since[j] != 0 {
+                    self.since[j]
+                } else {
+                    self.at[j]
+                }
+            })
+            .collect();
+        let mut pending: Vec<usize> = (0..self.cells.len())
+            .filter(|&j| need[j].is_some())
+            .collect();
+        pending.sort_unstable_by_key(|&j| std::cmp::Reverse(from[j]));
+        let mut open: Vec<usize> = Vec::new();
+        let of = self.occlusion_cells();
+        for f in 0..self.frames {
+            let t = f + 1;
+            while pending.last().is_some_and(|&j| from[j] < t) {
+                open.extend(pending.pop());
+            }
+            if open.is_empty() {
+                if pending.is_empty() {
+                    break;
+                }
+                continue;
+            }
+            let Some((cells, occ)) = self.log.read(u64::from(f)) else {
+                break;
+            };
+            let hidden = self.occlusion.hidden(&occ);
+            let mut moved = Vec::new();
+            open.retain(|&j| {
+                let Some((need, tip)) = need[j] else {
+                    return false;
+                };
+                let darkening = 1.0 - f32::from(cells[j]) / 255.0 / self.base[j].max(1e-3);
+                let under_tip = cells[j] != 0 && darkening >= tip;
+                if t <= self.at[j] {
+                    // A tip before the arrival laid the ink (it may hide the cell's neighbours).
+                    return !under_tip;
+                }
+                if under_tip {
+                    moved.push(j);
+                    return false;
+                }
+                let sight = cells[j] != 0 && !hidden[of[j]] && darkening >= need;
+                !sight && t - self.at[j] < tip_frames
+            });
+            for j in moved {
+                self.at[j] = self.at[j].max(f);
+            }
+        }
+    }
+
     /// Per ink cell, where its arrival interval ends: its first reading after its arrival,
     /// with nothing over it, at least [`ArrivalParams::seen_share`] as dark as its ink's mean
     /// darkening since its first dark run (a handle or a shade over the cell before the ink
@@ -1341,22 +1451,7 @@ impl Arrival {
             return seen;
         }
         let n = self.cells.len();
-        // The darkening each cell's ink must show, for the cells with a first dark reading,
-        // and the darkening from which a reading is the tip over it.
-        let need: Vec<Option<(f32, f32)>> = (0..n)
-            .map(|j| {
-                let (sum, k) = self.first_dark[j];
-                (reliable[j] && k > 0 && self.seen[j] != 0).then(|| {
-                    let ink = sum / k as f32;
-                    let tip = if self.params.seen_tip_ratio > 0.0 {
-                        1.0 - self.params.seen_tip_ratio * (1.0 - ink)
-                    } else {
-                        f32::INFINITY
-                    };
-                    (share * ink, tip)
-                })
-            })
-            .collect();
+        let need = self.sights(reliable, |j| self.seen[j] != 0);
         let mut pending: Vec<usize> = (0..n).filter(|&j| need[j].is_some()).collect();
         pending.sort_unstable_by_key(|&j| std::cmp::Reverse(self.at[j]));
         // Open cells, with the frame a reading seemed to see their ink (0: none yet) and
@@ -2677,6 +2772,50 @@ mod tests {
                 since <= 9 + x as u64,
                 "cell {x}: last seen bare before the shade"
             );
+        }
+    }
+
+    #[test]
+    fn ink_under_a_shade_until_the_brushs_tip_arrives_at_the_tip() {
+        // Row 2: a sleeve's shade (150 on paper of 200, a 0.25 darkening) lies over cell x from
+        // frame 10 + x, ten frames before the brush's tip (10) passes at 20 + x and leaves its
+        // ink (60, 0.7). The shade is dark, so the step fit dates the ink at it; it is lighter
+        // than half the ink's darkening, so no reading sees the ink before the tip.
+        let arrivals = |tip_arrival_s: f64| {
+            let params = ArrivalParams {
+                tip_arrival_s,
+                min_burst_cells: 1,
+                ..ArrivalParams::default()
+            };
+            let g = grid(16, 5);
+            let all = mask(g, |_, _| true);
+            let mut a = Arrival::new(g, &sure(&all), &all, params);
+            for t in 0..80u32 {
+                let row: Vec<u8> = (0..g.len())
+                    .map(|i| {
+                        let tip = 20 + (i % g.width) as u32;
+                        match (i / g.width, t) {
+                            (2, t) if t > tip => 60,
+                            (2, t) if t == tip => 10,
+                            (2, t) if t + 10 >= tip => 150,
+                            _ => 200,
+                        }
+                    })
+                    .collect();
+                a.push_cells(&row, &vec![200; g.len()]);
+            }
+            let arrival = a.finish_stream(&Clock::constant(30.0)).arrival;
+            arrival[2 * g.width..3 * g.width]
+                .iter()
+                .map(|t| t.expect("the row's cells are timed"))
+                .collect::<Vec<u64>>()
+        };
+        // Frames count from 1 in the method: cell x's last bare reading is its frame 10 + x,
+        // the tip's 21 + x, and an arrival is dated at the last reading before the ink.
+        for (x, (&on, &off)) in arrivals(0.8).iter().zip(&arrivals(0.0)).enumerate() {
+            let x = x as u64;
+            assert_eq!(on, 20 + x, "cell {x}: arrives with the tip");
+            assert_eq!(off, 10 + x, "cell {x}: without it, dated at the shade");
         }
     }
 

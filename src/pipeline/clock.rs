@@ -46,6 +46,12 @@ impl Clock {
         Self { fps, ms }
     }
 
+    /// How many frames at the nominal rate make `seconds` (none for a negative time).
+    #[must_use]
+    pub fn frames(&self, seconds: f64) -> u32 {
+        (seconds * self.fps).round().max(0.0) as u32
+    }
+
     /// The clock of every `stride`-th frame (frames 0, stride, 2·stride, … numbered 0, 1, 2, …),
     /// at a nominal rate `stride` times slower: what a method that sees only those frames
     /// counts in.
