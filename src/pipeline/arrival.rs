@@ -210,9 +210,9 @@ pub struct ArrivalParams {
     /// 1.0), flower+arm-1's 0.943 → 0.974; arrivals within 10 frames before to 15 after their
     /// truth rise from 0.867 to 0.894 of the ink cells (ordinary runs) and from 0.847 to 0.875
     /// (`--arm`). It stays off because it costs runs that hold their bars today:
-    /// rice-paper-3's worst stroke 0.965 → 0.944 (a cell it dates right no longer holds a
-    /// crossing's piece together), a loaded brush's petals joined across the gap a passing
-    /// tip fills (`--loaded` recall mean 0.537 → 0.514; orchid+loaded-3 0.7 → 0.6,
+    /// rice-paper-3's worst stroke 0.965 → 0.944 (an older leaf's cell, now in its own
+    /// leaf's burst, no longer ties the later leaf's pieces across the crossing), a loaded
+    /// brush's petals joined across the gap a passing tip that laid no ink fills (`--loaded` recall mean 0.537 → 0.514; orchid+loaded-3 0.7 → 0.6,
     /// flower+loaded-3 0.4 → 0.2, under their floors), and end to end signed-3's precision
     /// 1.0 → 0.909 (a leaf's rim, left at its early date, is an element of its own). At 0.4
     /// s and 0.6 s the same stage runs are lost (at 1.0 s rice-paper-3 too); signed+arm-3
