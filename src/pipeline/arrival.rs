@@ -1382,38 +1382,28 @@ impl Arrival {
             return;
         }
         let need = self.sights(reliable, |j| self.at[j] != 0);
-        let from: Vec<u32> = (0..self.cells.len())
+        // Open from where each cell's paper was last seen bare.
+        let pending = (0..self.cells.len())
+            .filter(|&j| need[j].is_some())
             .map(|j| {
-                if self.since[j] != 0 {
-                    self.since[j]
-                } else {
-                    self.at[j]
-                }
+                (
+                    j,
+                    if self.since[j] != 0 {
+                        self.since[j]
+                    } else {
+                        self.at[j]
+                    },
+                    (),
+                )
             })
             .collect();
-        let mut pending: Vec<usize> = (0..self.cells.len())
-            .filter(|&j| need[j].is_some())
-            .collect();
-        pending.sort_unstable_by_key(|&j| std::cmp::Reverse(from[j]));
-        let mut open: Vec<usize> = Vec::new();
         let of = self.occlusion_cells();
-        for f in 0..self.frames {
-            let t = f + 1;
-            while pending.last().is_some_and(|&j| from[j] < t) {
-                open.extend(pending.pop());
-            }
-            if open.is_empty() {
-                if pending.is_empty() {
-                    break;
-                }
-                continue;
-            }
-            let Some((cells, occ)) = self.log.read(u64::from(f)) else {
-                break;
-            };
-            let hidden = self.occlusion.hidden(&occ);
-            let mut moved = Vec::new();
-            open.retain(|&j| {
+        let mut moved = Vec::new();
+        self.log.sweep(
+            &self.occlusion,
+            self.frames,
+            pending,
+            |t, cells, hidden, j, ()| {
                 let Some((need, tip)) = need[j] else {
                     return false;
                 };
@@ -1424,15 +1414,15 @@ impl Arrival {
                     return !under_tip;
                 }
                 if under_tip {
-                    moved.push(j);
+                    moved.push((j, t - 1));
                     return false;
                 }
                 let sight = cells[j] != 0 && !hidden[of[j]] && darkening >= need;
                 !sight && t - self.at[j] < tip_frames
-            });
-            for j in moved {
-                self.at[j] = self.at[j].max(f);
-            }
+            },
+        );
+        for (j, f) in moved {
+            self.at[j] = self.at[j].max(f);
         }
     }
 
@@ -1452,29 +1442,18 @@ impl Arrival {
         }
         let n = self.cells.len();
         let need = self.sights(reliable, |j| self.seen[j] != 0);
-        let mut pending: Vec<usize> = (0..n).filter(|&j| need[j].is_some()).collect();
-        pending.sort_unstable_by_key(|&j| std::cmp::Reverse(self.at[j]));
-        // Open cells, with the frame a reading seemed to see their ink (0: none yet) and
-        // whether that reading was lighter than the tip.
-        let mut open: Vec<(usize, u32, bool)> = Vec::new();
+        // Each cell with the frame a reading seemed to see its ink (0: none yet) and whether
+        // that reading was lighter than the tip.
+        let pending = (0..n)
+            .filter(|&j| need[j].is_some())
+            .map(|j| (j, self.at[j], (0, false)))
+            .collect();
         let of = self.occlusion_cells();
-        for f in 0..self.frames {
-            let t = f + 1;
-            while pending.last().is_some_and(|&j| self.at[j] < t) {
-                open.extend(pending.pop().map(|j| (j, 0, false)));
-            }
-            if open.is_empty() {
-                if pending.is_empty() {
-                    break;
-                }
-                continue;
-            }
-            let Some((cells, occ)) = self.log.read(u64::from(f)) else {
-                break;
-            };
-            let hidden = self.occlusion.hidden(&occ);
-            open.retain_mut(|(j, sight, pale)| {
-                let j = *j;
+        let open = self.log.sweep(
+            &self.occlusion,
+            self.frames,
+            pending,
+            |t, cells, hidden, j, (sight, pale)| {
                 let Some((need, tip)) = need[j] else {
                     return false;
                 };
@@ -1499,9 +1478,9 @@ impl Arrival {
                     (*sight, *pale) = (t, !under_tip);
                 }
                 true
-            });
-        }
-        for (j, sight, _) in open {
+            },
+        );
+        for (j, (sight, _)) in open {
             if sight != 0 {
                 seen[j] = seen[j].max(sight);
             }
@@ -1788,6 +1767,40 @@ impl Log {
 
     fn read(&mut self, frame: u64) -> Option<(Vec<u8>, Vec<u8>)> {
         self.read_all(frame).map(|(cells, occ, _)| (cells, occ))
+    }
+
+    /// Reads the records for cells that open one by one: each of `pending` (an ink cell, the
+    /// frame from which on it is open, its state) is handed to `step` with every record after
+    /// that frame, as the frame's number `t` (from 1), its cells' readings and which occlusion
+    /// cells `occlusion` finds hidden, while `step` says it stays open. Ends when no cell is
+    /// open or pending, or after `frames` records; returns the cells still open then.
+    fn sweep<T>(
+        &mut self,
+        occlusion: &Occlusion,
+        frames: u32,
+        mut pending: Vec<(usize, u32, T)>,
+        mut step: impl FnMut(u32, &[u8], &[bool], usize, &mut T) -> bool,
+    ) -> Vec<(usize, T)> {
+        pending.sort_unstable_by_key(|p| std::cmp::Reverse(p.1));
+        let mut open: Vec<(usize, T)> = Vec::new();
+        for f in 0..frames {
+            let t = f + 1;
+            while pending.last().is_some_and(|p| p.1 < t) {
+                open.extend(pending.pop().map(|(j, _, state)| (j, state)));
+            }
+            if open.is_empty() {
+                if pending.is_empty() {
+                    break;
+                }
+                continue;
+            }
+            let Some((cells, occ)) = self.read(u64::from(f)) else {
+                break;
+            };
+            let hidden = occlusion.hidden(&occ);
+            open.retain_mut(|(j, state)| step(t, &cells, &hidden, *j, state));
+        }
+        open
     }
 }
 
