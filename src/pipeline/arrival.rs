@@ -2604,6 +2604,21 @@ mod tests {
         grey: impl Fn(usize, usize, u32) -> u8,
         paper: impl Fn(u32) -> u8,
     ) -> Vec<(u64, u64)> {
+        let intervals = row_outcome(params, frames, grey, paper).intervals;
+        intervals[2 * 16..3 * 16]
+            .iter()
+            .map(|iv| iv.expect("the row's cells are timed"))
+            .collect()
+    }
+
+    /// What the method proposes for a 16 × 5 grid of ink read `grey(x, y, t)` in frame `t`
+    /// of `frames`, on paper of `paper(t)` (30 fps).
+    fn row_outcome(
+        params: &ArrivalParams,
+        frames: u32,
+        grey: impl Fn(usize, usize, u32) -> u8,
+        paper: impl Fn(u32) -> u8,
+    ) -> Outcome {
         let g = grid(16, 5);
         let all = mask(g, |_, _| true);
         let params = ArrivalParams {
@@ -2617,11 +2632,7 @@ mod tests {
                 .collect();
             a.push_cells(&row, &vec![paper(t); g.len()]);
         }
-        let intervals = a.finish_stream(&Clock::constant(30.0)).intervals;
-        intervals[2 * g.width..3 * g.width]
-            .iter()
-            .map(|iv| iv.expect("the row's cells are timed"))
-            .collect()
+        a.finish_stream(&Clock::constant(30.0))
     }
 
     #[test]
@@ -2797,28 +2808,18 @@ mod tests {
         let arrivals = |tip_arrival_s: f64| {
             let params = ArrivalParams {
                 tip_arrival_s,
-                min_burst_cells: 1,
                 ..ArrivalParams::default()
             };
-            let g = grid(16, 5);
-            let all = mask(g, |_, _| true);
-            let mut a = Arrival::new(g, &sure(&all), &all, params);
-            for t in 0..80u32 {
-                let row: Vec<u8> = (0..g.len())
-                    .map(|i| {
-                        let tip = 20 + (i % g.width) as u32;
-                        match (i / g.width, t) {
-                            (2, t) if t > tip => 60,
-                            (2, t) if t == tip => 10,
-                            (2, t) if t + 10 >= tip => 150,
-                            _ => 200,
-                        }
-                    })
-                    .collect();
-                a.push_cells(&row, &vec![200; g.len()]);
-            }
-            let arrival = a.finish_stream(&Clock::constant(30.0)).arrival;
-            arrival[2 * g.width..3 * g.width]
+            let grey = |x: usize, y: usize, t: u32| {
+                let tip = 20 + x as u32;
+                match (y, t) {
+                    (2, t) if t > tip => 60,
+                    (2, t) if t == tip => 10,
+                    (2, t) if t + 10 >= tip => 150,
+                    _ => 200,
+                }
+            };
+            row_outcome(&params, 80, grey, |_| 200).arrival[2 * 16..3 * 16]
                 .iter()
                 .map(|t| t.expect("the row's cells are timed"))
                 .collect::<Vec<u64>>()
